@@ -1,0 +1,42 @@
+# Two commands on a fresh Debian 12 machine: `make demo` and `make test`.
+# Each installs what it needs once (stamp files), and nothing the second time.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+APT_PACKAGES := python3-dolfinx python3-gmsh python3-petsc4py python3-slepc4py \
+	python3-mpi4py python3-h5py python3-pytest python3-matplotlib python3-meshio \
+	python3-rich python3-venv libopenblas0-pthread openmpi-bin
+APT_STAMP := $(VENV)/.apt-installed
+INSTALL_STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test test-slow test-mpi bench clean
+
+setup: $(INSTALL_STAMP)
+
+$(APT_STAMP):
+	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
+		echo "installing Debian's FEniCSx stack (about a minute)"; \
+		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(APT_PACKAGES); \
+	fi
+	@mkdir -p $(VENV) && touch $@
+
+$(INSTALL_STAMP): $(APT_STAMP) pyproject.toml constraints.txt
+	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
+	$(PY) -m pip install -q --no-build-isolation --no-deps -c constraints.txt --config-settings editable_mode=compat -e .
+	$(PY) -m pip check >/dev/null || { $(PY) -m pip check; exit 1; }
+	@touch $@
+
+demo: $(INSTALL_STAMP)
+	$(VENV)/bin/ffrf demo
+
+test: $(INSTALL_STAMP)
+	$(PY) -m pytest -q
+
+test-slow: $(INSTALL_STAMP)
+	$(PY) -m pytest -q -m slow
+
+bench: $(INSTALL_STAMP)
+	$(PY) bench/preprocess_scaling.py
+
+clean:
+	rm -rf build results .pytest_cache

@@ -1,0 +1,98 @@
+"""The `ffrf` command: argument parsing, progress and exit codes over the Python API.
+
+Exit codes: 0 ok, 2 bad input (one line on stderr naming the field, the value and what is
+allowed), 1 an internal error. `--json` prints one JSON object on stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from .errors import InputError
+from .progress import Progress
+
+DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
+DEFAULT_BODY = "rod"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's usage errors are bad input too: exit 2, one line
+        print(f"ffrf: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ffrf", description="Flexible multibody dynamics by the floating frame of reference formulation.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def common(sp):
+        sp.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+        sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    d = sub.add_parser("demo", help="the main job on the bundled default scene")
+    d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
+    common(d)
+
+    pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
+    pp.add_argument("scene", help="scene file (TOML)")
+    pp.add_argument("--body", required=True, help="name of the body in the scene")
+    pp.add_argument("-o", "--out", help="FE body file to write (default build/<body>.fe.h5)")
+    common(pp)
+    return p
+
+
+def _preprocess(scene_path, body, out, progress):
+    from mpi4py import MPI
+
+    from preprocess import preprocess_body
+
+    from .scene import load_scene
+    scene = load_scene(scene_path)
+    return preprocess_body(scene, body, out, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+
+
+def _human(summary: dict) -> str:
+    lines = [f"body {summary['body']}: {summary['cells']} cells P{summary['order']}, {summary['nodes']} nodes, "
+             f"{summary['dofs']} dofs, mesh quality min {summary['quality']['min']:.3f}"]
+    lines.append(f"  mass {summary['mass']:.6g} kg, volume {summary['volume']:.6g} m^3"
+                 + (f" (CAD {summary['cad_volume']:.6g})" if summary.get("cad_volume") else ""))
+    lines.append("  center of mass [" + ", ".join(f"{c:.6g}" for c in summary["center_of_mass"]) + "] m")
+    lines.append("  inertia about the center of mass (kg m^2):")
+    lines += ["    [" + ", ".join(f"{c: .6e}" for c in row) + "]" for row in summary["inertia"]]
+    for name, n in summary["interfaces"].items():
+        lines.append(f"  interface {name}: {n} nodes")
+    lines += [f"  wrote {v}" for v in summary["outputs"].values()]
+    lines.append(f"  wall time {summary['wall_s']:.2f} s")
+    return "\n".join(lines)
+
+
+def _rank() -> int:
+    import os
+    return int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", 0)))
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    logging.getLogger().setLevel(logging.WARNING)   # FFCx logs each form compilation at INFO
+    progress = Progress(enabled=not args.quiet)
+    try:
+        if args.command == "preprocess":
+            summary, rank = _preprocess(args.scene, args.body, args.out, progress)
+        else:  # demo: the stages that exist today, on the bundled default scene
+            out = Path(args.out) / f"{DEFAULT_BODY}.fe.h5"
+            summary, rank = _preprocess(DEFAULT_SCENE, DEFAULT_BODY, out, progress)
+            summary["scene"] = str(DEFAULT_SCENE)
+    except InputError as e:
+        if _rank() == 0:
+            print(f"ffrf: error: {e}", file=sys.stderr)
+        return 2
+    if rank == 0:
+        print(json.dumps(summary) if args.json else _human(summary), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

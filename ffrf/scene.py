@@ -1,0 +1,350 @@
+"""The scene file (TOML, SI units): parsing, validation against a declarative schema, defaults.
+
+Every key of DESIGN.md section 3 is declared here once, with its type, default and allowed
+values. Validation errors are `InputError`s whose field is the dotted path a user would write,
+with bodies named by their `name` (e.g. ``bodies.rod.material.E``), as `ffrf study --vary` does.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import InputError
+
+REQUIRED = object()
+
+
+# --- schema building blocks ------------------------------------------------------------------
+
+@dataclass
+class Field:
+    kind: object                      # "float" | "int" | "bool" | "str" | "vec3" | "mat3" | ... | a Table/ListOf/MapOf
+    default: object = None            # REQUIRED, None (optional, absent) or a value
+    check: object = None              # callable(value) -> None or a message of what is allowed
+    choices: tuple = ()
+
+
+@dataclass
+class Table:
+    fields: dict
+    one_of: tuple = ()                # exactly one of these keys must be present
+
+
+@dataclass
+class ListOf:
+    item: Table
+
+
+@dataclass
+class MapOf:
+    """A table with free keys (names chosen by the user), each value of one schema."""
+    item: object
+
+
+def positive(v):
+    return None if v > 0 else "must be > 0"
+
+
+def non_negative(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def poisson(v):
+    return None if -1.0 < v < 0.5 else "must lie in (-1, 0.5)"
+
+
+def unit_interval(v):
+    return None if 0.0 <= v <= 1.0 else "must lie in [0, 1]"
+
+
+def nonzero_vector(v):
+    return None if any(abs(c) > 0 for c in v) else "must be a nonzero vector"
+
+
+MATERIAL = Table({
+    "E": Field("float", REQUIRED, positive),
+    "nu": Field("float", REQUIRED, poisson),
+    "rho": Field("float", REQUIRED, positive),
+})
+
+CYLINDER = Table({
+    "radius": Field("float", REQUIRED, positive),
+    "length": Field("float", REQUIRED, positive),
+    "axis": Field("str", "x", choices=("x", "y", "z")),
+})
+
+LENGTH_UNITS = {"m": 1.0, "dm": 0.1, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "in": 0.0254, "ft": 0.3048}
+
+GEOMETRY = Table({
+    "box": Field("vec3", None, lambda v: None if min(v) > 0 else "all three edge lengths must be > 0"),
+    "cylinder": Field(CYLINDER),
+    "step": Field("path"),
+    "iges": Field("path"),
+    "brep": Field("path"),
+    "msh": Field("path"),
+    "unit": Field("str", None, choices=tuple(LENGTH_UNITS)),
+    "allow_disjoint": Field("bool", False),
+}, one_of=("box", "cylinder", "step", "iges", "brep", "msh"))
+
+MESH = Table({
+    "size": Field("float", REQUIRED, positive),
+    "order": Field("int", 2, choices=(1, 2)),
+    "algorithm": Field("str", "hxt", choices=("hxt", "delaunay", "frontal")),
+})
+
+PLANE = Table({"point": Field("vec3", REQUIRED), "normal": Field("vec3", REQUIRED, nonzero_vector)})
+
+SELECT = Table({
+    "within": Field("float", None, positive),
+    "plane": Field(PLANE),
+    "group": Field("str"),
+}, one_of=("within", "plane", "group"))
+
+INTERFACE = Table({
+    "center": Field("vec3", REQUIRED),
+    "select": Field(SELECT, REQUIRED),
+    "coupling": Field("str", "rigid", choices=("rigid", "average")),
+    "mesh_size": Field("float", None, positive),   # local refinement near the interface
+})
+
+REGION = Table({"material": Field(MATERIAL, REQUIRED)})
+
+ROTATION = Table({"axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector), "angle": Field("float", 0.0)})
+
+REDUCTION = Table({
+    "method": Field("str", "craig-bampton", choices=("craig-bampton", "free-free", "modes")),
+    "modes": Field("int", 8, lambda v: None if v >= 0 else "must be >= 0"),
+    "frame": Field("str"),
+    "geometric_stiffening": Field("bool", False),
+    "rayleigh": Field("vec2", None, lambda v: None if min(v) >= 0 else "alpha and beta must be >= 0"),
+    "damping_ratio": Field("float", None, non_negative),
+    "fix": Field(MapOf("str")),                    # interface -> components fixed, e.g. "xyz"
+})
+
+SECTION = Table({
+    "rectangle": Field("vec2", None, lambda v: None if min(v) > 0 else "both sides must be > 0"),
+    "circle": Field("float", None, positive),
+    "tube": Field("vec2", None, lambda v: None if v[0] > v[1] >= 0 else "needs d_out > d_in >= 0"),
+    "A": Field("float", None, positive),
+    "Iy": Field("float", None, positive),
+    "Iz": Field("float", None, positive),
+    "J": Field("float", None, positive),
+})
+
+BODY = Table({
+    "name": Field("str", REQUIRED),
+    "type": Field("str", "flexible", choices=("rigid", "flexible")),
+    "model": Field("str", "solid", choices=("solid", "beam")),
+    "geometry": Field(GEOMETRY),
+    "material": Field(MATERIAL),
+    "regions": Field(MapOf(REGION)),
+    "mesh": Field(MESH),
+    "position": Field("vec3", [0.0, 0.0, 0.0]),
+    "rotation": Field(ROTATION),
+    "velocity": Field("vec3", [0.0, 0.0, 0.0]),
+    "angular_velocity": Field("vec3", [0.0, 0.0, 0.0]),
+    "reduction": Field(REDUCTION),
+    "rom": Field("path"),
+    "interfaces": Field(MapOf(INTERFACE)),
+    "points": Field(MapOf("vec3")),
+    "mass": Field("float", None, positive),
+    "center_of_mass": Field("vec3"),
+    "inertia": Field("mat3"),
+    "centerline": Field("points"),
+    "section": Field(SECTION),
+    "elements": Field("int", None, lambda v: None if v >= 1 else "must be >= 1"),
+    "reference_conditions": Field("str", None, choices=("clamped", "pinned-sliding", "free")),
+})
+
+DRIVE = Table({
+    "speed": Field("float"),
+    "profile": Field("str", None, choices=("spin-up",)),
+    "omega": Field("float"),
+    "T": Field("float", None, positive),
+})
+
+JOINT = Table({
+    "type": Field("str", REQUIRED, choices=("revolute", "spherical", "prismatic", "fixed",
+                                            "planar-revolute", "planar-prismatic")),
+    "bodies": Field("names2", REQUIRED),
+    "axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector),
+    "drive": Field(DRIVE),
+})
+
+SENSOR = Table({
+    "name": Field("str", REQUIRED),
+    "body": Field("str", REQUIRED),
+    "point": Field("point", REQUIRED),
+})
+
+SCENE = Table({
+    "scene": Field(Table({
+        "t_end": Field("float", 1.0, positive),
+        "gravity": Field("vec3", [0.0, -9.81, 0.0]),
+        "planar": Field("bool", False),
+    }), {}),
+    "solver": Field(Table({
+        "method": Field("str", "generalized-alpha", choices=("generalized-alpha", "explicit")),
+        "dt": Field("float", 1e-3, positive),
+        "rho_inf": Field("float", 0.9, unit_interval),
+        "tol": Field("float", 1e-10, positive),
+        "max_iterations": Field("int", 20, lambda v: None if v >= 1 else "must be >= 1"),
+    }), {}),
+    "bodies": Field(ListOf(BODY), REQUIRED),
+    "joints": Field(ListOf(JOINT), []),
+    "sensors": Field(ListOf(SENSOR), []),
+})
+
+
+# --- validation ------------------------------------------------------------------------------
+
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _numbers(v, n):
+    return isinstance(v, list) and len(v) == n and all(_is_number(c) for c in v)
+
+
+_SIMPLE = {
+    "float": ("a finite number", _is_number, float),
+    "int": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool), int),
+    "bool": ("true or false", lambda v: isinstance(v, bool), bool),
+    "str": ("a string", lambda v: isinstance(v, str), str),
+    "path": ("a file path (string)", lambda v: isinstance(v, str) and v != "", str),
+    "vec2": ("a list of 2 numbers", lambda v: _numbers(v, 2), lambda v: [float(c) for c in v]),
+    "vec3": ("a list of 3 numbers", lambda v: _numbers(v, 3), lambda v: [float(c) for c in v]),
+    "mat3": ("a 3x3 list of numbers", lambda v: isinstance(v, list) and len(v) == 3
+             and all(_numbers(r, 3) for r in v), lambda v: [[float(c) for c in r] for r in v]),
+    "points": ("a list of at least 2 points [x, y, z]", lambda v: isinstance(v, list) and len(v) >= 2
+               and all(_numbers(p, 3) for p in v), lambda v: [[float(c) for c in p] for p in v]),
+    "names2": ("a list of 2 strings", lambda v: isinstance(v, list) and len(v) == 2
+               and all(isinstance(s, str) for s in v), list),
+    "point": ("a point [x, y, z] or a point name", lambda v: isinstance(v, str) or _numbers(v, 3),
+              lambda v: v if isinstance(v, str) else [float(c) for c in v]),
+}
+
+
+def _validate(spec, value, path):
+    if isinstance(spec, Table):
+        if not isinstance(value, dict):
+            raise InputError(path, value, "must be a table")
+        unknown = sorted(set(value) - set(spec.fields))
+        if unknown:
+            raise InputError(f"{path}.{unknown[0]}", value[unknown[0]],
+                             f"unknown key; allowed: {', '.join(spec.fields)}")
+        if spec.one_of:
+            present = [k for k in spec.one_of if k in value]
+            if len(present) != 1:
+                raise InputError(path, sorted(value), f"needs exactly one of: {', '.join(spec.one_of)}")
+        out = {}
+        for key, f in spec.fields.items():
+            sub = f"{path}.{key}" if path else key
+            if key in value:
+                out[key] = _validate_field(f, value[key], sub)
+            elif f.default is REQUIRED:
+                raise InputError(sub, None, "is required")
+            elif f.default is not None:
+                out[key] = _validate_field(f, copy.deepcopy(f.default), sub)
+        return out
+    if isinstance(spec, ListOf):
+        if not isinstance(value, list):
+            raise InputError(path, value, "must be an array of tables ([[...]])")
+        items = []
+        for i, item in enumerate(value):
+            name = item.get("name") if isinstance(item, dict) else None
+            items.append(_validate(spec.item, item, f"{path}.{name}" if isinstance(name, str) else f"{path}[{i}]"))
+        return items
+    if isinstance(spec, MapOf):
+        if not isinstance(value, dict):
+            raise InputError(path, value, "must be a table")
+        return {k: _validate_field(Field(spec.item, REQUIRED), v, f"{path}.{k}") for k, v in value.items()}
+    raise TypeError(spec)
+
+
+def _validate_field(f: Field, value, path):
+    if not isinstance(f.kind, str):
+        return _validate(f.kind, value, path)
+    what, ok, convert = _SIMPLE[f.kind]
+    if not ok(value):
+        raise InputError(path, value, f"must be {what}")
+    value = convert(value)
+    if f.choices and value not in f.choices:
+        raise InputError(path, value, f"allowed: {', '.join(map(str, f.choices))}")
+    if f.check is not None:
+        message = f.check(value)
+        if message:
+            raise InputError(path, value, message)
+    return value
+
+
+# --- the scene object ------------------------------------------------------------------------
+
+@dataclass
+class Scene:
+    """A validated scene: `data` holds every key with defaults filled; paths are resolved
+    relative to `base_dir` (the scene file's folder)."""
+    data: dict
+    base_dir: Path = field(default_factory=Path.cwd)
+    source: str = "<dict>"
+
+    @property
+    def bodies(self) -> list[dict]:
+        return self.data["bodies"]
+
+    def body(self, name: str) -> dict:
+        for b in self.bodies:
+            if b["name"] == name:
+                return b
+        raise InputError("--body", name, f"unknown body; allowed: {', '.join(b['name'] for b in self.bodies)}")
+
+    def resolve(self, path: str) -> Path:
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else (self.base_dir / p)
+
+
+def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
+    """Validate a scene given as a dict (the Python API's entry point)."""
+    checked = _validate(SCENE, data, "")
+    names = [b["name"] for b in checked["bodies"]]
+    if not names:
+        raise InputError("bodies", [], "needs at least one [[bodies]] entry")
+    for n in names:
+        if names.count(n) > 1:
+            raise InputError(f"bodies.{n}.name", n, "must be unique")
+        if n == "ground" or "." in n:
+            raise InputError(f"bodies.{n}.name", n, "must not be 'ground' nor contain '.'")
+    for b in checked["bodies"]:
+        _check_body(b)
+    return Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)
+
+
+def _check_body(b: dict):
+    where = f"bodies.{b['name']}"
+    if b["type"] == "flexible" and b["model"] == "solid" and "rom" not in b:
+        for key in ("geometry", "material", "mesh"):
+            if key not in b:
+                raise InputError(f"{where}.{key}", None, "is required for a flexible solid body")
+    if b["type"] == "rigid" and "geometry" not in b and "mass" not in b:
+        raise InputError(f"{where}.mass", None, "a rigid body needs either geometry+material or mass")
+    if "geometry" in b and "material" not in b:
+        raise InputError(f"{where}.material", None, "is required with geometry")
+    if "geometry" in b and "mesh" not in b:
+        raise InputError(f"{where}.mesh", None, "is required with geometry (mesh = { size = ... })")
+
+
+def load_scene(path) -> Scene:
+    """Read and validate a TOML scene file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        raise InputError("SCENE", str(path), f"cannot be read ({e.strerror.lower()})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError("SCENE", str(path), f"is not valid TOML ({e})") from None
+    return scene_from_dict(data, base_dir=path.resolve().parent, source=str(path))

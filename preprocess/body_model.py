@@ -1,0 +1,197 @@
+"""Geometry -> mesh -> FE body model: the preprocess stage's one entry point.
+
+`build_body_model(scene, name)` runs under `mpirun -n N` unchanged: gmsh meshes on rank 0,
+dolfinx distributes the mesh and assembles in parallel, and the assembled model is gathered
+to rank 0 (global numbering), which alone receives the `FEBody`.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from mpi4py import MPI
+
+from ffrf.errors import InputError
+from ffrf.progress import Progress
+from ffrf.scene import Scene
+
+from . import fe_assembly, geometry, meshing
+from .interfaces import Interface, select_interfaces
+from .mass_properties import mass_properties
+from .parallel import bcast_json, gather_csr, gather_rows, on_root
+from .shape_integrals import nodal_masses, vector_mass
+
+FE_FORMAT_VERSION = 1
+
+
+@dataclass
+class FEBody:
+    """A discretised flexible body: what the reduce stage needs, all in SI units.
+
+    Dof 3*i + k of K (and of M = M_s ⊗ I3) is displacement component k of node i."""
+    name: str
+    order: int                        # Lagrange order (1 or 2), isoparametric geometry
+    nodes: np.ndarray                 # (n, 3) node coordinates, geometry frame, m
+    cells: np.ndarray                 # (ncells, 4 | 10) node indices, dolfinx local order
+    cell_regions: np.ndarray          # (ncells,) volume physical group tag of each cell
+    regions: dict                     # region name -> tag
+    materials: dict                   # region name -> {E, nu, rho}
+    M_s: sp.csr_matrix                # (n, n) scalar consistent mass
+    K: sp.csr_matrix                  # (3n, 3n) stiffness
+    interfaces: dict                  # name -> Interface
+    volume: float                     # m^3, of the meshed geometry
+    cad_volume: float | None          # m^3, OpenCASCADE's, for CAD and primitive geometry
+    quality: dict                     # {"min", "mean"} tetrahedron radius ratio
+    input_hash: str
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def M(self) -> sp.csr_matrix:
+        return vector_mass(self.M_s)
+
+    @property
+    def nodal_masses(self) -> np.ndarray:
+        return nodal_masses(self.M_s)
+
+    def mass_properties(self) -> dict:
+        return mass_properties(self.M_s, self.nodes)
+
+    def summary(self) -> dict:
+        """The keys `ffrf preprocess --json` prints (DESIGN.md section 3)."""
+        mp = self.mass_properties()
+        return {
+            "body": self.name,
+            "mass": mp["mass"],
+            "center_of_mass": mp["center_of_mass"].tolist(),
+            "inertia": mp["inertia"].tolist(),
+            "volume": self.volume,
+            "cad_volume": self.cad_volume,
+            "nodes": int(self.nodes.shape[0]),
+            "dofs": int(3 * self.nodes.shape[0]),
+            "cells": int(self.cells.shape[0]),
+            "order": self.order,
+            "quality": self.quality,
+            "interfaces": {k: int(len(v.nodes)) for k, v in self.interfaces.items()},
+            "stage_s": {k: round(v, 3) for k, v in self.timings.items()},
+        }
+
+
+def body_input_hash(scene: Scene, body: dict) -> str:
+    """Content hash of everything the FE model depends on: the body's geometry, material,
+    mesh and interface keys, the geometry file's bytes, and the FE format version."""
+    keys = {k: body.get(k) for k in ("geometry", "material", "regions", "mesh", "interfaces")}
+    h = hashlib.sha256(json.dumps([FE_FORMAT_VERSION, keys], sort_keys=True).encode())
+    geom = body.get("geometry", {})
+    for kind in (*geometry.CAD_KINDS, "msh"):
+        if kind in geom:
+            path = scene.resolve(geom[kind])
+            if path.is_file():
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _materials_by_region(body: dict, regions: dict, where: str) -> dict:
+    extra = sorted(set(body.get("regions", {})) - set(regions))
+    if extra:
+        raise InputError(f"{where}.regions.{extra[0]}", extra[0],
+                         f"no such volume group in the geometry; allowed: {', '.join(sorted(regions))}")
+    return {name: body.get("regions", {}).get(name, {}).get("material", body["material"]) for name in regions}
+
+
+def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
+    """gmsh part (rank 0): geometry, memory check, meshing, quality, surface-group node coordinates."""
+    import gmsh
+
+    mesh_opts = body["mesh"]
+    with progress.stage("geometry", f"geometry of {body['name']}") as info:
+        info_geo = geometry.build_geometry(body["geometry"], scene.resolve, where)
+        info["done"] = info_geo.source
+    with progress.stage("meshing", f"meshing {body['name']}") as info:
+        if info_geo.premeshed:
+            meshing.set_order(mesh_opts["order"])
+        else:
+            meshing.check_memory(info_geo.cad_volume, mesh_opts["size"], mesh_opts["order"], where)
+            meshing.add_refinement(body.get("interfaces", {}), mesh_opts["size"])
+            meshing.generate(mesh_opts["size"], mesh_opts["order"], mesh_opts["algorithm"])
+        q = meshing.tet_quality(meshing.tetra_vertices())
+        if len(q) == 0:
+            raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
+        quality = {"min": float(q.min()), "mean": float(q.mean())}
+        info["done"] = f"{len(q)} tetrahedra of order {mesh_opts['order']}, quality min {quality['min']:.3f} " \
+                       f"mean {quality['mean']:.3f}"
+    groups = {}
+    for dim, tag in gmsh.model.getPhysicalGroups(2):
+        pts = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)[1].reshape(-1, 3) * info_geo.scale
+        groups[gmsh.model.getPhysicalName(dim, tag) or f"surface{tag}"] = pts
+    return info_geo, quality, groups
+
+
+def build_body_model(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> FEBody | None:
+    """Mesh and discretise body `name` of `scene`. Collective over `comm`; returns the FEBody
+    on rank 0 and None on the other ranks."""
+    import gmsh
+    from dolfinx.io import gmshio
+
+    body = scene.body(name)
+    where = f"bodies.{name}"
+    if "geometry" not in body:
+        raise InputError(f"{where}.geometry", None, "is required to preprocess a body")
+    if progress is None or comm.rank != 0:
+        progress = Progress(enabled=False)
+    root = comm.rank == 0
+    if root:
+        gmsh.initialize(readConfigFiles=False)
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add(name)
+    try:
+        meshed = on_root(comm, lambda: _mesh_on_root(scene, body, where, progress))
+        info_geo, quality, groups = meshed if root else (None, None, None)
+        materials = on_root(comm, lambda: _materials_by_region(body, info_geo.regions, where))
+        with progress.stage("distribution", "dolfinx mesh"):
+            mesh, cell_tags, _ = gmshio.model_to_mesh(gmsh.model if root else None, comm, 0)
+    finally:
+        if root:
+            gmsh.finalize()
+    materials, regions, scale = _bcast_from_root(comm, materials, info_geo)
+    if scale != 1.0:
+        mesh.geometry.x[:] *= scale
+
+    order = body["mesh"]["order"]
+    with progress.stage("assembly", "assembly of M_s and K") as info:
+        V_s, V = fe_assembly.function_spaces(mesh, order)
+        rho, lam, mu = fe_assembly.material_fields(
+            mesh, cell_tags, {regions[r]: m for r, m in materials.items()})
+        A_ms = fe_assembly.scalar_mass(V_s, rho)
+        A_k = fe_assembly.stiffness(V, lam, mu)
+        vol = fe_assembly.volume(mesh)
+        info["done"] = f"{3 * V_s.dofmap.index_map.size_global} dofs"
+    with progress.stage("gather", "gathering the model on rank 0"):
+        M_s, K = gather_csr(comm, A_ms), gather_csr(comm, A_k)
+        im = V_s.dofmap.index_map
+        nodes = gather_rows(comm, V_s.tabulate_dof_coordinates()[: im.size_local])
+        ncells = mesh.topology.index_map(3).size_local
+        ndpc = V_s.dofmap.dof_layout.num_dofs
+        local_cells = V_s.dofmap.list.array.reshape(-1, ndpc)[:ncells]
+        cells = gather_rows(comm, im.local_to_global(local_cells.ravel()).reshape(-1, ndpc).astype(np.int64))
+        tag_of_cell = np.zeros(mesh.topology.index_map(3).size_local + mesh.topology.index_map(3).num_ghosts,
+                               dtype=np.int32)
+        tag_of_cell[cell_tags.indices] = cell_tags.values
+        cell_regions = gather_rows(comm, tag_of_cell[:ncells])
+    for A in (A_ms, A_k):
+        A.destroy()
+    interfaces = on_root(comm, lambda: select_interfaces(nodes, body.get("interfaces", {}), groups, where))
+    if not root:
+        return None
+    return FEBody(name=name, order=order, nodes=nodes, cells=cells, cell_regions=cell_regions,
+                  regions=regions, materials=materials, M_s=M_s, K=K, interfaces=interfaces,
+                  volume=vol, cad_volume=info_geo.cad_volume, quality=quality,
+                  input_hash=body_input_hash(scene, body), timings=dict(progress.times))
+
+
+def _bcast_from_root(comm, materials, info_geo):
+    data = [materials, info_geo.regions, info_geo.scale] if comm.rank == 0 else None
+    return bcast_json(comm, data) if comm.size > 1 else data

@@ -1,0 +1,66 @@
+"""dolfinx assembly of the FE body: scalar consistent mass M_s and isotropic linear-elastic
+stiffness K on Lagrange P1/P2 spaces, with per-region materials (DG0 fields on cell tags).
+
+The vector mass M = M_s ⊗ I3 is not assembled: it follows from M_s exactly (see
+shape_integrals.py); the tests check it against a direct dolfinx assembly.
+"""
+from __future__ import annotations
+
+import dolfinx.fem.petsc
+import numpy as np
+import ufl
+from dolfinx import fem
+
+
+def function_spaces(mesh, order: int):
+    """Scalar space V_s and vector space V (block size 3, dof 3*i+k is component k of node i)
+    sharing one node numbering."""
+    V_s = fem.FunctionSpace(mesh, ("Lagrange", order))
+    V = fem.VectorFunctionSpace(mesh, ("Lagrange", order))
+    if not np.array_equal(V.dofmap.list.array, V_s.dofmap.list.array):
+        raise RuntimeError("scalar and vector Lagrange spaces number their nodes differently")
+    return V_s, V
+
+
+def lame(E: float, nu: float):
+    """Lamé parameters (lambda, mu) of an isotropic material."""
+    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
+def material_fields(mesh, cell_tags, materials_by_tag: dict):
+    """DG0 fields rho, lambda, mu: `materials_by_tag` maps a cell tag to {E, nu, rho}."""
+    Q = fem.FunctionSpace(mesh, ("DG", 0))
+    rho, lam, mu = (fem.Function(Q) for _ in range(3))
+    cell_dofs = Q.dofmap.list.array
+    for tag, mat in materials_by_tag.items():
+        dofs = cell_dofs[cell_tags.indices[cell_tags.values == tag]]
+        l, m = lame(mat["E"], mat["nu"])
+        rho.x.array[dofs], lam.x.array[dofs], mu.x.array[dofs] = mat["rho"], l, m
+    for f in (rho, lam, mu):
+        f.x.scatter_forward()
+    return rho, lam, mu
+
+
+def _assemble(a):
+    A = dolfinx.fem.petsc.assemble_matrix(fem.form(a))
+    A.assemble()
+    return A
+
+
+def scalar_mass(V_s, rho):
+    """M_s[i, j] = ∫ ρ φ_i φ_j dV (DESIGN.md section 2: every shape integral follows from it)."""
+    u, v = ufl.TrialFunction(V_s), ufl.TestFunction(V_s)
+    return _assemble(rho * u * v * ufl.dx)
+
+
+def stiffness(V, lam, mu):
+    """K = ∫ σ(u) : ε(v) dV with σ = 2μ ε + λ tr(ε) I (isotropic Hooke's law)."""
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    eps = lambda w: ufl.sym(ufl.grad(w))  # noqa: E731
+    sigma = 2 * mu * eps(u) + lam * ufl.tr(eps(u)) * ufl.Identity(3)
+    return _assemble(ufl.inner(sigma, eps(v)) * ufl.dx)
+
+
+def volume(mesh) -> float:
+    local = fem.assemble_scalar(fem.form(fem.Constant(mesh, 1.0) * ufl.dx(domain=mesh)))
+    return mesh.comm.allreduce(local)

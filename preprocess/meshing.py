@@ -1,0 +1,129 @@
+"""Tetrahedral meshing with gmsh: global size, local refinement near interfaces, order 1 or 2,
+element quality and a memory estimate made before meshing."""
+from __future__ import annotations
+
+import os
+
+import gmsh
+import numpy as np
+
+from ffrf.errors import InputError
+
+ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
+
+# Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
+# P2 nodes per tetrahedron, and peak preprocess memory per P2 degree of freedom.
+TETS_PER_H3 = 6.0
+P2_NODES_PER_TET = 1.45
+P1_NODES_PER_TET = 0.19
+BYTES_PER_DOF = 3500.0
+
+
+def estimate_dofs(volume: float, size: float, order: int) -> float:
+    tets = TETS_PER_H3 * volume / size**3
+    return 3 * tets * (P2_NODES_PER_TET if order == 2 else P1_NODES_PER_TET)
+
+
+def available_memory() -> float:
+    """Bytes of memory available now (MemAvailable), or the physical memory size."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def check_memory(volume: float, size: float, order: int, where: str):
+    """Refuse a mesh that would not fit in memory, before spending minutes meshing it."""
+    dofs = estimate_dofs(volume, size, order)
+    need, have = dofs * BYTES_PER_DOF, available_memory()
+    if need > have:
+        smallest = size * (need / have) ** (1 / 3)
+        raise InputError(f"{where}.mesh.size", size,
+                         f"gives about {dofs:.2e} DOFs needing ~{need / 2**30:.0f} GiB, more than the "
+                         f"{have / 2**30:.0f} GiB available; allowed: size >= {smallest:.3g}")
+
+
+def add_refinement(interfaces: dict, size: float):
+    """Background size field: the global size, smaller near interfaces that ask for `mesh_size`.
+
+    A ball of radius `within` (or a slab around a plane) gets the local size, growing linearly
+    back to the global size over one more radius (or the local size x 20 for planes)."""
+    fields = []
+    mf = gmsh.model.mesh.field
+    for itf in interfaces.values():
+        h = itf.get("mesh_size")
+        if h is None or h >= size:
+            continue
+        sel = itf["select"]
+        c = itf["center"]
+        if "plane" in sel:
+            p, n = np.asarray(sel["plane"]["point"]), np.asarray(sel["plane"]["normal"], float)
+            n /= np.linalg.norm(n)
+            dist = f"Fabs({n[0]!r}*(x-({p[0]!r}))+{n[1]!r}*(y-({p[1]!r}))+{n[2]!r}*(z-({p[2]!r})))"
+            ramp = 20 * h
+        else:
+            r = sel.get("within", size)
+            dist = f"Max(0, Sqrt((x-({c[0]!r}))^2+(y-({c[1]!r}))^2+(z-({c[2]!r}))^2)-{r!r})"
+            ramp = max(r, h)
+        f = mf.add("MathEval")
+        mf.setString(f, "F", f"Min({size!r}, {h!r} + ({size - h!r})*{dist}/{ramp!r})")
+        fields.append(f)
+    if fields:
+        fmin = mf.add("Min")
+        mf.setNumbers(fmin, "FieldsList", fields)
+        mf.setAsBackgroundMesh(fmin)
+
+
+def generate(size: float, order: int, algorithm: str, threads: int = 2):
+    """Mesh the current gmsh model's volumes with tetrahedra of the given order."""
+    opt = gmsh.option.setNumber
+    opt("Mesh.MeshSizeMax", size)
+    opt("Mesh.MeshSizeMin", 0.0)
+    opt("Mesh.Algorithm3D", ALGORITHMS_3D[algorithm])
+    opt("General.NumThreads", threads)
+    opt("Mesh.SecondOrderLinear", 0)          # P2 mid-edge nodes on the CAD surfaces
+    gmsh.model.mesh.generate(3)
+    set_order(order)
+
+
+def set_order(order: int):
+    opt = gmsh.option.setNumber
+    opt("Mesh.SecondOrderIncomplete", 0)
+    gmsh.model.mesh.setOrder(order)
+
+
+def tetra_vertices():
+    """Vertex coordinates (ntet, 4, 3) of all tetrahedra in the current gmsh model."""
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    lookup = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
+    lookup[node_tags.astype(np.int64)] = np.arange(len(node_tags))
+    x = coords.reshape(-1, 3)
+    verts = []
+    for etype, nodes in zip(*gmsh.model.mesh.getElements(3)[::2]):
+        name, _, _, nn, _, _ = gmsh.model.mesh.getElementProperties(etype)
+        if not name.lower().startswith("tetra"):
+            raise InputError("geometry.msh", name, "unsupported element; allowed: tetrahedra of order 1 or 2")
+        verts.append(x[lookup[nodes.astype(np.int64).reshape(-1, nn)[:, :4]]])
+    return np.concatenate(verts) if verts else np.zeros((0, 4, 3))
+
+
+def tet_quality(v: np.ndarray) -> np.ndarray:
+    """Radius ratio gamma = 3 r_in / R_circ of tetrahedra (1 regular, -> 0 degenerate).
+
+    r_in = 3V / (total face area); R_circ = |a^2 (b x c) + b^2 (c x a) + c^2 (a x b)| / (12 V)
+    with a, b, c the edges from vertex 0."""
+    a, b, c = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0], v[:, 3] - v[:, 0]
+    bxc, cxa, axb = np.cross(b, c), np.cross(c, a), np.cross(a, b)
+    vol6 = np.abs(np.einsum("ij,ij->i", a, bxc))
+    faces = [axb, bxc, cxa, np.cross(v[:, 2] - v[:, 1], v[:, 3] - v[:, 1])]
+    area = 0.5 * sum(np.linalg.norm(f, axis=1) for f in faces)
+    r_in = 0.5 * vol6 / area
+    num = (a * a).sum(1)[:, None] * bxc + (b * b).sum(1)[:, None] * cxa + (c * c).sum(1)[:, None] * axb
+    r_circ = np.linalg.norm(num, axis=1) / (2 * vol6)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(vol6 > 0, 3 * r_in / r_circ, 0.0)
+    return q

@@ -1,0 +1,35 @@
+"""The preprocess job: build one body's FE model and write its files (rank 0)."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from mpi4py import MPI
+
+from ffrf.progress import Progress
+from ffrf.scene import Scene
+
+from .body_model import build_body_model
+from .fe_file import write_fe_body, write_mesh_vtu
+from .parallel import bcast_json
+
+
+def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:
+    """Build body `name`, write `out` (default build/<name>.fe.h5) and its ParaView mesh
+    (<out stem>.mesh.vtu); return the summary of DESIGN.md section 3 on every rank."""
+    t0 = time.perf_counter()
+    if progress is None or comm.rank != 0:
+        progress = Progress(enabled=False)
+    out = Path(out) if out else Path("build") / f"{name}.fe.h5"
+    body = build_body_model(scene, name, comm, progress)
+    summary = None
+    if comm.rank == 0:
+        with progress.stage("output", f"writing {out}"):
+            write_fe_body(out, body)
+            vtu = write_mesh_vtu(out.with_name(out.name.removesuffix(".fe.h5") + ".mesh.vtu"), body)
+        summary = body.summary()
+        summary["stage_s"]["output"] = round(progress.times.get("output", 0.0), 3)
+        summary["outputs"] = {"fe_model": str(out), "mesh_vtu": str(vtu)}
+        summary["mpi_ranks"] = comm.size
+        summary["wall_s"] = time.perf_counter() - t0
+    return bcast_json(comm, summary) if comm.size > 1 else summary
