@@ -92,7 +92,9 @@ GEOMETRY = Table({
 MESH = Table({
     "size": Field("float", REQUIRED, positive),
     "order": Field("int", 2, choices=(1, 2)),
-    "algorithm": Field("str", "hxt", choices=("hxt", "delaunay", "frontal")),
+    # auto: Delaunay (reproducible) for small meshes, HXT (parallel, ~10x faster, not
+    # bit-reproducible run to run) from meshing.HXT_ABOVE_TETS estimated tetrahedra on
+    "algorithm": Field("str", "auto", choices=("auto", "hxt", "delaunay", "frontal")),
 })
 
 PLANE = Table({"point": Field("vec3", REQUIRED), "normal": Field("vec3", REQUIRED, nonzero_vector)})

@@ -116,7 +116,8 @@ def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
         else:
             meshing.check_memory(info_geo.cad_volume, mesh_opts["size"], mesh_opts["order"], where)
             meshing.add_refinement(body.get("interfaces", {}), mesh_opts["size"])
-            meshing.generate(mesh_opts["size"], mesh_opts["order"], mesh_opts["algorithm"])
+            algorithm = meshing.choose_algorithm(mesh_opts["algorithm"], info_geo.cad_volume, mesh_opts["size"])
+            meshing.generate(mesh_opts["size"], mesh_opts["order"], algorithm)
         q = meshing.tet_quality(meshing.tetra_vertices())
         if len(q) == 0:
             raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
@@ -130,9 +131,25 @@ def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
     return info_geo, quality, groups
 
 
-def build_body_model(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> FEBody | None:
-    """Mesh and discretise body `name` of `scene`. Collective over `comm`; returns the FEBody
-    on rank 0 and None on the other ranks."""
+@dataclass
+class Discretisation:
+    """The distributed dolfinx model of a body (every rank), before gathering."""
+    mesh: object
+    cell_tags: object
+    V_s: object                       # scalar Lagrange space
+    V: object                         # vector Lagrange space, same node numbering
+    rho: object                       # DG0 material fields
+    lam: object
+    mu: object
+    regions: dict                     # region name -> cell tag
+    materials: dict                   # region name -> {E, nu, rho}
+    geometry: geometry.GeometryInfo | None   # rank 0 only
+    quality: dict | None                     # rank 0 only
+    surface_groups: dict | None              # rank 0 only: name -> node coordinates
+
+
+def discretise(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> Discretisation:
+    """Geometry -> gmsh mesh (rank 0) -> distributed dolfinx mesh, spaces and material fields."""
     import gmsh
     from dolfinx.io import gmshio
 
@@ -140,8 +157,7 @@ def build_body_model(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Pro
     where = f"bodies.{name}"
     if "geometry" not in body:
         raise InputError(f"{where}.geometry", None, "is required to preprocess a body")
-    if progress is None or comm.rank != 0:
-        progress = Progress(enabled=False)
+    progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
     root = comm.rank == 0
     if root:
         gmsh.initialize(readConfigFiles=False)
@@ -156,42 +172,46 @@ def build_body_model(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Pro
     finally:
         if root:
             gmsh.finalize()
-    materials, regions, scale = _bcast_from_root(comm, materials, info_geo)
+    data = [materials, info_geo.regions, info_geo.scale] if root else None
+    materials, regions, scale = bcast_json(comm, data) if comm.size > 1 else data
     if scale != 1.0:
         mesh.geometry.x[:] *= scale
+    with progress.stage("spaces", "function spaces and material fields"):
+        V_s, V = fe_assembly.function_spaces(mesh, body["mesh"]["order"])
+        rho, lam, mu = fe_assembly.material_fields(mesh, cell_tags, {regions[r]: m for r, m in materials.items()})
+    return Discretisation(mesh, cell_tags, V_s, V, rho, lam, mu, regions, materials, info_geo, quality, groups)
 
-    order = body["mesh"]["order"]
+
+def build_body_model(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> FEBody | None:
+    """Mesh and discretise body `name` of `scene`. Collective over `comm`; returns the FEBody
+    on rank 0 and None on the other ranks."""
+    progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
+    body = scene.body(name)
+    d = discretise(scene, name, comm, progress)
+    mesh, V_s = d.mesh, d.V_s
     with progress.stage("assembly", "assembly of M_s and K") as info:
-        V_s, V = fe_assembly.function_spaces(mesh, order)
-        rho, lam, mu = fe_assembly.material_fields(
-            mesh, cell_tags, {regions[r]: m for r, m in materials.items()})
-        A_ms = fe_assembly.scalar_mass(V_s, rho)
-        A_k = fe_assembly.stiffness(V, lam, mu)
+        A_ms = fe_assembly.scalar_mass(V_s, d.rho)
+        A_k = fe_assembly.stiffness(d.V, d.lam, d.mu)
         vol = fe_assembly.volume(mesh)
         info["done"] = f"{3 * V_s.dofmap.index_map.size_global} dofs"
     with progress.stage("gather", "gathering the model on rank 0"):
         M_s, K = gather_csr(comm, A_ms), gather_csr(comm, A_k)
         im = V_s.dofmap.index_map
         nodes = gather_rows(comm, V_s.tabulate_dof_coordinates()[: im.size_local])
-        ncells = mesh.topology.index_map(3).size_local
+        cmap = mesh.topology.index_map(3)
         ndpc = V_s.dofmap.dof_layout.num_dofs
-        local_cells = V_s.dofmap.list.array.reshape(-1, ndpc)[:ncells]
+        local_cells = V_s.dofmap.list.array.reshape(-1, ndpc)[: cmap.size_local]
         cells = gather_rows(comm, im.local_to_global(local_cells.ravel()).reshape(-1, ndpc).astype(np.int64))
-        tag_of_cell = np.zeros(mesh.topology.index_map(3).size_local + mesh.topology.index_map(3).num_ghosts,
-                               dtype=np.int32)
-        tag_of_cell[cell_tags.indices] = cell_tags.values
-        cell_regions = gather_rows(comm, tag_of_cell[:ncells])
+        tag_of_cell = np.zeros(cmap.size_local + cmap.num_ghosts, dtype=np.int32)
+        tag_of_cell[d.cell_tags.indices] = d.cell_tags.values
+        cell_regions = gather_rows(comm, tag_of_cell[: cmap.size_local])
     for A in (A_ms, A_k):
         A.destroy()
-    interfaces = on_root(comm, lambda: select_interfaces(nodes, body.get("interfaces", {}), groups, where))
-    if not root:
+    interfaces = on_root(comm, lambda: select_interfaces(nodes, body.get("interfaces", {}), d.surface_groups,
+                                                         f"bodies.{name}"))
+    if comm.rank != 0:
         return None
-    return FEBody(name=name, order=order, nodes=nodes, cells=cells, cell_regions=cell_regions,
-                  regions=regions, materials=materials, M_s=M_s, K=K, interfaces=interfaces,
-                  volume=vol, cad_volume=info_geo.cad_volume, quality=quality,
+    return FEBody(name=name, order=body["mesh"]["order"], nodes=nodes, cells=cells, cell_regions=cell_regions,
+                  regions=d.regions, materials=d.materials, M_s=M_s, K=K, interfaces=interfaces,
+                  volume=vol, cad_volume=d.geometry.cad_volume, quality=d.quality,
                   input_hash=body_input_hash(scene, body), timings=dict(progress.times))
-
-
-def _bcast_from_root(comm, materials, info_geo):
-    data = [materials, info_geo.regions, info_geo.scale] if comm.rank == 0 else None
-    return bcast_json(comm, data) if comm.size > 1 else data

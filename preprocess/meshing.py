@@ -10,6 +10,7 @@ import numpy as np
 from ffrf.errors import InputError
 
 ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
+HXT_ABOVE_TETS = 2e5
 
 # Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
 # P2 nodes per tetrahedron, and peak preprocess memory per P2 degree of freedom.
@@ -20,8 +21,7 @@ BYTES_PER_DOF = 3500.0
 
 
 def estimate_dofs(volume: float, size: float, order: int) -> float:
-    tets = TETS_PER_H3 * volume / size**3
-    return 3 * tets * (P2_NODES_PER_TET if order == 2 else P1_NODES_PER_TET)
+    return 3 * estimate_tets(volume, size) * (P2_NODES_PER_TET if order == 2 else P1_NODES_PER_TET)
 
 
 def available_memory() -> float:
@@ -76,6 +76,16 @@ def add_refinement(interfaces: dict, size: float):
         fmin = mf.add("Min")
         mf.setNumbers(fmin, "FieldsList", fields)
         mf.setAsBackgroundMesh(fmin)
+
+
+def estimate_tets(volume: float, size: float) -> float:
+    return TETS_PER_H3 * volume / size**3
+
+
+def choose_algorithm(algorithm: str, volume: float, size: float) -> str:
+    if algorithm != "auto":
+        return algorithm
+    return "hxt" if estimate_tets(volume, size) >= HXT_ABOVE_TETS else "delaunay"
 
 
 def generate(size: float, order: int, algorithm: str, threads: int = 2):
