@@ -94,7 +94,7 @@ def generate(size: float, order: int, algorithm: str, threads: int = 2):
     opt("Mesh.MeshSizeMax", size)
     opt("Mesh.MeshSizeMin", 0.0)
     opt("Mesh.Algorithm3D", ALGORITHMS_3D[algorithm])
-    opt("General.NumThreads", threads)
+    opt("General.NumThreads", threads if algorithm == "hxt" else 1)   # threads reorder nodes run to run
     opt("Mesh.SecondOrderLinear", 0)          # P2 mid-edge nodes on the CAD surfaces
     gmsh.model.mesh.generate(3)
     set_order(order)
