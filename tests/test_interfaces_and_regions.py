@@ -1,0 +1,80 @@
+"""Interface node selection (within, plane, gmsh group), local refinement, .msh input with
+units, and per-region materials."""
+import gmsh
+import numpy as np
+import pytest
+
+from conftest import STEEL, scene_dict, solid_body
+from ffrf.scene import scene_from_dict
+from preprocess import build_body_model
+
+ALU = {"E": 7.0e10, "nu": 0.33, "rho": 2700.0}
+
+
+def build(**kw):
+    return build_body_model(scene_from_dict(scene_dict(solid_body(**kw))), "bar")
+
+
+def test_plane_and_within_select_exactly_the_geometric_sets():
+    itfs = {"left": {"center": [-0.5, 0, 0], "select": {"plane": {"point": [-0.5, 0, 0], "normal": [-2, 0, 0]}}},
+            "ball": {"center": [0.5, 0.05, 0.0], "select": {"within": 0.04}}}
+    body = build(size=0.03, interfaces=itfs)
+    X = body.nodes
+    assert set(body.interfaces["left"].nodes) == set(np.flatnonzero(np.abs(X[:, 0] + 0.5) < 1e-12))
+    inside = np.linalg.norm(X - [0.5, 0.05, 0.0], axis=1) <= 0.04
+    assert set(body.interfaces["ball"].nodes) == set(np.flatnonzero(inside))
+    assert body.interfaces["ball"].coupling == "rigid"
+
+
+def test_local_refinement_near_interface():
+    # mesh_size = size / 4 near the pin: about (4)^3 = 64x the node density there.
+    pin = {"center": [-0.5, 0, 0], "select": {"within": 0.02}}
+    coarse = build(size=0.04, interfaces={"pin": pin})
+    fine = build(size=0.04, interfaces={"pin": {**pin, "mesh_size": 0.01}})
+    near = lambda b: np.sum(np.linalg.norm(b.nodes - [-0.5, 0, 0], axis=1) < 0.025)  # noqa: E731
+    far = lambda b: np.sum(np.abs(b.nodes[:, 0]) < 0.1)  # noqa: E731
+    assert near(fine) > 8 * near(coarse)
+    assert far(fine) < 1.5 * far(coarse)                     # the rest of the bar is untouched
+
+
+def write_two_region_msh(path, scale=1.0):
+    """Two touching boxes (x in [0, 1] steel, [1, 2] alu, 0.1 x 0.1 section) as one conformal
+    mesh with volume groups "steel" and "alu" and a surface group "end" at x = 0."""
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        occ = gmsh.model.occ
+        a = occ.addBox(0, 0, 0, 1 * scale, 0.1 * scale, 0.1 * scale)
+        b = occ.addBox(1 * scale, 0, 0, 1 * scale, 0.1 * scale, 0.1 * scale)
+        occ.fragment([(3, a)], [(3, b)])
+        occ.synchronize()
+        gmsh.model.setPhysicalName(3, gmsh.model.addPhysicalGroup(3, [a]), "steel")
+        gmsh.model.setPhysicalName(3, gmsh.model.addPhysicalGroup(3, [b]), "alu")
+        end = [t for _, t in gmsh.model.getEntitiesInBoundingBox(-1e-6 * scale, -scale, -scale, 1e-6 * scale,
+                                                                  scale, scale, 2)]
+        gmsh.model.setPhysicalName(2, gmsh.model.addPhysicalGroup(2, end), "end")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.05 * scale)
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path
+
+
+def test_msh_regions_units_and_group_selection(tmp_path):
+    msh = write_two_region_msh(tmp_path / "two.msh", scale=1000.0)      # written in millimetres
+    body = build(geometry={"msh": str(msh), "unit": "mm"}, order=2, regions={"alu": {"material": ALU}},
+                 interfaces={"end": {"center": [0, 0.05, 0.05], "select": {"group": "end"}}})
+    mp = body.mass_properties()
+    v = 1.0 * 0.1 * 0.1
+    # Per-region densities, exact on boxes: m = (rho_steel + rho_alu) V, center of mass shifted
+    # towards the steel half: x_c = (rho_s 0.5 + rho_a 1.5) / (rho_s + rho_a).
+    assert body.volume == pytest.approx(2 * v, rel=1e-12)
+    assert mp["mass"] == pytest.approx((STEEL["rho"] + ALU["rho"]) * v, rel=1e-12)
+    xc = (STEEL["rho"] * 0.5 + ALU["rho"] * 1.5) / (STEEL["rho"] + ALU["rho"])
+    assert mp["center_of_mass"][0] == pytest.approx(xc, rel=1e-12)
+    assert set(body.regions) == {"steel", "alu"}
+    assert body.materials["alu"] == ALU and body.materials["steel"] == STEEL
+    # The surface group selects exactly the nodes on the x = 0 face (P2: mid-edge nodes too).
+    on_face = set(np.flatnonzero(np.abs(body.nodes[:, 0]) < 1e-12))
+    assert set(body.interfaces["end"].nodes) == on_face and len(on_face) > 0

@@ -1,0 +1,33 @@
+"""preprocess under mpirun -n 2 gives the serial mass properties and one set of outputs."""
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_json
+from preprocess import read_fe_body
+from preprocess.mass_properties import mass_properties
+
+pytestmark = pytest.mark.mpi
+SCENE = ROOT / "scenes" / "flexible_pendulum.toml"
+
+
+def test_mpirun_2_matches_serial(tmp_path):
+    serial = run_json("preprocess", SCENE, "--body", "rod", "-o", tmp_path / "serial" / "rod.fe.h5")
+    par = run_json("preprocess", SCENE, "--body", "rod", "-o", tmp_path / "mpi" / "rod.fe.h5", mpi=2)
+    assert par["mpi_ranks"] == 2
+    # The same gmsh mesh, assembled in two pieces: sums in another order, so round-off only.
+    assert par["mass"] == pytest.approx(serial["mass"], rel=1e-12)
+    J_s, J_p = np.array(serial["inertia"]), np.array(par["inertia"])
+    assert np.abs(J_p - J_s).max() < 1e-12 * np.abs(J_s).max()
+    assert np.abs(np.subtract(par["center_of_mass"], serial["center_of_mass"])).max() < 1e-12
+    for key in ("nodes", "dofs", "cells", "interfaces"):
+        assert par[key] == serial[key]
+    # One set of outputs (rank 0 writes), no stray temporary files.
+    assert sorted(p.name for p in (tmp_path / "mpi").iterdir()) == ["rod.fe.h5", "rod.mesh.vtu"]
+    # The gathered file is a whole model: its own mass properties are the serial ones.
+    body = read_fe_body(tmp_path / "mpi" / "rod.fe.h5")
+    mp = mass_properties(body.M_s, body.nodes)
+    assert mp["mass"] == pytest.approx(serial["mass"], rel=1e-12)
+    assert np.abs(mp["inertia"] - J_s).max() < 1e-12 * np.abs(J_s).max()
+    # Node numbering differs between partitions, the spectrum of K does not: compare traces.
+    serial_body = read_fe_body(tmp_path / "serial" / "rod.fe.h5")
+    assert body.K.diagonal().sum() == pytest.approx(serial_body.K.diagonal().sum(), rel=1e-12)
