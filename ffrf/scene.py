@@ -123,7 +123,7 @@ REDUCTION = Table({
     "geometric_stiffening": Field("bool", False),
     "rayleigh": Field("vec2", None, lambda v: None if min(v) >= 0 else "alpha and beta must be >= 0"),
     "damping_ratio": Field("float", None, non_negative),
-    "fix": Field(MapOf("str")),                    # interface -> components fixed, e.g. "xyz"
+    "fix": Field(MapOf("strlist")),                # interface -> fixed components, e.g. ["x", "y", "z", "rx"]
 })
 
 SECTION = Table({
@@ -223,6 +223,7 @@ _SIMPLE = {
              and all(_numbers(r, 3) for r in v), lambda v: [[float(c) for c in r] for r in v]),
     "points": ("a list of at least 2 points [x, y, z]", lambda v: isinstance(v, list) and len(v) >= 2
                and all(_numbers(p, 3) for p in v), lambda v: [[float(c) for c in p] for p in v]),
+    "strlist": ("a list of strings", lambda v: isinstance(v, list) and all(isinstance(s, str) for s in v), list),
     "names2": ("a list of 2 strings", lambda v: isinstance(v, list) and len(v) == 2
                and all(isinstance(s, str) for s in v), list),
     "point": ("a point [x, y, z] or a point name", lambda v: isinstance(v, str) or _numbers(v, 3),

@@ -22,7 +22,7 @@ from ffrf.scene import Scene
 from . import fe_assembly, geometry, meshing
 from .interfaces import Interface, select_interfaces
 from .mass_properties import mass_properties
-from .parallel import bcast_json, gather_csr, gather_rows, on_root
+from ffrf.parallel import bcast_json, gather_csr, gather_rows, on_root
 from .shape_integrals import nodal_masses, vector_mass
 
 FE_FORMAT_VERSION = 1

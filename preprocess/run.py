@@ -11,7 +11,7 @@ from ffrf.scene import Scene
 
 from .body_model import build_body_model
 from .fe_file import write_fe_body, write_mesh_vtu
-from .parallel import bcast_json
+from ffrf.parallel import bcast_json
 
 
 def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:

@@ -35,6 +35,41 @@ def gather_csr(comm, A, root: int = 0) -> sp.csr_matrix | None:
     return sp.csr_matrix((vals, cols, np.concatenate([[0], np.cumsum(rows_all)])), shape=(n, m))
 
 
+def row_range(n: int, size: int, rank: int) -> tuple[int, int]:
+    """PETSc's default split of n rows over `size` ranks."""
+    base, extra = divmod(n, size)
+    start = rank * base + min(rank, extra)
+    return start, start + base + (1 if rank < extra else 0)
+
+
+def scatter_rows_csr(comm, A: sp.csr_matrix | None, n_rows: int, root: int = 0):
+    """Send each rank its block of rows (PETSc's default split) of root's CSR matrix.
+    Returns the local (indptr, indices, data) with global column indices."""
+    ranges = [row_range(n_rows, comm.size, r) for r in range(comm.size)]
+    r0, r1 = ranges[comm.rank]
+    if comm.size == 1:
+        return A.indptr.astype(np.int32), A.indices.astype(np.int32), A.data
+    if comm.rank == root:
+        nnz = [int(A.indptr[b] - A.indptr[a]) for a, b in ranges]
+        offs = [int(A.indptr[a]) for a, _ in ranges]
+        lens = np.diff(A.indptr).astype(np.int32)
+    else:
+        nnz = offs = lens = None
+    counts = np.zeros(comm.size, dtype=np.int64)
+    comm.Scatter(np.array(nnz, dtype=np.int64) if comm.rank == root else None, counts[:1], root=root)
+    my_nnz = int(counts[0])
+    row_counts = [b - a for a, b in ranges]
+    row_displs = [a for a, _ in ranges]
+    my_lens = np.empty(r1 - r0, dtype=np.int32)
+    comm.Scatterv([lens, row_counts, row_displs] if comm.rank == root else None, my_lens, root=root)
+    indices = np.empty(my_nnz, dtype=np.int32)
+    data = np.empty(my_nnz, dtype=np.float64)
+    comm.Scatterv([A.indices.astype(np.int32), nnz, offs] if comm.rank == root else None, indices, root=root)
+    comm.Scatterv([A.data, nnz, offs] if comm.rank == root else None, data, root=root)
+    indptr = np.concatenate([[0], np.cumsum(my_lens)]).astype(np.int32)
+    return indptr, indices, data
+
+
 def bcast_json(comm, obj, root: int = 0):
     """Broadcast a JSON-serialisable object as bytes."""
     raw = np.frombuffer(json.dumps(obj).encode(), dtype=np.uint8) if comm.rank == root else None
@@ -43,6 +78,11 @@ def bcast_json(comm, obj, root: int = 0):
     buf = raw.copy() if comm.rank == root else np.empty(int(n[0]), dtype=np.uint8)
     comm.Bcast(buf, root=root)
     return json.loads(buf.tobytes().decode())
+
+
+def share(comm, value, root: int = 0):
+    """Root's JSON-serialisable value on every rank."""
+    return bcast_json(comm, value, root) if comm.size > 1 else value
 
 
 def on_root(comm, fn, root: int = 0):

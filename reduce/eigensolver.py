@@ -1,0 +1,120 @@
+"""Generalised symmetric eigenproblem K φ = λ M φ with SLEPc: Krylov–Schur, shift-and-invert
+with a MUMPS Cholesky factorisation of K − σM (distributed under mpirun).
+
+Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
+factorisation is kept so that static solves with K − σM (Craig–Bampton constraint modes, σ = 0)
+reuse it.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from petsc4py import PETSc
+from slepc4py import SLEPc
+
+from ffrf.errors import InputError
+from ffrf.parallel import gather_rows, row_range, scatter_rows_csr
+
+
+def petsc_matrix(comm, A: sp.csr_matrix | None, n: int) -> PETSc.Mat:
+    """Root's CSR matrix (n x n, symmetric) as a row-distributed PETSc AIJ matrix."""
+    indptr, indices, data = scatter_rows_csr(comm, A, n)
+    r0, r1 = row_range(n, comm.size, comm.rank)
+    P = PETSc.Mat().createAIJ(size=((r1 - r0, n), (r1 - r0, n)), csr=(indptr, indices, data), comm=comm)
+    P.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    P.assemble()
+    return P
+
+
+def petsc_vectors(comm, cols: np.ndarray | None, n: int, k: int) -> list:
+    """Root's dense columns (n x k) as distributed PETSc vectors."""
+    r0, r1 = row_range(n, comm.size, comm.rank)
+    vecs = []
+    for j in range(k):
+        v = PETSc.Vec().createMPI((r1 - r0, n), comm=comm)
+        col = np.ascontiguousarray(cols[:, j]) if comm.rank == 0 else None
+        local = np.empty(r1 - r0)
+        counts = [b - a for a, b in (row_range(n, comm.size, r) for r in range(comm.size))]
+        displs = [row_range(n, comm.size, r)[0] for r in range(comm.size)]
+        comm.Scatterv([col, counts, displs] if comm.rank == 0 else None, local, root=0)
+        v.setArray(local)
+        vecs.append(v)
+    return vecs
+
+
+def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
+    return gather_rows(comm, v.getArray().copy())
+
+
+class ShiftInvertEigensolver:
+    """Lowest `nev` eigenpairs of (K, M) nearest σ; M-normalised eigenvectors gathered on root."""
+
+    def __init__(self, K: PETSc.Mat, M: PETSc.Mat, sigma: float, progress=None, tol: float = 1e-10):
+        self.comm = K.getComm().tompi4py()
+        self.K, self.M, self.sigma, self.progress, self.tol = K, M, sigma, progress, tol
+        eps = SLEPc.EPS().create(comm=K.getComm())
+        eps.setOperators(K, M)
+        eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
+        eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
+        eps.setTarget(sigma)
+        st = eps.getST()
+        st.setType(SLEPc.ST.Type.SINVERT)
+        st.setShift(sigma)
+        ksp = st.getKSP()
+        ksp.setType(PETSc.KSP.Type.PREONLY)
+        pc = ksp.getPC()
+        pc.setType(PETSc.PC.Type.CHOLESKY)
+        pc.setFactorSolverType("mumps")
+        self.eps, self.ksp = eps, ksp
+        self._ready = False
+
+    def solve(self, nev: int, deflation: list | None = None):
+        eps = self.eps
+        n = self.K.getSize()[0]
+        ncv = min(n, max(2 * nev + 10, 30))
+        eps.setDimensions(nev=nev, ncv=ncv)
+        eps.setTolerances(self.tol, 500)
+        if deflation:
+            eps.setDeflationSpace(deflation)
+        if self.progress is not None:
+            last = [-1]
+
+            def monitor(eps_, it, nconv, eig, err, nest):
+                if nconv != last[0]:
+                    last[0] = nconv
+                    self.progress.say(f"  eigensolve: iteration {it}, {min(nconv, nev)}/{nev} converged")
+            eps.setMonitor(monitor)
+        eps.solve()
+        self._ready = True
+        nconv = eps.getConverged()
+        if nconv < nev:
+            raise InputError("reduction.modes", nev, f"SLEPc converged only {nconv} eigenpairs; "
+                             "ask for fewer modes or refine the mesh")
+        vr = self.K.createVecRight()
+        values, vectors, errors = [], [], []
+        for i in range(nev):
+            lam = eps.getEigenpair(i, vr).real
+            errors.append(eps.computeError(i, SLEPc.EPS.ErrorType.RELATIVE))
+            values.append(lam)
+            vectors.append(gather_vector(self.comm, vr))
+        order = np.argsort(values)
+        values = np.array(values)[order]
+        X = np.column_stack([vectors[i] for i in order]) if self.comm.rank == 0 else None
+        return values, X, float(max(errors))
+
+    def solve_shifted(self, rhs: list) -> np.ndarray | None:
+        """x_j = (K − σM)⁻¹ b_j with the eigensolver's factorisation; columns gathered on root."""
+        if not self._ready:          # factorise K − σM without an eigensolve (no normal modes asked)
+            self.eps.setDimensions(nev=1)
+            self.eps.setUp()
+            self._ready = True
+        x = self.K.createVecRight()
+        out = []
+        for b in rhs:
+            self.ksp.solve(b, x)
+            out.append(gather_vector(self.comm, x))
+        return np.column_stack(out) if self.comm.rank == 0 and out else None
+
+    def destroy(self):
+        self.eps.destroy()

@@ -1,0 +1,158 @@
+"""The reduce job: FE body model -> modal basis -> invariants -> ROM file (rank 0 writes).
+
+Builds the FE model first when its file is missing or stale (input hash), so that
+`ffrf reduce` alone takes a scene all the way to a ROM.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from ffrf.errors import InputError
+from ffrf.parallel import on_root, share
+from ffrf.progress import Progress
+from ffrf.rom import ROM, ROM_VERSION, write_rom
+from ffrf.scene import Scene
+from preprocess import body_input_hash, preprocess_body, read_fe_body
+from preprocess.fe_assembly import lame
+from preprocess.mass_properties import mass_properties
+
+from .coupling import COMPONENTS, build_transform, interface_dofs, rigid_fit
+from .craig_bampton import craig_bampton
+from .free_free import free_free_modes
+from .invariants import invariants
+from .modal_basis import damping_matrix
+from .reference_conditions import check_reference_conditions
+from .stress_modes import nodal_stress_modes
+
+
+def rom_input_hash(fe_hash: str, reduction: dict) -> str:
+    return hashlib.sha256(json.dumps([ROM_VERSION, fe_hash, reduction], sort_keys=True).encode()).hexdigest()
+
+
+def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress):
+    """The body's FE model on root (None elsewhere), rebuilt when missing or stale."""
+    path = build_dir / f"{name}.fe.h5"
+    want = body_input_hash(scene, scene.body(name))
+
+    def current():
+        if not path.is_file():
+            return False
+        try:
+            return read_fe_body(path).input_hash == want
+        except InputError:
+            return False
+    if not share(comm, current() if comm.rank == 0 else None):
+        preprocess_body(scene, name, path, comm, progress)
+    elif progress is not None:
+        progress.say(f"FE model {path} is up to date")
+    return read_fe_body(path) if comm.rank == 0 else None
+
+
+@dataclass
+class Plan:
+    """What a reduction method condenses and fixes, and where its body frame is."""
+    condensed: dict                   # interface name -> Interface, condensed to a 6-dof master
+    fixed: dict                       # interface name -> components held at zero
+    boundary: list                    # interfaces whose masters are Craig–Bampton boundary dofs
+    origin: np.ndarray                # body frame origin in the geometry frame (axes: geometry)
+    description: str
+
+
+def _plan(body: dict, fe, where: str) -> Plan:
+    red = body["reduction"]
+    method = red["method"]
+    centers = {k: v.center for k, v in fe.interfaces.items()}
+    if method == "craig-bampton":
+        frame = red.get("frame")
+        if frame not in fe.interfaces:
+            raise InputError(f"{where}.reduction.frame", frame,
+                             f"unknown frame interface; allowed: {', '.join(fe.interfaces) or 'none defined'}")
+        fixed = {frame: list(COMPONENTS)}
+        return Plan(fe.interfaces, fixed, [k for k in fe.interfaces if k != frame], centers[frame],
+                    f"attached to interface '{frame}' (its 6-dof master held at zero), geometry axes")
+    if method == "modes":
+        fixed = red.get("fix")
+        if not fixed:
+            raise InputError(f"{where}.reduction.fix", None, "method 'modes' needs reference conditions, "
+                             "e.g. fix = { A = ['x', 'y', 'z', 'rx'], B = ['y', 'z'] }")
+        check_reference_conditions(fixed, centers, where)
+        return Plan({k: fe.interfaces[k] for k in fixed}, fixed, [], np.zeros(3),
+                    "reference conditions " + json.dumps(fixed) + " (seed eq. 18), geometry origin and axes")
+    com = mass_properties(fe.M_s, fe.nodes)["center_of_mass"]
+    return Plan({}, {}, [], com, "mean axes: center of mass, geometry axes (modes M-orthogonal to rigid motions)")
+
+
+def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.COMM_WORLD,
+                progress: Progress | None = None) -> dict:
+    """Reduce body `name` to a ROM file (default <build_dir>/<name>.rom.h5); the summary of
+    DESIGN.md section 3 on every rank."""
+    t0 = time.perf_counter()
+    progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
+    body = scene.body(name)
+    where = f"bodies.{name}"
+    if body["type"] != "flexible" or "reduction" not in body:
+        raise InputError(f"{where}.reduction", body.get("reduction"), "a flexible body with a reduction table is needed")
+    build_dir = Path(build_dir)
+    out = Path(out) if out else build_dir / f"{name}.rom.h5"
+    red = body["reduction"]
+    fe = fe_model(scene, name, build_dir, comm, progress)
+    root = comm.rank == 0
+    plan = on_root(comm, lambda: _plan(body, fe, where))
+    K, M = (fe.K, fe.M) if root else (None, None)
+    with progress.stage("modes", f"{red['method']} modes of {name}"):
+        if red["method"] == "free-free":
+            lam, Phi = free_free_modes(K, M, fe.nodes if root else None, plan.origin if root else None,
+                                       red["modes"], comm, progress, where + ".reduction")
+        else:
+            tr = on_root(comm, lambda: build_transform(fe.nodes, plan.condensed, fe.nodal_masses, plan.fixed))
+            boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
+                if root else None
+            lam, Phi = craig_bampton(K, M, tr.T if root else None, boundary, red["modes"], comm, progress,
+                                     where + ".reduction")
+    summary = None
+    if root:
+        with progress.stage("invariants", "invariants, interface rows, stress modes"):
+            rom = _assemble_rom(fe, body, plan, lam, Phi)
+        with progress.stage("output", f"writing {out}"):
+            write_rom(out, rom)
+        summary = {"body": name, "rom": str(out), "method": red["method"], "modes": rom.n_modes,
+                   "normal_modes": red["modes"], "constraint_modes": rom.n_modes - red["modes"],
+                   "frequencies_hz": rom.frequencies_hz.tolist(), "dofs": int(3 * len(fe.nodes)),
+                   "stage_s": {k: round(v, 3) for k, v in progress.times.items()},
+                   "mpi_ranks": comm.size, "wall_s": time.perf_counter() - t0}
+    return share(comm, summary)
+
+
+def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) -> ROM:
+    red = body["reduction"]
+    origin = np.asarray(plan.origin, float)
+    X = fe.nodes - origin
+    omega = np.sqrt(np.clip(lam, 0.0, None))
+    w = fe.nodal_masses
+    interfaces = {}
+    for k, itf in fe.interfaces.items():
+        rows = rigid_fit(X[itf.nodes], itf.center - origin, w[itf.nodes]) @ Phi[interface_dofs(itf.nodes)]
+        interfaces[k] = {"center": itf.center - origin, "coupling": itf.coupling,
+                         "Phi_t": rows[:3], "Phi_r": rows[3:]}
+    tag_to_region = {tag: r for r, tag in fe.regions.items()}
+    lm = np.array([lame(fe.materials[tag_to_region[t]]["E"], fe.materials[tag_to_region[t]]["nu"])
+                   for t in fe.cell_regions])
+    mp = mass_properties(fe.M_s, X)
+    fixed = plan.fixed
+    return ROM(
+        name=fe.name, input_hash=rom_input_hash(fe.input_hash, red), method=red["method"],
+        frame={"origin_in_geometry": origin, "axes": "geometry", "description": plan.description,
+               "reference_conditions": {k: list(v) for k, v in fixed.items()}},
+        order=fe.order, nodes=X, cells=fe.cells, modes=Phi, frequencies_hz=omega / (2 * np.pi),
+        K=np.diag(lam), M=np.eye(len(lam)), D=damping_matrix(omega, red.get("rayleigh"), red.get("damping_ratio")),
+        invariants=invariants(fe.M_s, X, Phi), interfaces=interfaces,
+        stress_modes=nodal_stress_modes(X, fe.cells, lm[:, 0], lm[:, 1], Phi),
+        mass_properties={"mass": mp["mass"], "center_of_mass": mp["center_of_mass"], "inertia": mp["inertia"]},
+        geometric_stiffness={}, units="SI")
