@@ -5,7 +5,10 @@ Runs on one rank (gmsh is serial). Every volume ends up in exactly one volume ph
 """
 from __future__ import annotations
 
+import contextlib
+import os
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,6 +62,8 @@ def build_geometry(geom: dict, resolve, where: str) -> GeometryInfo:
 
 def _existing_file(path: str, resolve, fieldname: str) -> Path:
     p = resolve(path)
+    if p.is_dir():
+        raise InputError(fieldname, path, f"is a directory ({p}); allowed: a file")
     if not p.is_file():
         raise InputError(fieldname, path, f"no such file ({p})")
     try:
@@ -74,11 +79,6 @@ def _existing_file(path: str, resolve, fieldname: str) -> Path:
 def _import_cad(path: str, kind: str, unit: str | None, where: str):
     # OpenCASCADE converts STEP/IGES coordinates from the file's declared unit to metres;
     # BREP carries no unit (OpenCASCADE's own unit, millimetres, unless `unit` says otherwise).
-    gmsh.option.setString("Geometry.OCCTargetUnit", "M" if kind != "brep" else "")
-    try:
-        gmsh.model.occ.importShapes(path)
-    except Exception as e:  # gmsh raises a bare Exception with its last error
-        raise InputError(f"{where}.{kind}", path, f"OpenCASCADE cannot read it as {kind.upper()} ({e})") from None
     if kind == "brep":
         scale = LENGTH_UNITS[unit or "mm"]
     elif unit is None:
@@ -91,9 +91,31 @@ def _import_cad(path: str, kind: str, unit: str | None, where: str):
     else:
         raise InputError(f"{where}.unit", unit, "an override is supported for STEP, BREP and msh files; "
                          "IGES files are converted from their declared unit")
-    entities = gmsh.model.occ.getEntities()
-    if scale != 1.0 and entities:
-        gmsh.model.occ.dilate(entities, 0, 0, 0, scale, scale, scale)
+    gmsh.option.setString("Geometry.OCCTargetUnit", "M" if kind != "brep" else "")
+    # Scale on import (gp_Trsf, exact): occ.dilate is a general affine map (BRepBuilderAPI_GTransform)
+    # that re-approximates the faces as B-splines and changes the part.
+    gmsh.option.setNumber("Geometry.OCCScaling", scale)
+    try:
+        with _stdout_to_devnull():          # OpenCASCADE prints its parse errors on fd 1
+            gmsh.model.occ.importShapes(path)
+    except Exception as e:  # gmsh raises a bare Exception with its last error
+        raise InputError(f"{where}.{kind}", path, f"OpenCASCADE cannot read it as {kind.upper()} ({e})") from None
+    finally:
+        gmsh.option.setNumber("Geometry.OCCScaling", 1.0)
+
+
+@contextlib.contextmanager
+def _stdout_to_devnull():
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 _SI_PREFIX = {"$": 1.0, ".MILLI.": 1e-3, ".CENTI.": 1e-2, ".DECI.": 1e-1, ".KILO.": 1e3, ".MICRO.": 1e-6}
