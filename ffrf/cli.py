@@ -41,6 +41,13 @@ def _parser() -> argparse.ArgumentParser:
     pp.add_argument("--body", required=True, help="name of the body in the scene")
     pp.add_argument("-o", "--out", help="FE body file to write (default build/<body>.fe.h5)")
     common(pp)
+
+    rd = sub.add_parser("reduce", help="modal reduction of one body into a ROM file (SLEPc; runs under mpirun)")
+    rd.add_argument("scene", help="scene file (TOML)")
+    rd.add_argument("--body", required=True, help="name of the body in the scene")
+    rd.add_argument("-o", "--out", help="ROM file to write (default build/<body>.rom.h5)")
+    rd.add_argument("--build-dir", default="build", help="where FE models are cached (default build)")
+    common(rd)
     return p
 
 
@@ -52,6 +59,25 @@ def _preprocess(scene_path, body, out, progress):
     from .scene import load_scene
     scene = load_scene(scene_path)
     return preprocess_body(scene, body, out, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+
+
+def _reduce(scene_path, body, out, build_dir, progress):
+    from mpi4py import MPI
+
+    from reduce import reduce_body
+
+    from .scene import load_scene
+    scene = load_scene(scene_path)
+    return reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+
+
+def _human_reduce(s: dict) -> str:
+    lines = [f"body {s['body']}: {s['method']}, {s['modes']} modes ({s['normal_modes']} normal, "
+             f"{s['constraint_modes']} constraint) from {s['dofs']} dofs"]
+    lines.append("  frequencies (Hz): " + ", ".join(f"{f:.6g}" for f in s["frequencies_hz"]))
+    lines.append(f"  wrote {s['rom']}")
+    lines.append(f"  wall time {s['wall_s']:.2f} s")
+    return "\n".join(lines)
 
 
 def _human(summary: dict) -> str:
@@ -81,16 +107,21 @@ def main(argv=None) -> int:
     try:
         if args.command == "preprocess":
             summary, rank = _preprocess(args.scene, args.body, args.out, progress)
+            text = _human
+        elif args.command == "reduce":
+            summary, rank = _reduce(args.scene, args.body, args.out, args.build_dir, progress)
+            text = _human_reduce
         else:  # demo: the stages that exist today, on the bundled default scene
             out = Path(args.out) / f"{DEFAULT_BODY}.fe.h5"
             summary, rank = _preprocess(DEFAULT_SCENE, DEFAULT_BODY, out, progress)
             summary["scene"] = str(DEFAULT_SCENE)
+            text = _human
     except InputError as e:
         if _rank() == 0:
             print(f"ffrf: error: {e}", file=sys.stderr)
         return 2
     if rank == 0:
-        print(json.dumps(summary) if args.json else _human(summary), flush=True)
+        print(json.dumps(summary) if args.json else text(summary), flush=True)
     return 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from mpi4py import MPI
 import scipy.sparse as sp
 
 from ffrf.errors import InputError
@@ -61,11 +62,11 @@ def scatter_rows_csr(comm, A: sp.csr_matrix | None, n_rows: int, root: int = 0):
     row_counts = [b - a for a, b in ranges]
     row_displs = [a for a, _ in ranges]
     my_lens = np.empty(r1 - r0, dtype=np.int32)
-    comm.Scatterv([lens, row_counts, row_displs] if comm.rank == root else None, my_lens, root=root)
+    comm.Scatterv([lens, (row_counts, row_displs), MPI.INT32_T] if comm.rank == root else None, my_lens, root=root)
     indices = np.empty(my_nnz, dtype=np.int32)
     data = np.empty(my_nnz, dtype=np.float64)
-    comm.Scatterv([A.indices.astype(np.int32), nnz, offs] if comm.rank == root else None, indices, root=root)
-    comm.Scatterv([A.data, nnz, offs] if comm.rank == root else None, data, root=root)
+    comm.Scatterv([A.indices.astype(np.int32), (nnz, offs), MPI.INT32_T] if comm.rank == root else None, indices, root=root)
+    comm.Scatterv([A.data, (nnz, offs), MPI.DOUBLE] if comm.rank == root else None, data, root=root)
     indptr = np.concatenate([[0], np.cumsum(my_lens)]).astype(np.int32)
     return indptr, indices, data
 

@@ -1,4 +1,14 @@
 """reduce: FE body model -> ROM file (SLEPc modal reduction and the FFRF invariants).
 
-Not built yet: issue 3.
+    from ffrf.scene import load_scene
+    from reduce import reduce_body
+    summary = reduce_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod.rom.h5
+
+Methods (scene `reduction.method`): "free-free" (mean-axis frame at the center of mass),
+"craig-bampton" (frame attached to interface `reduction.frame`, static constraint modes for
+the other interfaces), "modes" (the constrained body's modes under reference conditions
+`reduction.fix`, seed eq. 17–19).
 """
+from .run import reduce_body
+
+__all__ = ["reduce_body"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from mpi4py import MPI
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
@@ -36,7 +37,7 @@ def petsc_vectors(comm, cols: np.ndarray | None, n: int, k: int) -> list:
         local = np.empty(r1 - r0)
         counts = [b - a for a, b in (row_range(n, comm.size, r) for r in range(comm.size))]
         displs = [row_range(n, comm.size, r)[0] for r in range(comm.size)]
-        comm.Scatterv([col, counts, displs] if comm.rank == 0 else None, local, root=0)
+        comm.Scatterv([col, (counts, displs), MPI.DOUBLE] if comm.rank == 0 else None, local, root=0)
         v.setArray(local)
         vecs.append(v)
     return vecs
@@ -80,7 +81,7 @@ class ShiftInvertEigensolver:
         if self.progress is not None:
             last = [-1]
 
-            def monitor(eps_, it, nconv, eig, err, nest):
+            def monitor(eps_, it, nconv, eig, err):
                 if nconv != last[0]:
                     last[0] = nconv
                     self.progress.say(f"  eigensolve: iteration {it}, {min(nconv, nev)}/{nev} converged")

@@ -1,0 +1,327 @@
+"""The ROM file (HDF5, format "ffrf-rom", schema in docs/rom-format.md): the only thing that
+crosses from the FE side (preprocess, reduce) to the multibody solver. numpy and h5py only.
+
+`write_rom` checks the ROM and writes it atomically (temporary file, then rename); `read_rom`
+refuses, with one-line InputErrors, a file that is not HDF5, of another format or a newer
+schema version, truncated, of inconsistent shapes, or with non-finite values. No pickle.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ffrf.errors import InputError
+from ffrf.files import atomic_path
+
+FORMAT_NAME = "ffrf-rom"
+ROM_VERSION = 1
+METHODS = ("craig-bampton", "free-free", "modes", "rigid")
+COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
+AXES = ("geometry",)
+UNITS = ("SI",)
+INVARIANT_KEYS = ("mass", "s0", "I3", "P0", "P1", "P2")
+
+
+@dataclass(eq=False)
+class ROM:
+    """A reduced body in its body frame (SI units). Modal coordinates q: u = modes @ q."""
+    name: str
+    input_hash: str
+    method: str                       # "craig-bampton" | "free-free" | "modes" | "rigid"
+    frame: dict                       # origin_in_geometry (3,), axes, description, reference_conditions
+    order: int                        # Lagrange order 1 | 2 of the cells; 0 when there is no mesh
+    nodes: np.ndarray                 # (n, 3) body frame, m
+    cells: np.ndarray                 # (c, 4 | 10) node indices, dolfinx order
+    modes: np.ndarray                 # (3n, m), dof 3*i+k is component k of node i
+    frequencies_hz: np.ndarray        # (m,)
+    K: np.ndarray                     # (m, m) reduced stiffness
+    M: np.ndarray                     # (m, m) reduced mass
+    D: np.ndarray                     # (m, m) reduced damping
+    invariants: dict                  # mass, s0 (3,), I3 (3,m), P0 (3,3), P1 (3,3,m), P2 (3,3,m,m)
+    interfaces: dict                  # name -> {center (3,), coupling, Phi_t (3,m), Phi_r (3,m)}
+    stress_modes: np.ndarray | None   # (m, n, 6) Voigt [xx, yy, zz, yz, xz, xy], Pa per unit q
+    mass_properties: dict             # mass, center_of_mass (3,), inertia (3,3) about the COM
+    geometric_stiffness: dict = field(default_factory=dict)   # name -> (m, m)
+    units: str = "SI"
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.modes.shape[1])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+
+def rigid_rom(name: str, mass: float, center_of_mass, inertia, input_hash: str = "",
+              origin_in_geometry=(0.0, 0.0, 0.0), description: str = "rigid body, geometry axes",
+              interfaces: dict | None = None) -> ROM:
+    """A rigid ROM (no modes, no nodes) from mass properties given in the body frame; its
+    invariants are m, s0 = m c, P0 = P_c + m c cᵀ with P_c = ½ tr(J) I − J."""
+    c = np.asarray(center_of_mass, dtype=float)
+    J = np.asarray(inertia, dtype=float)
+    P0 = 0.5 * np.trace(J) * np.eye(3) - J + mass * np.outer(c, c)
+    empty = np.zeros((0, 0))
+    inv = {"mass": float(mass), "s0": mass * c, "I3": np.zeros((3, 0)), "P0": P0,
+           "P1": np.zeros((3, 3, 0)), "P2": np.zeros((3, 3, 0, 0))}
+    itfs = {k: {"center": np.asarray(v, dtype=float), "coupling": "rigid", "Phi_t": np.zeros((3, 0)),
+                "Phi_r": np.zeros((3, 0))} for k, v in (interfaces or {}).items()}
+    return ROM(name=name, input_hash=input_hash, method="rigid",
+               frame={"origin_in_geometry": np.asarray(origin_in_geometry, dtype=float), "axes": "geometry",
+                      "description": description, "reference_conditions": {}},
+               order=0, nodes=np.zeros((0, 3)), cells=np.zeros((0, 4), dtype=np.int64), modes=empty,
+               frequencies_hz=np.zeros(0), K=empty, M=empty.copy(), D=empty.copy(), invariants=inv,
+               interfaces=itfs, stress_modes=None,
+               mass_properties={"mass": float(mass), "center_of_mass": c, "inertia": J},
+               geometric_stiffness={}, units="SI")
+
+
+# ---------------------------------------------------------------- checks (writer and reader)
+
+def _array(value, what: str, shape: tuple, dtype=float) -> np.ndarray:
+    """`value` as a finite array of `shape` (None entries match any size)."""
+    try:
+        a = np.array(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise InputError(f"ROM {what}", _one_line(value), f"allowed: a numeric array of shape {_fmt(shape)}") \
+            from None
+    if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
+        raise InputError(f"ROM {what} shape", a.shape, f"allowed: {_fmt(shape)}")
+    if a.dtype.kind == "f" and not np.isfinite(a).all():
+        raise InputError(f"ROM {what}", f"{int((~np.isfinite(a)).sum())} non-finite value(s)",
+                         "allowed: finite values only")
+    return a
+
+
+def _one_line(value) -> str:
+    """A value for an error message: itself if short text, else its type (arrays print on many lines)."""
+    return value if isinstance(value, str) else f"<{type(value).__name__}>"
+
+
+def _fmt(shape: tuple) -> str:
+    return "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def _scalar(value, what: str) -> float:
+    try:
+        v = float(np.asarray(value, dtype=float).reshape(()))
+    except (TypeError, ValueError):
+        raise InputError(f"ROM {what}", _one_line(value), "allowed: a finite number") from None
+    if not math.isfinite(v):
+        raise InputError(f"ROM {what}", v, "allowed: a finite number")
+    return v
+
+
+def _string(value, what: str, choices=None) -> str:
+    if not isinstance(value, str):
+        raise InputError(f"ROM {what}", _one_line(value), "allowed: a string")
+    if choices is not None and value not in choices:
+        raise InputError(f"ROM {what}", value, "allowed: " + ", ".join(choices))
+    return value
+
+
+def _name(value, what: str) -> str:
+    """A key stored as an HDF5 group member name."""
+    if not isinstance(value, str) or not value or "/" in value or value == ".":
+        raise InputError(f"ROM {what} name", value, "allowed: a non-empty string without '/'")
+    return value
+
+
+def _dict(value, what: str) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"ROM {what}", _one_line(value), "allowed: a dict")
+    return value
+
+
+def check_rom(rom: ROM) -> ROM:
+    """A copy of `rom` with every array coerced to its dtype, after checking types, shapes
+    (n nodes, m modes) and finiteness. Raises a one-line InputError naming the field."""
+    if not isinstance(rom, ROM):
+        raise InputError("ROM", type(rom).__name__, "allowed: an ffrf.rom.ROM")
+    order = rom.order
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or int(order) not in (0, 1, 2):
+        raise InputError("ROM order", order, "allowed: 0 (no mesh), 1 or 2")
+    order = int(order)
+    nodes = _array(rom.nodes, "nodes", (None, 3))
+    n = nodes.shape[0]
+    cells = _array(rom.cells, "cells", (None, 10 if order == 2 else 4), np.int64)
+    if order == 0 and len(cells):
+        raise InputError("ROM cells shape", cells.shape, "allowed: (0, 4) when order = 0 (no mesh)")
+    if len(cells) and (cells.min() < 0 or cells.max() >= n):
+        raise InputError("ROM cells", f"node index {cells.min()}..{cells.max()}", f"allowed: 0..{n - 1}")
+    modes = _array(rom.modes, "modes", (3 * n, None))
+    m = modes.shape[1]
+    frame = _dict(rom.frame, "frame")
+    missing = {"origin_in_geometry", "axes", "description", "reference_conditions"} ^ set(frame)
+    if missing:
+        raise InputError("ROM frame", sorted(map(str, missing))[0],
+                         "allowed keys: origin_in_geometry, axes, description, reference_conditions")
+    refc = {}
+    for k, comps in _dict(frame["reference_conditions"], "frame.reference_conditions").items():
+        if not isinstance(comps, (list, tuple)) or not all(isinstance(c, str) and c in COMPONENTS for c in comps):
+            raise InputError(f"ROM frame.reference_conditions.{k}", comps,
+                             "allowed: a list of " + ", ".join(COMPONENTS))
+        refc[_name(k, "frame.reference_conditions")] = list(comps)
+    frame = {"origin_in_geometry": _array(frame["origin_in_geometry"], "frame.origin_in_geometry", (3,)),
+             "axes": _string(frame["axes"], "frame.axes", AXES),
+             "description": _string(frame["description"], "frame.description"),
+             "reference_conditions": refc}
+    inv = _dict(rom.invariants, "invariants")
+    extra = set(INVARIANT_KEYS) ^ set(inv)
+    if extra:
+        raise InputError("ROM invariants", sorted(map(str, extra))[0], "allowed keys: " + ", ".join(INVARIANT_KEYS))
+    shapes = {"s0": (3,), "I3": (3, m), "P0": (3, 3), "P1": (3, 3, m), "P2": (3, 3, m, m)}
+    inv = {"mass": _scalar(inv["mass"], "invariants.mass"),
+           **{k: _array(inv[k], f"invariants.{k}", s) for k, s in shapes.items()}}
+    interfaces = {}
+    for k, itf in _dict(rom.interfaces, "interfaces").items():
+        _name(k, "interface")
+        itf = _dict(itf, f"interfaces.{k}")
+        if set(itf) != {"center", "coupling", "Phi_t", "Phi_r"}:
+            raise InputError(f"ROM interfaces.{k}", sorted(itf), "allowed keys: center, coupling, Phi_t, Phi_r")
+        interfaces[k] = {"center": _array(itf["center"], f"interfaces.{k}.center", (3,)),
+                         "coupling": _string(itf["coupling"], f"interfaces.{k}.coupling"),
+                         "Phi_t": _array(itf["Phi_t"], f"interfaces.{k}.Phi_t", (3, m)),
+                         "Phi_r": _array(itf["Phi_r"], f"interfaces.{k}.Phi_r", (3, m))}
+    mp = _dict(rom.mass_properties, "mass_properties")
+    if set(mp) != {"mass", "center_of_mass", "inertia"}:
+        raise InputError("ROM mass_properties", sorted(map(str, mp)), "allowed keys: mass, center_of_mass, inertia")
+    mp = {"mass": _scalar(mp["mass"], "mass_properties.mass"),
+          "center_of_mass": _array(mp["center_of_mass"], "mass_properties.center_of_mass", (3,)),
+          "inertia": _array(mp["inertia"], "mass_properties.inertia", (3, 3))}
+    if mp["mass"] <= 0:
+        raise InputError("ROM mass_properties.mass", mp["mass"], "allowed: > 0")
+    stress = None if rom.stress_modes is None else _array(rom.stress_modes, "stress_modes", (m, n, 6))
+    return replace(
+        rom, name=_string(rom.name, "name"), input_hash=_string(rom.input_hash, "input_hash"),
+        method=_string(rom.method, "method", METHODS), frame=frame, order=order, nodes=nodes, cells=cells,
+        modes=modes, frequencies_hz=_array(rom.frequencies_hz, "frequencies_hz", (m,)),
+        K=_array(rom.K, "K", (m, m)), M=_array(rom.M, "M", (m, m)), D=_array(rom.D, "D", (m, m)),
+        invariants=inv, interfaces=interfaces, stress_modes=stress, mass_properties=mp,
+        geometric_stiffness={_name(k, "geometric_stiffness"): _array(v, f"geometric_stiffness.{k}", (m, m))
+                             for k, v in _dict(rom.geometric_stiffness, "geometric_stiffness").items()},
+        units=_string(rom.units, "units", UNITS))
+
+
+# ---------------------------------------------------------------- writing
+
+def write_rom(path, rom: ROM) -> Path:
+    """Check `rom` and write it to `path` atomically; returns the path."""
+    path = Path(path)
+    rom = check_rom(rom)
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            _write_root(f, rom)
+            _write_arrays(f, rom)
+            _write_interfaces(f, rom)
+    return path
+
+
+def _write_root(f, rom: ROM):
+    f.attrs.update({"format": FORMAT_NAME, "version": ROM_VERSION, "name": rom.name, "input_hash": rom.input_hash,
+                    "method": rom.method, "order": rom.order, "units": rom.units,
+                    "n_nodes": rom.n_nodes, "n_modes": rom.n_modes,
+                    "dof_layout": "dof 3*i+k of modes is displacement component k (x, y, z) of node i",
+                    "schema": "docs/rom-format.md"})
+    g = f.create_group("frame")
+    g.attrs.update({"origin_in_geometry": rom.frame["origin_in_geometry"], "axes": rom.frame["axes"],
+                    "description": rom.frame["description"],
+                    "reference_conditions": json.dumps(rom.frame["reference_conditions"])})
+
+
+def _write_arrays(f, rom: ROM):
+    f.create_dataset("nodes", data=rom.nodes)
+    f.create_dataset("cells", data=rom.cells).attrs["node_order"] = "dolfinx"
+    f.create_dataset("modes", data=rom.modes)
+    for key in ("frequencies_hz", "K", "M", "D"):
+        f.create_dataset(key, data=getattr(rom, key))
+    g = f.create_group("invariants")
+    for key in INVARIANT_KEYS:
+        g.create_dataset(key, data=rom.invariants[key])
+    if rom.stress_modes is not None:
+        f.create_dataset("stress_modes", data=rom.stress_modes).attrs["voigt"] = "xx, yy, zz, yz, xz, xy"
+    g = f.create_group("mass_properties")
+    for key in ("mass", "center_of_mass", "inertia"):
+        g.create_dataset(key, data=rom.mass_properties[key])
+    g = f.create_group("geometric_stiffness", track_order=True)
+    for key, Kg in rom.geometric_stiffness.items():
+        g.create_dataset(key, data=Kg)
+
+
+def _write_interfaces(f, rom: ROM):
+    gi = f.create_group("interfaces", track_order=True)
+    for name, itf in rom.interfaces.items():
+        g = gi.create_group(name)
+        g.attrs["coupling"] = itf["coupling"]
+        for key in ("center", "Phi_t", "Phi_r"):
+            g.create_dataset(key, data=itf[key])
+
+
+# ---------------------------------------------------------------- reading
+
+def read_rom(path) -> ROM:
+    """Read and check a ROM file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("ROM file", str(path), "does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise InputError("ROM file", str(path), f"cannot be opened as HDF5 ({_line(e)})") from None
+    with f:
+        fmt, version = f.attrs.get("format"), f.attrs.get("version")
+        if fmt != FORMAT_NAME:
+            raise InputError("ROM file format", fmt, f"allowed: '{FORMAT_NAME}' ({path})")
+        try:
+            version = int(version)
+        except (TypeError, ValueError):
+            raise InputError("ROM file version", version, f"allowed: <= {ROM_VERSION} ({path})") from None
+        if version > ROM_VERSION:
+            raise InputError("ROM file version", version, f"allowed: <= {ROM_VERSION} ({path}; written by a "
+                             "newer ffrf)")
+        if version < 1:
+            raise InputError("ROM file version", version, f"allowed: 1..{ROM_VERSION} ({path})")
+        try:
+            rom = _read(f)
+        except (KeyError, ValueError, TypeError, OSError, json.JSONDecodeError) as e:
+            raise InputError("ROM file", str(path), f"is truncated or corrupt ({_line(e)})") from None
+    try:
+        return check_rom(rom)
+    except InputError as e:
+        raise InputError("ROM file", str(path), f"is corrupt: {e}") from None
+
+
+def _line(e: Exception) -> str:
+    return " ".join(str(e).split())
+
+
+def _attr_str(attrs, key) -> str:
+    v = attrs[key]
+    return v.decode() if isinstance(v, bytes) else v
+
+
+def _read(f) -> ROM:
+    fr = f["frame"].attrs
+    frame = {"origin_in_geometry": np.asarray(fr["origin_in_geometry"], dtype=float),
+             "axes": _attr_str(fr, "axes"), "description": _attr_str(fr, "description"),
+             "reference_conditions": json.loads(_attr_str(fr, "reference_conditions"))}
+    gi, gm = f["invariants"], f["mass_properties"]
+    invariants = {k: gi[k][()] for k in INVARIANT_KEYS}
+    invariants["mass"] = float(invariants["mass"])
+    interfaces = {name: {"center": g["center"][()], "coupling": _attr_str(g.attrs, "coupling"),
+                         "Phi_t": g["Phi_t"][()], "Phi_r": g["Phi_r"][()]} for name, g in f["interfaces"].items()}
+    return ROM(name=_attr_str(f.attrs, "name"), input_hash=_attr_str(f.attrs, "input_hash"),
+               method=_attr_str(f.attrs, "method"), frame=frame, order=int(f.attrs["order"]),
+               nodes=f["nodes"][()], cells=f["cells"][()], modes=f["modes"][()],
+               frequencies_hz=f["frequencies_hz"][()], K=f["K"][()], M=f["M"][()], D=f["D"][()],
+               invariants=invariants, interfaces=interfaces,
+               stress_modes=f["stress_modes"][()] if "stress_modes" in f else None,
+               mass_properties={"mass": float(gm["mass"][()]), "center_of_mass": gm["center_of_mass"][()],
+                                "inertia": gm["inertia"][()]},
+               geometric_stiffness={k: d[()] for k, d in f["geometric_stiffness"].items()},
+               units=_attr_str(f.attrs, "units"))
