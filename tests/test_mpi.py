@@ -31,3 +31,23 @@ def test_mpirun_2_matches_serial(tmp_path):
     # Node numbering differs between partitions, the spectrum of K does not: compare traces.
     serial_body = read_fe_body(tmp_path / "serial" / "rod.fe.h5")
     assert body.K.diagonal().sum() == pytest.approx(serial_body.K.diagonal().sum(), rel=1e-12)
+
+
+def _schema(path):
+    import h5py
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, getattr(obj, "shape", None)))
+        out["@attrs"] = sorted(f.attrs)
+    return out
+
+
+def test_reduce_mpirun_2_matches_serial(tmp_path):
+    serial = run_json("reduce", SCENE, "--body", "rod", "--build-dir", tmp_path / "serial")
+    par = run_json("reduce", SCENE, "--body", "rod", "--build-dir", tmp_path / "mpi", mpi=2)
+    assert par["mpi_ranks"] == 2 and par["modes"] == serial["modes"]
+    # The same mesh and the same converged eigenpairs (SLEPc tolerance 1e-10), partitioned differently.
+    f_s, f_p = np.array(serial["frequencies_hz"]), np.array(par["frequencies_hz"])
+    assert np.abs(f_p / f_s - 1).max() < 1e-8
+    assert _schema(par["rom"]) == _schema(serial["rom"])
+    assert sorted(p.name for p in (tmp_path / "mpi").iterdir()) == ["rod.fe.h5", "rod.mesh.vtu", "rod.rom.h5"]

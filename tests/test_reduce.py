@@ -145,3 +145,23 @@ def test_bad_reductions_are_refused(tmp_path, red, field, words):
         reduce_body(bar(red, size=0.05), "bar", build_dir=tmp_path)
     assert e.value.field == f"bodies.bar.{field}" and words in str(e.value)
     assert not (tmp_path / "bar.rom.h5").exists()
+
+
+def test_interface_couplings(tmp_path):
+    # rigid (RBE2): the frame face is clamped, and B's nodes move as a rigid body with their
+    # master, so the modes there equal A_B [Φ_t; Φ_r] exactly. average (RBE3): only the
+    # weighted rigid fit of the frame face is held, the face may warp: softer, so lower
+    # frequencies (Rayleigh quotient over a larger space), and the fit itself is zero.
+    red = {"method": "craig-bampton", "modes": 4, "frame": "A"}
+    _, rigid, fe = reduced(tmp_path / "rigid", red)
+    itf_avg = {"A": {**face(-0.5), "coupling": "average"}, "B": face(0.5)}
+    _, avg, fe_avg = reduced(tmp_path / "avg", red, interfaces=itf_avg)
+    assert np.all(avg.frequencies_hz < rigid.frequencies_hz * (1 - 1e-3))
+    a = avg.interfaces["A"]
+    assert np.abs(np.vstack([a["Phi_t"], a["Phi_r"]])).max() < 1e-10 * np.abs(avg.modes).max()
+    b = rigid.interfaces["B"]
+    nodes_B = fe.interfaces["B"].nodes
+    A_B = rigid_map(rigid.nodes[nodes_B], b["center"])
+    # (the rows come from the least-squares fit, exact for a rigid field up to cond(AᵀWA)·eps)
+    assert np.abs(rigid.modes[interface_dofs(nodes_B)] - A_B @ np.vstack([b["Phi_t"], b["Phi_r"]])).max() \
+        < 1e-10 * np.abs(rigid.modes).max()
