@@ -17,9 +17,9 @@ import numpy as np
 
 from ffrf.errors import InputError
 from ffrf.files import atomic_path
+from ffrf.hashing import ROM_VERSION
 
 FORMAT_NAME = "ffrf-rom"
-ROM_VERSION = 1
 METHODS = ("craig-bampton", "free-free", "modes", "rigid")
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 AXES = ("geometry",)

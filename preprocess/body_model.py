@@ -6,8 +6,6 @@ to rank 0 (global numbering), which alone receives the `FEBody`.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,16 +14,16 @@ import scipy.sparse as sp
 from mpi4py import MPI
 
 from ffrf.errors import InputError
+from ffrf.hashing import body_input_hash
+from ffrf.parallel import bcast_json, gather_csr, gather_rows, on_root
 from ffrf.progress import Progress
 from ffrf.scene import Scene
 
 from . import fe_assembly, geometry, meshing
 from .interfaces import Interface, select_interfaces
 from .mass_properties import mass_properties
-from ffrf.parallel import bcast_json, gather_csr, gather_rows, on_root
 from .shape_integrals import nodal_masses, vector_mass
 
-FE_FORMAT_VERSION = 1
 
 
 @dataclass
@@ -78,20 +76,6 @@ class FEBody:
             "interfaces": {k: int(len(v.nodes)) for k, v in self.interfaces.items()},
             "stage_s": {k: round(v, 3) for k, v in self.timings.items()},
         }
-
-
-def body_input_hash(scene: Scene, body: dict) -> str:
-    """Content hash of everything the FE model depends on: the body's geometry, material,
-    mesh and interface keys, the geometry file's bytes, and the FE format version."""
-    keys = {k: body.get(k) for k in ("geometry", "material", "regions", "mesh", "interfaces")}
-    h = hashlib.sha256(json.dumps([FE_FORMAT_VERSION, keys], sort_keys=True).encode())
-    geom = body.get("geometry", {})
-    for kind in (*geometry.CAD_KINDS, "msh"):
-        if kind in geom:
-            path = scene.resolve(geom[kind])
-            if path.is_file():
-                h.update(path.read_bytes())
-    return h.hexdigest()
 
 
 def _materials_by_region(body: dict, regions: dict, where: str) -> dict:

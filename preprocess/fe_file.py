@@ -15,7 +15,9 @@ import scipy.sparse as sp
 from ffrf.errors import InputError
 from ffrf.files import atomic_path
 
-from .body_model import FE_FORMAT_VERSION, FEBody
+from ffrf.hashing import FE_FORMAT_VERSION
+
+from .body_model import FEBody
 from .interfaces import Interface
 
 FORMAT_NAME = "ffrf-fe-body"

@@ -14,10 +14,10 @@ HXT_ABOVE_TETS = 2e5
 
 # Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
 # P2 nodes per tetrahedron, and peak preprocess memory per P2 degree of freedom.
-TETS_PER_H3 = 6.0
-P2_NODES_PER_TET = 1.45
-P1_NODES_PER_TET = 0.19
-BYTES_PER_DOF = 3500.0
+TETS_PER_H3 = 4.08
+P2_NODES_PER_TET = 1.475
+P1_NODES_PER_TET = 0.200
+BYTES_PER_DOF = 6400.0
 
 
 def estimate_dofs(volume: float, size: float, order: int) -> float:

@@ -5,7 +5,6 @@ Builds the FE model first when its file is missing or stale (input hash), so tha
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -15,11 +14,12 @@ import numpy as np
 from mpi4py import MPI
 
 from ffrf.errors import InputError
+from ffrf.hashing import body_input_hash, rom_input_hash
 from ffrf.parallel import on_root, share
 from ffrf.progress import Progress
-from ffrf.rom import ROM, ROM_VERSION, write_rom
+from ffrf.rom import ROM, write_rom
 from ffrf.scene import Scene
-from preprocess import body_input_hash, preprocess_body, read_fe_body
+from preprocess import preprocess_body, read_fe_body
 from preprocess.fe_assembly import lame
 from preprocess.mass_properties import mass_properties
 
@@ -30,10 +30,6 @@ from .invariants import invariants
 from .modal_basis import damping_matrix
 from .reference_conditions import check_reference_conditions
 from .stress_modes import nodal_stress_modes
-
-
-def rom_input_hash(fe_hash: str, reduction: dict) -> str:
-    return hashlib.sha256(json.dumps([ROM_VERSION, fe_hash, reduction], sort_keys=True).encode()).hexdigest()
 
 
 def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress):

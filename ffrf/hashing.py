@@ -1,0 +1,31 @@
+"""Content hashes that decide whether a cached FE model or ROM is stale ("model only what a
+scene requires"). Pure Python: the multibody side checks ROMs without touching FE code."""
+from __future__ import annotations
+
+import hashlib
+import json
+
+from .scene import Scene
+
+FE_FORMAT_VERSION = 1
+ROM_VERSION = 1
+GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
+
+
+def body_input_hash(scene: Scene, body: dict) -> str:
+    """Everything the FE model depends on: the body's geometry, material, mesh and interface
+    keys, the geometry file's bytes, and the FE format version."""
+    keys = {k: body.get(k) for k in ("geometry", "material", "regions", "mesh", "interfaces")}
+    h = hashlib.sha256(json.dumps([FE_FORMAT_VERSION, keys], sort_keys=True).encode())
+    geom = body.get("geometry", {})
+    for kind in GEOMETRY_FILE_KINDS:
+        if kind in geom:
+            path = scene.resolve(geom[kind])
+            if path.is_file():
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def rom_input_hash(fe_hash: str, reduction: dict) -> str:
+    """The FE model's hash, the reduction settings and the ROM schema version."""
+    return hashlib.sha256(json.dumps([ROM_VERSION, fe_hash, reduction], sort_keys=True).encode()).hexdigest()
