@@ -11,11 +11,12 @@ import logging
 import sys
 from pathlib import Path
 
+from multibody.generalized_alpha import SimulationError
+
 from .errors import InputError
 from .progress import Progress
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
-DEFAULT_BODY = "rod"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,6 +35,7 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on the bundled default scene")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
+    d.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
     common(d)
 
     pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
@@ -48,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
     rd.add_argument("-o", "--out", help="ROM file to write (default build/<body>.rom.h5)")
     rd.add_argument("--build-dir", default="build", help="where FE models are cached (default build)")
     common(rd)
+
+    sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
+    sm.add_argument("scene", help="scene file (TOML)")
+    sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
+    sm.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
+    common(sm)
     return p
 
 
@@ -77,6 +85,20 @@ def _human_reduce(s: dict) -> str:
     lines.append("  frequencies (Hz): " + ", ".join(f"{f:.6g}" for f in s["frequencies_hz"]))
     lines.append(f"  wrote {s['rom']}")
     lines.append(f"  wall time {s['wall_s']:.2f} s")
+    return "\n".join(lines)
+
+
+def _simulate(scene_path, out, build_dir, progress):
+    from .pipeline import simulate_scene
+    from .scene import load_scene
+    return simulate_scene(load_scene(scene_path), out, build_dir, progress), 0
+
+
+def _human_simulate(s: dict) -> str:
+    lines = [f"{s['steps']} steps in {s['wall_s']:.2f} s (time integration {s['simulate_s']:.2f} s)",
+             f"  energy {s['energy']['initial']:.6g} J -> {s['energy']['final']:.6g} J, "
+             f"max constraint violation {s['max_constraint_violation']:.2e} m"]
+    lines += [f"  wrote {v}" for v in s["outputs"].values()]
     return "\n".join(lines)
 
 
@@ -111,12 +133,15 @@ def main(argv=None) -> int:
         elif args.command == "reduce":
             summary, rank = _reduce(args.scene, args.body, args.out, args.build_dir, progress)
             text = _human_reduce
-        else:  # demo: the stages that exist today, on the bundled default scene
-            out = Path(args.out) / f"{DEFAULT_BODY}.fe.h5"
-            summary, rank = _preprocess(DEFAULT_SCENE, DEFAULT_BODY, out, progress)
+        elif args.command == "simulate":
+            summary, rank = _simulate(args.scene, args.out, args.build_dir, progress)
+            text = _human_simulate
+        else:  # demo: the main job on the bundled default scene
+            summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress)
             summary["scene"] = str(DEFAULT_SCENE)
-            text = _human
-    except InputError as e:
+            text = lambda s: f"scene {s['scene']}\n" + _human_simulate(s) + \
+                f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView; plots: {args.out}/*.png"  # noqa: E731
+    except (InputError, SimulationError) as e:
         if _rank() == 0:
             print(f"ffrf: error: {e}", file=sys.stderr)
         return 2

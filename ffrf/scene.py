@@ -159,6 +159,8 @@ BODY = Table({
     "section": Field(SECTION),
     "elements": Field("int", None, lambda v: None if v >= 1 else "must be >= 1"),
     "reference_conditions": Field("str", None, choices=("clamped", "pinned-sliding", "free")),
+    "initial_modes": Field("floats"),             # modal coordinates q at t = 0
+    "initial_mode_rates": Field("floats"),        # q̇ at t = 0
 })
 
 DRIVE = Table({
@@ -223,6 +225,8 @@ _SIMPLE = {
              and all(_numbers(r, 3) for r in v), lambda v: [[float(c) for c in r] for r in v]),
     "points": ("a list of at least 2 points [x, y, z]", lambda v: isinstance(v, list) and len(v) >= 2
                and all(_numbers(p, 3) for p in v), lambda v: [[float(c) for c in p] for p in v]),
+    "floats": ("a list of numbers", lambda v: isinstance(v, list) and all(_is_number(c) for c in v),
+               lambda v: [float(c) for c in v]),
     "strlist": ("a list of strings", lambda v: isinstance(v, list) and all(isinstance(s, str) for s in v), list),
     "names2": ("a list of 2 strings", lambda v: isinstance(v, list) and len(v) == 2
                and all(isinstance(s, str) for s in v), list),

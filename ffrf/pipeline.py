@@ -1,0 +1,95 @@
+"""The main job: scene -> (missing or stale) FE models and ROMs -> motion -> results.
+
+Only what a scene requires is built: rigid bodies with given mass properties never touch FE
+code, and a ROM whose input hash matches the scene is reused. FE code (gmsh, dolfinx, SLEPc)
+is imported only when a ROM must be built.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .hashing import body_input_hash, rom_input_hash
+from .progress import Progress
+from .rom import read_rom, rigid_rom
+from .scene import Scene
+
+
+def _cached_rom(path: Path, want: str):
+    if not path.is_file():
+        return None
+    try:
+        rom = read_rom(path)
+    except InputError:
+        return None
+    return rom if rom.input_hash == want else None
+
+
+def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None) -> dict:
+    """A ROM for every body of the scene: read, reused from the cache, or built."""
+    progress = progress or Progress(enabled=False)
+    build_dir = Path(build_dir)
+    roms = {}
+    for b in scene.bodies:
+        name, where = b["name"], f"bodies.{b['name']}"
+        if b["model"] == "beam":
+            raise InputError(f"{where}.model", "beam", "the beam route is not built yet (issue 5); use 'solid'")
+        if "rom" in b:
+            roms[name] = read_rom(scene.resolve(b["rom"]))
+        elif b["type"] == "rigid" and "mass" in b:
+            if "center_of_mass" not in b or "inertia" not in b:
+                raise InputError(f"{where}.inertia", None, "a rigid body with mass needs center_of_mass and inertia")
+            roms[name] = rigid_rom(name, b["mass"], b["center_of_mass"], b["inertia"])
+        elif b["type"] == "rigid":
+            roms[name] = _rigid_from_geometry(scene, b, build_dir, progress)
+        else:
+            if "reduction" not in b:
+                raise InputError(f"{where}.reduction", None, "a flexible body needs a reduction table")
+            path = build_dir / f"{name}.rom.h5"
+            want = rom_input_hash(body_input_hash(scene, b), b["reduction"])
+            rom = _cached_rom(path, want)
+            if rom is None:
+                from reduce import reduce_body         # FE code only when a ROM must be built
+                reduce_body(scene, name, path, build_dir, progress=progress)
+                rom = read_rom(path)
+            else:
+                progress.say(f"ROM {path} is up to date")
+            roms[name] = rom
+    return roms
+
+
+def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress):
+    from preprocess import preprocess_body, read_fe_body
+    path = build_dir / f"{b['name']}.fe.h5"
+    want = body_input_hash(scene, b)
+    fe = read_fe_body(path) if path.is_file() else None
+    if fe is None or fe.input_hash != want:
+        preprocess_body(scene, b["name"], path, progress=progress)
+        fe = read_fe_body(path)
+    mp = fe.mass_properties()
+    return rigid_rom(b["name"], mp["mass"], mp["center_of_mass"], mp["inertia"], input_hash=want,
+                     interfaces={k: v.center for k, v in fe.interfaces.items()})
+
+
+def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
+    """Build what is missing, integrate, write DIR/sensors.csv, results.h5, plots and the
+    ParaView animation; return the summary of DESIGN.md section 3."""
+    from multibody.results import write_results
+    from multibody.simulate import simulate
+
+    progress = progress or Progress(enabled=False)
+    t0 = time.perf_counter()
+    roms = body_roms(scene, build_dir, progress)
+    with progress.stage("simulate", "time integration"):
+        history = simulate(scene, roms, progress)
+    t_sim = time.perf_counter() - t0
+    with progress.stage("results", f"writing results to {out_dir}"):
+        outputs = write_results(Path(out_dir), history)
+    E = history.energy["total"]
+    return {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": t_sim,
+            "energy": {"initial": float(E[0]), "final": float(E[-1])},
+            "max_constraint_violation": float(np.max(history.constraint_residual)),
+            "outputs": {k: str(v) for k, v in outputs.items()}}

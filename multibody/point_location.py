@@ -1,0 +1,36 @@
+"""Mode rows at an arbitrary point of a meshed body: locate the tetrahedron that holds the point
+and interpolate the nodal mode rows with the element's Lagrange basis (P1 or P2)."""
+from __future__ import annotations
+
+import numpy as np
+
+# P2 edge nodes in dolfinx order: edges (2,3),(1,3),(1,2),(0,3),(0,2),(0,1)
+P2_EDGES = ((2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1))
+
+
+def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(c, 4) barycentric coordinates of x in each tetrahedron (c, 4, 3)."""
+    T = np.transpose(vertices[:, 1:] - vertices[:, :1], (0, 2, 1))        # (c, 3, 3)
+    lam = np.linalg.solve(T, (x - vertices[:, 0])[..., None])[..., 0]
+    return np.column_stack([1 - lam.sum(1), lam])
+
+
+def basis(lam: np.ndarray, order: int) -> np.ndarray:
+    if order == 1:
+        return lam
+    edges = [4 * lam[a] * lam[b] for a, b in P2_EDGES]
+    return np.concatenate([lam * (2 * lam - 1), edges])
+
+
+def point_rows(nodes: np.ndarray, cells: np.ndarray, order: int, modes: np.ndarray, x, tol=1e-6):
+    """(3, m) rows of u(x) = rows @ q, or None when x lies outside the mesh (by more than tol
+    in barycentric coordinates)."""
+    x = np.asarray(x, float)
+    lam = barycentric(nodes[cells[:, :4]], x)
+    best = int(np.argmax(lam.min(axis=1)))
+    if lam[best].min() < -tol:
+        return None
+    N = basis(lam[best], order)
+    m = modes.shape[1]
+    rows = modes.reshape(-1, 3, m)[cells[best]]                            # (nn, 3, m)
+    return np.einsum("i,ikm->km", N, rows)
