@@ -19,7 +19,7 @@ import numpy as np
 
 from ffrf.rom import ROM
 
-from .rotations import skew
+from .rotations import cross, skew
 
 _CYCLIC = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
@@ -94,8 +94,8 @@ class FlexibleBody:
         J = self.inertia(q, B)
         Qv = np.zeros(6 + m)
         I3qd = self.I3 @ qd
-        Qv[:3] = A @ (np.cross(w, np.cross(w, S)) + 2.0 * np.cross(w, I3qd))
-        Qv[3:6] = np.cross(w, J @ w)
+        Qv[:3] = A @ (cross(w, cross(w, S)) + 2.0 * cross(w, I3qd))
+        Qv[3:6] = cross(w, J @ w)
         if m:
             Quw = B @ qd                                   # (3, 3): B_kl · q̇
             Qv[3:6] += 2.0 * (w * np.trace(Quw) - Quw.T @ w)
@@ -106,7 +106,7 @@ class FlexibleBody:
     def gravity(self, A, q, g):
         """Generalised gravity force: ∫ρ δrᵀ g dV = [m g, S × Aᵀg, I3ᵀ Aᵀg]."""
         gb = A.T @ g
-        return np.concatenate([self.mass * g, np.cross(self.first_moment(q), gb), self.I3.T @ gb])
+        return np.concatenate([self.mass * g, cross(self.first_moment(q), gb), self.I3.T @ gb])
 
     def elastic(self, q, qd):
         """Elastic and damping forces K q + D q̇ on the modal coordinates (left-hand side)."""
@@ -127,8 +127,8 @@ class FlexibleBody:
         """Linear and angular momentum (about the world origin), world frame."""
         Rd, w, qd = v[:3], v[3:6], v[6:]
         S = self.first_moment(q)
-        L = self.mass * Rd + A @ (np.cross(w, S) + self.I3 @ qd)
+        L = self.mass * Rd + A @ (cross(w, S) + self.I3 @ qd)
         B = self.B(q)
         H_body = self.inertia(q, B) @ w + (self._eps_contract(B) @ qd if self.m else 0.0)
-        H = np.cross(R, L) + np.cross(A @ S, Rd) + A @ H_body
+        H = cross(R, L) + cross(A @ S, Rd) + A @ H_body
         return L, H

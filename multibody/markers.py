@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import d_rotate, skew
+from .rotations import cross, d_rotate, skew
 
 
 @dataclass
@@ -37,11 +37,11 @@ class Marker:
         if self.body is None:
             return d
         b = st[self.body]
-        return b.A @ (d + np.cross(self.Phi_r @ b.q, d))
+        return b.A @ (d + cross(self.Phi_r @ b.q, d))
 
     def direction_jacobian(self, st, d):
         if self.body is None:
             return None
         b = st[self.body]
-        return np.hstack([np.zeros((3, 3)), d_rotate(b.p, d + np.cross(self.Phi_r @ b.q, d)),
+        return np.hstack([np.zeros((3, 3)), d_rotate(b.p, d + cross(self.Phi_r @ b.q, d)),
                           -b.A @ skew(d) @ self.Phi_r])

@@ -15,7 +15,7 @@ from .flexible_body import FlexibleBody
 from .joints import make_joint
 from .markers import Marker
 from .point_location import point_rows
-from .rotations import G_bar, from_axis_angle, rotation_matrix
+from .rotations import G_bar, cross, from_axis_angle, rotation_matrix
 from .system import System
 
 
@@ -75,7 +75,7 @@ def build_model(scene: Scene, roms_by_name: dict) -> Model:
         origin = A0 @ np.asarray(rom.frame["origin_in_geometry"], float)
         R0 = np.asarray(b["position"]) + origin
         w = np.asarray(b["angular_velocity"], float)
-        Rd0 = np.asarray(b["velocity"], float) + np.cross(w, origin)
+        Rd0 = np.asarray(b["velocity"], float) + cross(w, origin)
         pd0 = 0.5 * G_bar(p0).T @ (A0.T @ w)
         m = rom.n_modes
         q0 = np.zeros(m)

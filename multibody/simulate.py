@@ -9,6 +9,7 @@ from ffrf.errors import InputError
 from ffrf.progress import Progress
 from ffrf.scene import Scene
 
+from .explicit import RungeKutta4
 from .generalized_alpha import GeneralizedAlpha, SimulationError, consistent_initial_state
 from .history import BodyTrack, History
 from .model import Model, build_model
@@ -37,8 +38,11 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None) -> Hist
     solver = scene.data["solver"]
     model = build_model(scene, roms)
     sys_ = model.system
-    integrator = GeneralizedAlpha(sys_, dt, solver["rho_inf"], solver["tol"], solver["max_iterations"],
-                                  hint=_stiffness_hint(model, dt))
+    hint = _stiffness_hint(model, dt)
+    if solver["method"] == "explicit":
+        integrator = RungeKutta4(sys_, dt, hint)
+    else:
+        integrator = GeneralizedAlpha(sys_, dt, solver["rho_inf"], solver["tol"], solver["max_iterations"], hint)
     s = consistent_initial_state(sys_, model.x0, model.xd0, 0.0)
     n_steps = int(round(t_end / dt))
     rec = _Recorder(model, n_steps + 1)

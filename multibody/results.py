@@ -1,0 +1,388 @@
+"""Write a simulation `History` as the results folder of `ffrf simulate` (DESIGN.md section 3):
+
+  sensors.csv        t,<sensor>.x,<sensor>.y,<sensor>.z,… one row per step, %.17g (round-trips)
+  results.h5         format "ffrf-results", version 1: every array of the History (schema below)
+  sensors.png        x, y, z of each sensor against t
+  energy.png         kinetic, potential, elastic, total; relative drift of the total
+  constraints.png    max |Φ| against t, log axis (exact zeros drawn at a floor and marked)
+  animation.pvd      ParaView collection (one part per body with a mesh, timestep = t) of
+  animation/<body>_<frame:04d>.vtu   the deformed mesh in world coordinates
+                     x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
+                     `displacement` (A u, world frame) and `von_mises` (when the ROM has stress modes)
+
+All or nothing: everything is written into a hidden temporary folder beside `out_dir` and
+moved into place file by file (os.replace) only when all of it was written; on any error the
+temporary folder is removed and `out_dir` is left as it was. Stale animation frames and a
+stale animation.pvd of an earlier run in the same folder are removed, so the folder always
+describes one run.
+
+results.h5 layout:
+  attrs: format, version, units, n_steps, n_coordinates, n_multipliers
+  t (N,), coordinates (N, n), coordinate_names (n,) strings, velocities (N, n),
+  multipliers (N, nc), constraint_residual (N,), animation_frames (F,) step indices,
+  energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
+  bodies/<name>/{R (N, 3), A (N, 3, 3), q (N, m)} with attrs rom, rom_input_hash, animated.
+
+VTU files are written with meshio when it can be imported, else with a small built-in ASCII
+writer (multibody depends only on numpy, scipy and h5py). Plots use matplotlib's Agg canvas
+(no pyplot state, no display needed).
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import h5py
+import numpy as np
+
+from ffrf.errors import InputError
+
+from .history import ENERGY_KEYS, History, check_history
+from .stress import modal_stress, von_mises
+
+FORMAT_NAME = "ffrf-results"
+RESULTS_VERSION = 1
+ANIMATION_DIR = "animation"
+
+# dolfinx's P2 tetrahedron numbers its edge nodes (2,3),(1,3),(1,2),(0,3),(0,2),(0,1);
+# VTK's quadratic tetrahedron wants (0,1),(1,2),(0,2),(0,3),(1,3),(2,3).
+# (Same constant as preprocess.fe_file; copied because multibody never imports preprocess.)
+DOLFINX_TO_VTK_TET10 = np.array([0, 1, 2, 3, 9, 6, 8, 7, 5, 4])
+VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
+_FRAME_FILE = re.compile(r".+_\d{4,}\.vtu")
+
+
+# ---------------------------------------------------------------- the entry point
+
+def write_results(out_dir, history: History, max_frames: int = 200) -> dict:
+    """Write the results of `history` into `out_dir` (created if missing), all or nothing.
+    Returns {output name: Path}: "sensors.csv", "results.h5", "sensors.png", "energy.png",
+    "constraints.png", and "animation.pvd" + "animation" (the frame folder) when a body has a mesh."""
+    h = check_history(history)
+    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
+        raise InputError("max_frames", max_frames, "allowed: an integer >= 2 (first and last step are kept)")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("results folder", str(out_dir), "is a file; allowed: a folder (created if missing)")
+    meshes = _meshes(h)
+    frames = frame_indices(len(h.t), int(max_frames))
+    target = out_dir.resolve()                 # the temporary folder goes beside the real target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    try:
+        files = _write_all(tmp, h, meshes, frames)
+        _commit(tmp, out_dir, files)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    out = {name: out_dir / name for name in ("sensors.csv", "results.h5", "sensors.png", "energy.png",
+                                             "constraints.png")}
+    if meshes:
+        out["animation.pvd"] = out_dir / "animation.pvd"
+        out[ANIMATION_DIR] = out_dir / ANIMATION_DIR
+    return out
+
+
+def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray) -> list:
+    """Every output into `folder`; returns their paths relative to it (frames first)."""
+    files = []
+    if meshes:
+        (folder / ANIMATION_DIR).mkdir()
+        files += write_animation(folder, h, meshes, frames)
+        files.append("animation.pvd")
+    write_sensors_csv(folder / "sensors.csv", h.t, h.sensors)
+    write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes)
+    plot_sensors(folder / "sensors.png", h.t, h.sensors)
+    plot_energy(folder / "energy.png", h.t, h.energy)
+    plot_constraints(folder / "constraints.png", h.t, h.constraint_residual)
+    return files + ["sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png"]
+
+
+def _commit(tmp: Path, out_dir: Path, files: list):
+    """Move the written files into `out_dir` (frames before the PVD that lists them), then
+    drop animation files of an earlier run that this run did not write."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if any(f.startswith(ANIMATION_DIR + "/") for f in files):
+        (out_dir / ANIMATION_DIR).mkdir(exist_ok=True)
+    for f in files:
+        os.replace(tmp / f, out_dir / f)
+    new = set(files)
+    anim = out_dir / ANIMATION_DIR
+    if anim.is_dir():
+        for p in anim.iterdir():
+            if _FRAME_FILE.fullmatch(p.name) and f"{ANIMATION_DIR}/{p.name}" not in new and p.is_file():
+                p.unlink()
+        if not any(anim.iterdir()):
+            anim.rmdir()
+    if "animation.pvd" not in new and (out_dir / "animation.pvd").is_file():
+        (out_dir / "animation.pvd").unlink()
+
+
+# ---------------------------------------------------------------- arrays
+
+def frame_indices(n_steps: int, max_frames: int) -> np.ndarray:
+    """At most `max_frames` step indices, evenly spread over 0..n_steps-1, first and last included."""
+    if n_steps <= max_frames:
+        return np.arange(n_steps)
+    return np.round(np.linspace(0.0, n_steps - 1, max_frames)).astype(np.int64)   # step > 1: distinct
+
+
+def deformed_points(nodes, modes, R, A, q):
+    """World positions x = R + A (X + u) and world displacements A u, u = (modes @ q).reshape(n, 3),
+    for body-frame nodes X (n, 3), modes (3n, m), R (3,), A (3, 3), q (m,)."""
+    nodes = np.asarray(nodes, dtype=float)
+    u = (np.asarray(modes, dtype=float) @ np.asarray(q, dtype=float)).reshape(nodes.shape)
+    A = np.asarray(A, dtype=float)
+    return np.asarray(R, dtype=float) + (nodes + u) @ A.T, u @ A.T
+
+
+def energy_scale(energy: dict) -> float:
+    """The energy scale of a run: the largest finite |kinetic|, |potential|, |elastic| over time."""
+    vals = [np.abs(np.asarray(energy[k], dtype=float)) for k in ("kinetic", "potential", "elastic") if k in energy]
+    vals = np.concatenate(vals) if vals else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
+    return float(vals.max()) if vals.size else 0.0
+
+
+def relative_drift(total, scale: float) -> np.ndarray:
+    """(E(t) − E(0)) / max(|E(0)|, scale), the denominator 1 J if both are zero."""
+    total = np.asarray(total, dtype=float)
+    den = max(abs(float(total[0])), float(scale))
+    return (total - total[0]) / (den if den > 0 and np.isfinite(den) else 1.0)
+
+
+# ---------------------------------------------------------------- meshes
+
+def _file_stem(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", name)
+
+
+def _meshes(h: History) -> dict:
+    """{body index: (file stem, nodes, modes, vtk kind, vtk cells, stress_modes | None)} for each
+    body whose ROM has nodes and cells; checked for consistent shapes."""
+    out, stems = {}, {}
+    for i, b in enumerate(h.bodies):
+        rom = b.rom
+        if rom is None or len(rom.nodes) == 0 or len(rom.cells) == 0:
+            continue
+        where = f"history.bodies.{b.name}.rom"
+        nodes = np.asarray(rom.nodes, dtype=float)
+        cells = np.asarray(rom.cells)
+        modes = np.asarray(rom.modes, dtype=float)
+        n, m = len(nodes), b.q.shape[1]
+        if nodes.ndim != 2 or nodes.shape[1] != 3:
+            raise InputError(f"{where}.nodes shape", nodes.shape, "allowed: (n, 3)")
+        if cells.ndim != 2 or cells.shape[1] not in (4, 10) or cells.dtype.kind not in "iu":
+            raise InputError(f"{where}.cells shape", cells.shape, "allowed: integer (c, 4) or (c, 10)")
+        if cells.min() < 0 or cells.max() >= n:
+            raise InputError(f"{where}.cells", f"node index {cells.min()}..{cells.max()}", f"allowed: 0..{n - 1}")
+        if modes.shape != (3 * n, m):
+            raise InputError(f"{where}.modes shape", modes.shape, f"allowed: ({3 * n}, {m})")
+        stress = rom.stress_modes
+        if stress is not None:
+            stress = np.asarray(stress, dtype=float)
+            if stress.shape != (m, n, 6):
+                raise InputError(f"{where}.stress_modes shape", stress.shape, f"allowed: ({m}, {n}, 6)")
+        kind, vtk = ("tetra10", cells[:, DOLFINX_TO_VTK_TET10]) if cells.shape[1] == 10 else ("tetra", cells)
+        stem = _file_stem(b.name)
+        if stem in stems:
+            raise InputError(f"history.bodies.{b.name}.name", b.name,
+                             f"gives the same animation file name as body '{stems[stem]}'")
+        stems[stem] = b.name
+        out[i] = (stem, nodes, modes, kind, np.ascontiguousarray(vtk, dtype=np.int64), stress)
+    return out
+
+
+def write_animation(folder: Path, h: History, meshes: dict, frames: np.ndarray) -> list:
+    """The VTU frames of every meshed body and the PVD listing them; returns the frame paths
+    relative to `folder` (the PVD is folder/animation.pvd)."""
+    entries, files = [], []
+    for part, (i, (stem, nodes, modes, kind, cells, stress)) in enumerate(meshes.items()):
+        b = h.bodies[i]
+        for k, step in enumerate(frames):
+            x, d = deformed_points(nodes, modes, b.R[step], b.A[step], b.q[step])
+            data = {"displacement": d}
+            if stress is not None:
+                data["von_mises"] = von_mises(modal_stress(stress, b.q[step]))
+            rel = f"{ANIMATION_DIR}/{stem}_{k:04d}.vtu"
+            write_vtu(folder / rel, x, kind, cells, data)
+            entries.append((float(h.t[step]), part, rel))
+            files.append(rel)
+    write_pvd(folder / "animation.pvd", entries)
+    return files
+
+
+def _import_meshio():
+    try:
+        import meshio
+    except ImportError:
+        return None
+    return meshio
+
+
+def write_vtu(path: Path, points, kind: str, cells, point_data: dict):
+    """An unstructured-grid VTU of one cell kind ("tetra" | "tetra10", VTK node order)."""
+    meshio = _import_meshio()
+    if meshio is not None:
+        # binary, uncompressed: zlib costs ~10x the time for ~1.6x less disk on float data
+        meshio.write(str(path), meshio.Mesh(points, [(kind, cells)], point_data=point_data), file_format="vtu",
+                     binary=True, compression=None)
+    else:
+        _write_vtu_ascii(path, points, kind, cells, point_data)
+
+
+def _numbers(a, fmt: str) -> str:
+    a = np.asarray(a).ravel()
+    return " ".join(fmt % v for v in a)
+
+
+def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict):
+    """The fallback VTU writer (ASCII, %.17g, no dependencies)."""
+    points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)
+    c, k = cells.shape
+    arrays = []
+    for name, v in point_data.items():
+        v = np.asarray(v, dtype=float)
+        ncomp = "" if v.ndim == 1 else f' NumberOfComponents="{v.shape[1]}"'          # scalars: none
+        arrays.append(f'<DataArray type="Float64" Name={quoteattr(name)}{ncomp} '
+                      f'format="ascii">{_numbers(v, "%.17g")}</DataArray>')
+    text = "\n".join([
+        '<?xml version="1.0"?>',
+        '<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">',
+        "<UnstructuredGrid>",
+        f'<Piece NumberOfPoints="{len(points)}" NumberOfCells="{c}">',
+        f'<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">'
+        f'{_numbers(points, "%.17g")}</DataArray></Points>',
+        "<Cells>",
+        f'<DataArray type="Int64" Name="connectivity" format="ascii">{_numbers(cells, "%d")}</DataArray>',
+        f'<DataArray type="Int64" Name="offsets" format="ascii">{_numbers(k * np.arange(1, c + 1), "%d")}'
+        "</DataArray>",
+        f'<DataArray type="UInt8" Name="types" format="ascii">'
+        f'{_numbers(np.full(c, VTK_CELL_TYPES[kind]), "%d")}</DataArray>',
+        "</Cells>",
+        "<PointData>", *arrays, "</PointData>",
+        "</Piece>", "</UnstructuredGrid>", "</VTKFile>", ""])
+    path.write_text(text)
+
+
+def write_pvd(path: Path, entries: list):
+    """A ParaView collection of (time, part, relative file) entries."""
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
+    lines += [f'    <DataSet timestep="{t!r}" group="" part="{part}" file={quoteattr(rel)}/>'
+              for t, part, rel in entries]
+    lines += ["  </Collection>", "</VTKFile>", ""]
+    path.write_text("\n".join(lines))
+
+
+# ---------------------------------------------------------------- tables
+
+def write_sensors_csv(path: Path, t, sensors: dict):
+    """t and each sensor's world x, y, z, one row per step, %.17g (exact float round trip)."""
+    header = ",".join(["t"] + [f"{s}.{c}" for s in sensors for c in "xyz"])
+    data = np.column_stack([np.asarray(t, dtype=float)] + [np.asarray(v, dtype=float) for v in sensors.values()])
+    np.savetxt(path, data, fmt="%.17g", delimiter=",", header=header, comments="")
+
+
+def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict):
+    with h5py.File(path, "w", track_order=True) as f:
+        f.attrs.update({"format": FORMAT_NAME, "version": RESULTS_VERSION,
+                        "units": "SI (m, kg, s, N, J, rad); multipliers in the units of their constraint forces",
+                        "n_steps": len(h.t), "n_coordinates": h.coordinates.shape[1],
+                        "n_multipliers": h.multipliers.shape[1]})
+        f.create_dataset("t", data=h.t)
+        f.create_dataset("coordinates", data=h.coordinates).attrs["names"] = "coordinate_names"
+        f.create_dataset("coordinate_names", data=np.array(h.coordinate_names, dtype=object),
+                         dtype=h5py.string_dtype())
+        f.create_dataset("velocities", data=h.velocities)
+        f.create_dataset("multipliers", data=h.multipliers)
+        f.create_dataset("constraint_residual", data=h.constraint_residual).attrs["definition"] = \
+            "max |Phi| over the position constraints"
+        f.create_dataset("animation_frames", data=np.asarray(frames, dtype=np.int64))
+        g = f.create_group("energy", track_order=True)
+        g.attrs["scale"] = energy_scale(h.energy)
+        for k, v in h.energy.items():
+            g.create_dataset(k, data=v)
+        g = f.create_group("sensors", track_order=True)
+        g.attrs["frame"] = "world"
+        for k, v in h.sensors.items():
+            g.create_dataset(k, data=v)
+        gb = f.create_group("bodies", track_order=True)
+        for i, b in enumerate(h.bodies):
+            g = gb.create_group(b.name)
+            g.attrs.update({"rom": "" if b.rom is None else str(b.rom.name),
+                            "rom_input_hash": "" if b.rom is None else str(b.rom.input_hash),
+                            "animated": i in meshes})
+            for k in ("R", "A", "q"):
+                g.create_dataset(k, data=getattr(b, k))
+
+
+# ---------------------------------------------------------------- plots
+
+def _figure(rows: int, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+
+
+def _save_figure(fig, path: Path):
+    fig.savefig(path, format="png", dpi=110)
+
+
+def plot_sensors(path: Path, t, sensors: dict):
+    fig, axes = _figure(3, 7.0)
+    for ax, c, comp in zip(axes, range(3), "xyz"):
+        for name, v in sensors.items():
+            ax.plot(t, v[:, c], label=name)
+        ax.set_ylabel(f"{comp} (m)")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_title("sensor positions (world frame)")
+    if sensors:
+        axes[0].legend(loc="best", fontsize="small")
+    else:
+        axes[0].text(0.5, 0.5, "no sensors in the scene", transform=axes[0].transAxes, ha="center")
+    axes[-1].set_xlabel("t (s)")
+    _save_figure(fig, path)
+
+
+def plot_energy(path: Path, t, energy: dict):
+    fig, (ax, ax2) = _figure(2, 6.5)
+    for k in list(ENERGY_KEYS) + [k for k in energy if k not in ENERGY_KEYS]:
+        ax.plot(t, energy[k], label=k, lw=2.0 if k == "total" else 1.2)
+    ax.set_ylabel("energy (J)")
+    ax.set_title("energy")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    scale = energy_scale(energy)
+    total = np.asarray(energy["total"])
+    ax2.plot(t, relative_drift(total, scale), color="k")
+    ax2.set_ylabel("relative drift of total (–)")
+    ax2.set_title(f"(E(t) − E(0)) / max(|E(0)|, scale),  E(0) = {float(total[0]):.6g} J,  "
+                  f"scale = {scale:.6g} J (max |kinetic|, |potential|, |elastic|)", fontsize="small")
+    ax2.grid(True, alpha=0.3)
+    ax2.set_xlabel("t (s)")
+    _save_figure(fig, path)
+
+
+def plot_constraints(path: Path, t, residual):
+    fig, (ax,) = _figure(1, 4.0)
+    r = np.asarray(residual, dtype=float)
+    positive = r[np.isfinite(r) & (r > 0)]
+    floor = positive.min() / 10.0 if positive.size else 1e-16
+    ax.semilogy(t, np.where(r > 0, r, floor), color="C0", label="max |Φ|")
+    zero = r == 0
+    if zero.any():
+        ax.semilogy(np.asarray(t)[zero], np.full(int(zero.sum()), floor), ".", color="C3", ms=3,
+                    label=f"exactly 0 (drawn at {floor:.1e})")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("max |Φ| (m; rad for angles)")
+    ax.set_title("position constraint residual")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, which="both", alpha=0.3)
+    _save_figure(fig, path)
