@@ -194,7 +194,7 @@ SCENE = Table({
         "method": Field("str", "generalized-alpha", choices=("generalized-alpha", "explicit")),
         "dt": Field("float", 1e-3, positive),
         "rho_inf": Field("float", 0.9, unit_interval),
-        "tol": Field("float", 1e-10, positive),
+        "tol": Field("float", 1e-12, positive),       # Newton: max |Δx| <= tol · max(1, |x|)
         "max_iterations": Field("int", 20, lambda v: None if v >= 1 else "must be >= 1"),
     }), {}),
     "bodies": Field(ListOf(BODY), REQUIRED),
