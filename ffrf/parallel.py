@@ -24,16 +24,24 @@ def gather_rows(comm, local: np.ndarray, root: int = 0):
 
 
 def gather_csr(comm, A, root: int = 0) -> sp.csr_matrix | None:
-    """A distributed PETSc AIJ matrix as one scipy CSR matrix on `root` (global numbering)."""
+    """A distributed PETSc AIJ/BAIJ matrix as one scipy CSR matrix on `root` (global numbering).
+
+    Index arrays stay in PETSc's integer type (int32 unless PETSc was built with 64-bit indices):
+    no widening copies, and scipy keeps them as they are."""
     indptr, indices, data = A.getValuesCSR()
-    rows = np.diff(indptr).astype(np.int64)
-    rows_all = gather_rows(comm, rows, root)
-    cols = gather_rows(comm, indices.astype(np.int64), root)
+    n, m = A.getSize()
+    if comm.size == 1:
+        return sp.csr_matrix((data, indices, indptr), shape=(n, m))
+    rows_all = gather_rows(comm, np.diff(indptr), root)
+    cols = gather_rows(comm, indices, root)
+    del indices
     vals = gather_rows(comm, data, root)
+    del data
     if comm.rank != root:
         return None
-    n, m = A.getSize()
-    return sp.csr_matrix((vals, cols, np.concatenate([[0], np.cumsum(rows_all)])), shape=(n, m))
+    ptr = np.zeros(n + 1, dtype=np.int64 if len(cols) >= 2**31 else cols.dtype)
+    np.cumsum(rows_all, out=ptr[1:])
+    return sp.csr_matrix((vals, cols, ptr), shape=(n, m))
 
 
 def row_range(n: int, size: int, rank: int) -> tuple[int, int]:
@@ -98,9 +106,23 @@ def on_root(comm, fn, root: int = 0):
             error = ["internal", type(e).__name__, str(e)]
             if comm.size == 1:
                 raise
-    error = bcast_json(comm, error, root) if comm.size > 1 else error
+    if comm.size > 1:
+        _idle_barrier(comm, root)
+        error = bcast_json(comm, error, root)
     if error is not None:
         if error[0] == "internal":
             raise RuntimeError(f"rank {root} failed: {error[1]}: {error[2]}")
         raise InputError(*error)
     return result
+
+
+def _idle_barrier(comm, root: int = 0, poll: float = 0.002):
+    """A barrier the non-root ranks wait in asleep: MPI's blocking calls busy-poll a core, which
+    the root's serial step (gmsh's threads) could use."""
+    import time
+    req = comm.Ibarrier()
+    if comm.rank == root:
+        req.Wait()
+        return
+    while not req.Test():
+        time.sleep(poll)

@@ -41,8 +41,10 @@ def material_fields(mesh, cell_tags, materials_by_tag: dict):
     return rho, lam, mu
 
 
-def _assemble(a):
-    A = dolfinx.fem.petsc.assemble_matrix(fem.form(a))
+def _assemble(a, mat_type=None):
+    form = fem.form(a)
+    A = dolfinx.fem.petsc.create_matrix(form, mat_type)
+    dolfinx.fem.petsc.assemble_matrix(A, form)
     A.assemble()
     return A
 
@@ -58,7 +60,8 @@ def stiffness(V, lam, mu):
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     eps = lambda w: ufl.sym(ufl.grad(w))  # noqa: E731
     sigma = 2 * mu * eps(u) + lam * ufl.tr(eps(u)) * ufl.Identity(3)
-    return _assemble(ufl.inner(sigma, eps(v)) * ufl.dx)
+    # BAIJ: dolfinx inserts 3x3 blocks (MatSetValuesBlockedLocal); AIJ expands them entry by entry
+    return _assemble(ufl.inner(sigma, eps(v)) * ufl.dx, "baij")
 
 
 def volume(mesh) -> float:

@@ -30,8 +30,9 @@ DOLFINX_TO_VTK_TET10 = np.array([0, 1, 2, 3, 9, 6, 8, 7, 5, 4])
 def _write_csr(group, A: sp.csr_matrix):
     A = A.tocsr()
     group.attrs["shape"] = A.shape
-    group.create_dataset("indptr", data=A.indptr.astype(np.int64))
-    group.create_dataset("indices", data=A.indices.astype(np.int64))
+    # indices as scipy holds them (int32 below 2**31 entries): no widening copy, 25 % smaller file
+    group.create_dataset("indptr", data=A.indptr)
+    group.create_dataset("indices", data=A.indices)
     group.create_dataset("data", data=A.data)
 
 
@@ -127,5 +128,5 @@ def write_mesh_vtu(path, body: FEBody) -> Path:
     m = meshio.Mesh(body.nodes, [(kind, cells)], point_data=point_data,
                     cell_data={"region": [body.cell_regions.astype(np.int32)]})
     with atomic_path(path) as tmp:
-        meshio.write(tmp, m, file_format="vtu")
+        meshio.write(tmp, m, file_format="vtu", compression=None)   # zlib: ~1.2 s per 1e6 DOFs
     return path

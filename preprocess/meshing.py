@@ -14,10 +14,10 @@ HXT_ABOVE_TETS = 2e5
 
 # Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
 # P2 nodes per tetrahedron, and peak preprocess memory per P2 degree of freedom.
-TETS_PER_H3 = 4.08
-P2_NODES_PER_TET = 1.475
-P1_NODES_PER_TET = 0.200
-BYTES_PER_DOF = 6400.0
+TETS_PER_H3 = 4.15
+P2_NODES_PER_TET = 1.459
+P1_NODES_PER_TET = 0.196
+BYTES_PER_DOF = 6700.0
 
 
 def estimate_dofs(volume: float, size: float, order: int) -> float:
@@ -96,8 +96,17 @@ def generate(size: float, order: int, algorithm: str, threads: int = 2):
     opt("Mesh.Algorithm3D", ALGORITHMS_3D[algorithm])
     opt("General.NumThreads", threads if algorithm == "hxt" else 1)   # threads reorder nodes run to run
     opt("Mesh.SecondOrderLinear", 0)          # P2 mid-edge nodes on the CAD surfaces
-    gmsh.model.mesh.generate(3)
-    set_order(order)
+    try:                                      # mpirun binds rank 0 to one core: give gmsh's threads all of them
+        bound = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    except (AttributeError, OSError):
+        bound = None
+    try:
+        gmsh.model.mesh.generate(3)
+        set_order(order)
+    finally:
+        if bound is not None:
+            os.sched_setaffinity(0, bound)
 
 
 def set_order(order: int):
