@@ -22,18 +22,16 @@ def constraint_rate(system, x, xd, t, eps=1e-6):
 
 def accelerations(system, x, xd, t, eps=1e-5):
     """ẍ and λ of the index-1 system; γ by a central difference of the velocity constraint
-    along (ẋ, 1), except the |p|² − 1 rows, whose γ = −2|ṗ|² is exact."""
+    along (ẋ, 1), except the normalisation rows (|p|² − 1), whose γ is exact."""
     M, f = system.mass_and_forces(x, xd, t)
     _, J = system.constraints(x, t)
-    nj = system.n_constraints - len(system.bodies)
+    nj = system.n_constraints - system.n_normalization
     gamma = np.zeros(system.n_constraints)
     if nj:
         up = constraint_rate(system, x + eps * xd, xd, t + eps)[0]
         dn = constraint_rate(system, x - eps * xd, xd, t - eps)[0]
         gamma[:nj] = -(up[:nj] - dn[:nj]) / (2 * eps)
-    for i in range(len(system.bodies)):
-        pd = xd[system.offsets[i] + 3:system.offsets[i] + 7]
-        gamma[nj + i] = -2.0 * pd @ pd
+    gamma[nj:] = system.normalization_gamma(xd)
     nc = system.n_constraints
     sol = np.linalg.solve(np.block([[M, J.T], [J, np.zeros((nc, nc))]]), np.concatenate([f, gamma]))
     return sol[:system.n], sol[system.n:]

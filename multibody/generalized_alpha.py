@@ -149,7 +149,7 @@ def _check_rank(A, system, x, t):
     if s[-1] >= 1e-12 * s[0]:
         return
     _, J = system.constraints(x, t)
-    rows = [J[system.n_constraints - len(system.bodies):]]
+    rows = [J[system.n_constraints - system.n_normalization:]]
     start = 0
     for joint in system.joints:
         block = J[start:start + joint.n]

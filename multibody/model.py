@@ -1,5 +1,6 @@
 """Scene + ROMs -> the multibody model: bodies placed in the world, markers, joints, sensors
-and the initial state (before it is made consistent with the joints)."""
+and the initial state (before it is made consistent with the joints). Planar scenes
+(`scene.planar = true`) get the x, y, θ system of multibody/planar.py."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from .drives import make_drive
 from .flexible_body import FlexibleBody
 from .joints import make_joint
 from .markers import Marker
+from .planar import PlanarBody, PlanarJoint, PlanarMarker, PlanarSystem, in_plane_modes
 from .point_location import point_rows
 from .rotations import G_bar, cross, from_axis_angle, rotation_matrix
 from .system import System
@@ -21,16 +23,25 @@ from .system import System
 
 @dataclass
 class Model:
-    system: System
-    roms: list                       # ROM per body, in system order
-    sensors: dict                    # name -> Marker
+    system: object                   # System or PlanarSystem
+    roms: list                       # ROM per body, in system order (in-plane modes for planar scenes)
+    sensors: dict                    # name -> Marker | PlanarMarker
     x0: np.ndarray
     xd0: np.ndarray
     coordinate_names: list
 
 
-def _marker(ref: str, scene: Scene, index: dict, roms: list, placements: list, where: str) -> Marker:
-    """'body.interface' | 'body.point' | 'body' (its body frame origin); 'ground' is handled by the caller."""
+@dataclass
+class _Site:
+    """Where a joint or sensor acts: body index, body-frame point and its mode rows."""
+    body: int
+    x: np.ndarray
+    Phi_t: np.ndarray
+    Phi_r: np.ndarray
+
+
+def _site(ref: str, scene: Scene, index: dict, roms: list, where: str) -> _Site:
+    """'body.interface' | 'body.point' | 'body' (its body frame origin)."""
     name, _, sub = ref.partition(".")
     if name not in index:
         raise InputError(where, ref, f"unknown body; allowed: ground, {', '.join(index)}")
@@ -38,85 +49,146 @@ def _marker(ref: str, scene: Scene, index: dict, roms: list, placements: list, w
     rom, body = roms[i], scene.bodies[i]
     m = rom.n_modes
     if not sub:
-        return Marker(i, np.zeros(3), np.zeros((3, m)), np.zeros((3, m)), ref)
+        return _Site(i, np.zeros(3), np.zeros((3, m)), np.zeros((3, m)))
     if sub in rom.interfaces:
         itf = rom.interfaces[sub]
-        return Marker(i, np.asarray(itf["center"], float), np.asarray(itf["Phi_t"]), np.asarray(itf["Phi_r"]), ref)
+        return _Site(i, np.asarray(itf["center"], float), np.asarray(itf["Phi_t"]), np.asarray(itf["Phi_r"]))
     points = body.get("points", {})
     if sub in points:
-        return point_marker(i, rom, points[sub], where, ref)
+        return _point_site(i, rom, points[sub], where)
     allowed = sorted(set(rom.interfaces) | set(points))
     raise InputError(where, ref, f"unknown interface or point of '{name}'; allowed: {', '.join(allowed) or 'none'}")
 
 
-def point_marker(i: int, rom: ROM, p_geometry, where: str, label: str) -> Marker:
+def _point_site(i: int, rom: ROM, p_geometry, where: str) -> _Site:
     x = np.asarray(p_geometry, float) - np.asarray(rom.frame["origin_in_geometry"], float)
     m = rom.n_modes
     if m == 0 or rom.n_nodes == 0:
-        return Marker(i, x, np.zeros((3, m)), np.zeros((3, m)), label)
+        return _Site(i, x, np.zeros((3, m)), np.zeros((3, m)))
     rows = point_rows(rom.nodes, rom.cells, rom.order, rom.modes, x)
     if rows is None:
         raise InputError(where, list(p_geometry), f"lies outside the mesh of body '{rom.name}'")
-    return Marker(i, x, rows, np.zeros((3, m)), label)
+    return _Site(i, x, rows, np.zeros((3, m)))
+
+
+def _placement(b: dict, rom: ROM, planar: bool):
+    """Initial p (or θ), R, Ṙ, ω of the body frame from the geometry origin's placement."""
+    rot = b.get("rotation", {"axis": [0.0, 0.0, 1.0], "angle": 0.0})
+    where = f"bodies.{b['name']}"
+    if planar:
+        axis = np.asarray(rot["axis"], float)
+        if rot["angle"] != 0.0 and np.linalg.norm(axis[:2]) > 1e-12 * np.linalg.norm(axis):
+            raise InputError(f"{where}.rotation.axis", rot["axis"], "a planar scene rotates bodies about z only")
+        w = np.asarray(b["angular_velocity"], float)
+        if np.any(w[:2] != 0) or b["velocity"][2] != 0 or b["position"][2] != 0:
+            raise InputError(f"{where}.angular_velocity", b["angular_velocity"],
+                             "a planar scene moves in the x–y plane: z position and velocity, x–y spin must be 0")
+    p0 = from_axis_angle(rot["axis"], rot["angle"])
+    A0 = rotation_matrix(p0)
+    origin = A0 @ np.asarray(rom.frame["origin_in_geometry"], float)
+    w = np.asarray(b["angular_velocity"], float)
+    return p0, A0, np.asarray(b["position"]) + origin, np.asarray(b["velocity"], float) + cross(w, origin), w
+
+
+def _modal_initial(b: dict, m: int):
+    q0, qd0 = np.zeros(m), np.zeros(m)
+    for key, arr in (("initial_modes", q0), ("initial_mode_rates", qd0)):
+        if key in b:
+            if len(b[key]) > m:
+                raise InputError(f"bodies.{b['name']}.{key}", b[key], f"has more entries than the {m} modes")
+            arr[:len(b[key])] = b[key]
+    return q0, qd0
 
 
 def build_model(scene: Scene, roms_by_name: dict) -> Model:
     """`roms_by_name`: body name -> ROM (flexible bodies) or a rigid ROM (mass properties only)."""
     data = scene.data
+    planar = data["scene"]["planar"]
     names = [b["name"] for b in scene.bodies]
     index = {n: i for i, n in enumerate(names)}
     roms = [roms_by_name[n] for n in names]
-    bodies = [FlexibleBody(r) for r in roms]
+    if planar:
+        roms = [in_plane_modes(r) for r in roms]
     x0, xd0, coord_names, placements = [], [], [], []
     for b, rom in zip(scene.bodies, roms):
-        rot = b.get("rotation", {"axis": [0.0, 0.0, 1.0], "angle": 0.0})
-        p0 = from_axis_angle(rot["axis"], rot["angle"])
-        A0 = rotation_matrix(p0)
-        origin = A0 @ np.asarray(rom.frame["origin_in_geometry"], float)
-        R0 = np.asarray(b["position"]) + origin
-        w = np.asarray(b["angular_velocity"], float)
-        Rd0 = np.asarray(b["velocity"], float) + cross(w, origin)
-        pd0 = 0.5 * G_bar(p0).T @ (A0.T @ w)
-        m = rom.n_modes
-        q0 = np.zeros(m)
-        qd0 = np.zeros(m)
-        for key, arr in (("initial_modes", q0), ("initial_mode_rates", qd0)):
-            if key in b:
-                if len(b[key]) > m:
-                    raise InputError(f"bodies.{b['name']}.{key}", b[key], f"has more entries than the {m} modes")
-                arr[:len(b[key])] = b[key]
-        x0.append(np.concatenate([R0, p0, q0]))
-        xd0.append(np.concatenate([Rd0, pd0, qd0]))
-        coord_names += [f"{b['name']}.R.{c}" for c in "xyz"] + [f"{b['name']}.p.{k}" for k in range(4)] \
-            + [f"{b['name']}.q.{k}" for k in range(m)]
+        p0, A0, R0, Rd0, w = _placement(b, rom, planar)
+        q0, qd0 = _modal_initial(b, rom.n_modes)
+        if planar:
+            theta0 = 2 * np.arctan2(p0[3], p0[0])
+            x0.append(np.concatenate([R0[:2], [theta0], q0]))
+            xd0.append(np.concatenate([Rd0[:2], [w[2]], qd0]))
+            coord_names += [f"{b['name']}.{c}" for c in ("x", "y", "theta")]
+        else:
+            x0.append(np.concatenate([R0, p0, q0]))
+            xd0.append(np.concatenate([Rd0, 0.5 * G_bar(p0).T @ (A0.T @ w), qd0]))
+            coord_names += [f"{b['name']}.R.{c}" for c in "xyz"] + [f"{b['name']}.p.{k}" for k in range(4)]
+        coord_names += [f"{b['name']}.q.{k}" for k in range(rom.n_modes)]
         placements.append(A0)
+    x0, xd0 = np.concatenate(x0), np.concatenate(xd0)
+    make_marker = _planar_marker if planar else _marker
+    if planar:
+        system = PlanarSystem([PlanarBody(r) for r in roms], [], data["scene"]["gravity"], names)
+    else:
+        system = System([FlexibleBody(r) for r in roms], [], data["scene"]["gravity"], names)
+    st = system.state(x0)
     joints = []
     for k, j in enumerate(data["joints"]):
         where = f"joints[{k}].bodies"
         refs = j["bodies"]
-        if refs[0] == "ground" and refs[1] == "ground":
+        if refs == ["ground", "ground"]:
             raise InputError(where, refs, "a joint needs at least one body")
-        markers = [None, None]
-        for s in (0, 1):
-            if refs[s] != "ground":
-                markers[s] = _marker(refs[s], scene, index, roms, placements, where)
-        st = System(bodies, [], data["scene"]["gravity"], names).state(np.concatenate(x0))
+        sites = [None if r == "ground" else _site(r, scene, index, roms, where) for r in refs]
+        markers = [None if s is None else make_marker(s) for s in sites]
         for s in (0, 1):
             if markers[s] is None:   # the ground point is where the other marker is at t = 0
-                markers[s] = Marker(None, markers[1 - s].position(st), np.zeros((3, 0)), np.zeros((3, 0)), "ground")
-        A = [np.eye(3) if mk.body is None else placements[mk.body] for mk in markers]
+                markers[s] = make_marker(None, markers[1 - s].position(st))
+        name = f"{k}:{j['type']} {refs[0]}–{refs[1]}"
         drive = make_drive(j.get("drive"), f"joints[{k}]")
-        joints.append(make_joint(j, f"{k}:{j['type']} {refs[0]}–{refs[1]}", markers[0], markers[1], A[0], A[1], drive))
+        if planar:
+            joints.append(_planar_joint(j, name, markers, st, drive, k))
+        else:
+            A = [np.eye(3) if mk.body is None else placements[mk.body] for mk in markers]
+            if j["type"].startswith("planar-"):
+                raise InputError(f"joints[{k}].type", j["type"], "planar joints need scene.planar = true")
+            joints.append(make_joint(j, name, markers[0], markers[1], A[0], A[1], drive))
     sensors = {}
     for s in data["sensors"]:
         where = f"sensors.{s['name']}"
         if s["body"] not in index:
             raise InputError(f"{where}.body", s["body"], f"unknown body; allowed: {', '.join(names)}")
-        i = index[s["body"]]
         pt = s["point"]
-        if isinstance(pt, str):
-            sensors[s["name"]] = _marker(f"{s['body']}.{pt}", scene, index, roms, placements, f"{where}.point")
-        else:
-            sensors[s["name"]] = point_marker(i, roms[i], pt, f"{where}.point", s["name"])
-    system = System(bodies, joints, data["scene"]["gravity"], names)
-    return Model(system, roms, sensors, np.concatenate(x0), np.concatenate(xd0), coord_names)
+        site = _site(f"{s['body']}.{pt}", scene, index, roms, f"{where}.point") if isinstance(pt, str) \
+            else _point_site(index[s["body"]], roms[index[s["body"]]], pt, f"{where}.point")
+        sensors[s["name"]] = make_marker(site)
+    system = (PlanarSystem if planar else System)(system.bodies, joints, data["scene"]["gravity"], names)
+    return Model(system, roms, sensors, x0, xd0, coord_names)
+
+
+def _marker(site: _Site | None, ground_point=None) -> Marker:
+    if site is None:
+        return Marker(None, np.asarray(ground_point, float), np.zeros((3, 0)), np.zeros((3, 0)), "ground")
+    return Marker(site.body, site.x, site.Phi_t, site.Phi_r)
+
+
+def _planar_marker(site: _Site | None, ground_point=None) -> PlanarMarker:
+    if site is None:
+        return PlanarMarker(None, np.asarray(ground_point, float)[:2], np.zeros((2, 0)), np.zeros(0), "ground")
+    return PlanarMarker(site.body, site.x[:2], site.Phi_t[:2], site.Phi_r[2])
+
+
+def _planar_joint(j: dict, name: str, markers, st, drive, k: int) -> PlanarJoint:
+    kind = j["type"].removeprefix("planar-")
+    if kind == "spherical":
+        raise InputError(f"joints[{k}].type", j["type"], "allowed in a planar scene: revolute, prismatic, fixed")
+    m1, m2 = markers
+    axis = np.asarray(j["axis"], float)
+    if kind == "revolute" and np.linalg.norm(axis[:2]) > 1e-12 * np.linalg.norm(axis):
+        raise InputError(f"joints[{k}].axis", j["axis"], "a planar revolute joint turns about z: [0, 0, 1]")
+    axis_local = None
+    if kind == "prismatic":
+        if np.linalg.norm(axis[:2]) == 0:
+            raise InputError(f"joints[{k}].axis", j["axis"], "a planar prismatic joint slides in the plane")
+        a1 = m1.angle(st)
+        c, s = np.cos(a1), np.sin(a1)
+        axis_local = np.array([[c, s], [-s, c]]) @ (axis[:2] / np.linalg.norm(axis[:2]))
+    return PlanarJoint(name, kind, m1, m2, axis_local, m2.angle(st) - m1.angle(st), drive)

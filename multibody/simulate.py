@@ -77,12 +77,14 @@ class _Recorder:
         L = np.array([s.lam for s in steps])
         energies = np.array([sys_.energies(s.x, s.xd) for s in steps])
         residual = np.array([np.max(np.abs(sys_.constraints(s.x, s.t, False)[0]), initial=0.0) for s in steps])
-        sensors = {name: np.array([mk.position(sys_.state(s.x)) for s in steps]) for name, mk in model.sensors.items()}
+        states = [sys_.state(x) for x in X]
+        sensors = {name: np.array([np.pad(mk.position(st), (0, 3 - len(mk.position(st)))) for st in states])
+                   for name, mk in model.sensors.items()}
+        frames = [sys_.frames(x) for x in X]
         tracks = []
         for i, (b, rom) in enumerate(zip(sys_.bodies, model.roms)):
-            sl = sys_.slices(i)
-            states = [sys_.state(x)[i] for x in X]
-            tracks.append(BodyTrack(b.name, rom, X[:, sl][:, :3], np.array([st.A for st in states]), X[:, sl][:, 7:]))
+            tracks.append(BodyTrack(b.name, rom, np.array([f[i][0] for f in frames]),
+                                    np.array([f[i][1] for f in frames]), np.array([st[i].q for st in states])))
         return History(t=t, coordinates=X, velocities=V, multipliers=L, coordinate_names=model.coordinate_names,
                        energy={"kinetic": energies[:, 0], "potential": energies[:, 1], "elastic": energies[:, 2],
                                "total": energies.sum(axis=1)},

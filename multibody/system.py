@@ -30,7 +30,8 @@ class System:
         sizes = [7 + b.m for b in bodies]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
         self.n = int(self.offsets[-1])
-        self.n_constraints = sum(j.n for j in joints) + len(bodies)
+        self.n_normalization = len(bodies)          # the |p|² − 1 rows, after the joints
+        self.n_constraints = sum(j.n for j in joints) + self.n_normalization
 
     def slices(self, i):
         return slice(self.offsets[i], self.offsets[i + 1])
@@ -90,6 +91,13 @@ class System:
                 J[row, self.offsets[i] + 3:self.offsets[i] + 7] = 2.0 * s.p
             row += 1
         return phi, J
+
+    def normalization_gamma(self, xd):
+        """γ of the |p|² − 1 rows: d²/dt²(pᵀp) = 2ṗᵀṗ + 2pᵀp̈ = 0  =>  2pᵀp̈ = −2|ṗ|²."""
+        return np.array([-2.0 * xd[o + 3:o + 7] @ xd[o + 3:o + 7] for o in self.offsets[:-1]])
+
+    def frames(self, x):
+        return [(s.R, s.A) for s in self.state(x)]
 
     def energies(self, x, xd):
         st, vs = self.state(x), self.body_velocities(x, xd)
