@@ -1,0 +1,57 @@
+"""The main job: only what a scene requires is built, and cached ROMs are reused by hash."""
+import json
+import subprocess
+import sys
+
+from conftest import ROOT, run_json
+from ffrf.pipeline import body_roms
+from ffrf.scene import load_scene, scene_from_dict
+
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+
+
+def test_every_example_scene_is_valid():
+    assert len(SCENES) >= 4
+    for path in SCENES:
+        load_scene(path)
+
+
+def test_rigid_scene_never_imports_fe_code(tmp_path):
+    code = (
+        "import sys, json\n"
+        "from ffrf.pipeline import simulate_scene\n"
+        "from ffrf.scene import load_scene\n"
+        f"s = load_scene({str(ROOT / 'scenes' / 'rigid_pendulum.toml')!r})\n"
+        "s.data['scene']['t_end'] = 0.05\n"
+        f"simulate_scene(s, {str(tmp_path / 'out')!r}, {str(tmp_path / 'build')!r})\n"
+        "print(json.dumps(sorted(m for m in ('dolfinx', 'petsc4py', 'slepc4py', 'gmsh') if m in sys.modules)))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout.strip().splitlines()[-1]) == []
+    assert not (tmp_path / "build").exists()
+
+
+def test_roms_are_reused_until_their_inputs_change(tmp_path):
+    body = {"name": "bar", "geometry": {"box": [0.5, 0.02, 0.02]}, "material": {"E": 7e10, "nu": 0.3, "rho": 2700.0},
+            "mesh": {"size": 0.02, "order": 2}, "reduction": {"method": "free-free", "modes": 2}}
+    scene = scene_from_dict({"bodies": [body]})
+    first = body_roms(scene, tmp_path)["bar"]
+    rom_file = tmp_path / "bar.rom.h5"
+    stamp = rom_file.stat().st_mtime_ns
+    again = body_roms(scene, tmp_path)["bar"]
+    assert rom_file.stat().st_mtime_ns == stamp and again.input_hash == first.input_hash
+    stiffer = scene_from_dict({"bodies": [{**body, "material": {**body["material"], "E": 2.1e11}}]})
+    rebuilt = body_roms(stiffer, tmp_path)["bar"]
+    assert rebuilt.input_hash != first.input_hash
+    # sqrt(E) scaling of every frequency: the rebuilt ROM is really the new body
+    assert abs(rebuilt.frequencies_hz[0] / first.frequencies_hz[0] - (2.1e11 / 7e10) ** 0.5) < 1e-9
+
+
+def test_slider_crank_runs_planar(tmp_path):
+    scene = tmp_path / "sc.toml"
+    scene.write_text((ROOT / "scenes" / "slider_crank.toml").read_text()
+                     .replace("t_end = 0.1", "t_end = 0.005").replace("../../shared", str(ROOT.parent / "shared")))
+    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    assert s["steps"] == 500 and s["max_constraint_violation"] < 1e-10
+    header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
+    assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,slider.x,slider.y,slider.z"
