@@ -12,6 +12,7 @@ from ffrf.scene import Scene
 from .explicit import RungeKutta4
 from .generalized_alpha import GeneralizedAlpha, SimulationError, consistent_initial_state
 from .history import BodyTrack, History
+from .initial_state import project_rigid
 from .model import Model, build_model
 
 
@@ -43,7 +44,9 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None) -> Hist
         integrator = RungeKutta4(sys_, dt, hint)
     else:
         integrator = GeneralizedAlpha(sys_, dt, solver["rho_inf"], solver["tol"], solver["max_iterations"], hint)
-    s = consistent_initial_state(sys_, model.x0, model.xd0, 0.0)
+    rigid = np.array([i for i, name in enumerate(model.coordinate_names) if ".q." not in name])
+    x0, xd0 = project_rigid(sys_, model.x0, model.xd0, 0.0, rigid)
+    s = consistent_initial_state(sys_, x0, xd0, 0.0)
     n_steps = int(round(t_end / dt))
     rec = _Recorder(model, n_steps + 1)
     rec.add(s)

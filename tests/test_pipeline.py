@@ -55,3 +55,23 @@ def test_slider_crank_runs_planar(tmp_path):
     assert s["steps"] == 500 and s["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,slider.x,slider.y,slider.z"
+
+
+def test_initial_state_projection_leaves_the_modes_alone(tmp_path):
+    # The crank starts at full speed: the rod's velocities must be made consistent by its rigid
+    # coordinates, not by striking its modes (modal rates stay exactly the given zero).
+    import numpy as np
+
+    from multibody.explicit import constraint_rate
+    from multibody.initial_state import project_rigid
+    from multibody.model import build_model
+    text = (ROOT / "scenes" / "slider_crank.toml").read_text()
+    scene_file = tmp_path / "sc.toml"
+    scene_file.write_text(text)
+    scene = load_scene(scene_file)
+    model = build_model(scene, body_roms(scene, tmp_path / "build"))
+    modal = np.array([".q." in n for n in model.coordinate_names])
+    x, xd = project_rigid(model.system, model.x0, model.xd0, 0.0, np.flatnonzero(~modal))
+    assert np.all(xd[modal] == 0.0) and np.all(x[modal] == 0.0)
+    assert np.abs(model.system.constraints(x, 0.0)[0]).max() < 1e-12
+    assert np.abs(constraint_rate(model.system, x, xd, 0.0)[0]).max() < 1e-9 * 150 * 0.15

@@ -1,0 +1,33 @@
+"""Initial states consistent with joints and drives, changing only the rigid coordinates.
+
+The solver's own projection (generalized_alpha.consistent_initial_state) takes the
+smallest correction over all coordinates; for a velocity jump at t = 0 (a crank that starts at
+full speed) that puts part of the correction into the modal rates, which excites the modes
+as if the body had been struck. Users give the modal state they mean (zero by default), so
+the rigid coordinates are projected first, holding q and q̇; the full projection then only
+mops up what the rigid coordinates cannot satisfy.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .explicit import constraint_rate
+
+
+def project_rigid(system, x0, xd0, t0: float, rigid: np.ndarray, tol: float = 1e-12, max_iter: int = 50):
+    """Positions: Gauss–Newton on the rigid coordinates (minimum-norm steps); velocities: the
+    M-smallest change of the rigid rates with Φ_x ẋ + Φ_t = 0. Returns (x, ẋ)."""
+    x, xd = np.array(x0, float), np.array(xd0, float)
+    for _ in range(max_iter):
+        phi, J = system.constraints(x, t0)
+        if np.max(np.abs(phi), initial=0.0) < tol:
+            break
+        x[rigid] -= np.linalg.lstsq(J[:, rigid], phi, rcond=None)[0]
+    c, J = constraint_rate(system, x, xd, t0)
+    M, _ = system.mass_and_forces(x, xd, t0)
+    Jr, Mr = J[:, rigid], M[np.ix_(rigid, rigid)]
+    nc = len(c)
+    A = np.block([[Mr, Jr.T], [Jr, np.zeros((nc, nc))]])
+    sol = np.linalg.lstsq(A, np.concatenate([np.zeros(len(rigid)), -c]), rcond=None)[0]
+    xd[rigid] += sol[:len(rigid)]
+    return x, xd
