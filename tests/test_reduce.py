@@ -165,3 +165,33 @@ def test_interface_couplings(tmp_path):
     # (the rows come from the least-squares fit, exact for a rigid field up to cond(AᵀWA)·eps)
     assert np.abs(rigid.modes[interface_dofs(nodes_B)] - A_B @ np.vstack([b["Phi_t"], b["Phi_r"]])).max() \
         < 1e-10 * np.abs(rigid.modes).max()
+
+
+def test_damping_in_modal_coordinates(tmp_path):
+    # Rayleigh D = αM + βK is α + β ω² on the diagonal of orthonormal modes; a modal ratio ζ
+    # adds 2 ζ ω. Both as asked, nothing off the diagonal.
+    red = {"method": "craig-bampton", "modes": 4, "frame": "A", "rayleigh": [2.0, 1e-5], "damping_ratio": 0.01}
+    _, rom, _ = reduced(tmp_path, red, size=0.05, interfaces={"A": face(-0.5)})
+    w = 2 * np.pi * rom.frequencies_hz
+    assert np.allclose(np.diag(rom.D), 2.0 + 1e-5 * w**2 + 2 * 0.01 * w, rtol=1e-12)
+    assert np.count_nonzero(rom.D - np.diag(np.diag(rom.D))) == 0
+
+
+@pytest.mark.parametrize("damage", ["truncate", "version"])
+def test_corrupt_or_newer_rom_is_refused_by_simulate(tmp_path, damage):
+    import h5py
+
+    from conftest import run_ffrf
+    s, rom, _ = reduced(tmp_path, {"method": "free-free", "modes": 2}, size=0.05, interfaces={})
+    path = tmp_path / "bar.rom.h5"
+    if damage == "truncate":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 3])
+    else:
+        with h5py.File(path, "r+") as f:
+            f.attrs["version"] = 7
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'[[bodies]]\nname = "bar"\nrom = "{path}"\n')
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--quiet", cwd=tmp_path)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "ROM file" in p.stderr
+    assert not (tmp_path / "out").exists()
