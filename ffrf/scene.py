@@ -178,6 +178,17 @@ JOINT = Table({
     "drive": Field(DRIVE),
 })
 
+FORCE = Table({
+    "type": Field("str", REQUIRED, choices=("force", "torque", "spring-damper")),
+    "at": Field("str"),                            # "body.point" | "body.interface" (force, torque)
+    "value": Field("vec3"),                        # N or N m, world frame, constant
+    "bodies": Field("names2"),                     # the two ends of a spring-damper
+    "anchor": Field("vec3"),                       # world point of a "ground" end (default: the other end at t = 0)
+    "stiffness": Field("float", 0.0, non_negative),
+    "damping": Field("float", 0.0, non_negative),
+    "length": Field("float", None, non_negative),  # rest length; default: the distance at t = 0
+})
+
 SENSOR = Table({
     "name": Field("str", REQUIRED),
     "body": Field("str", REQUIRED),
@@ -199,6 +210,7 @@ SCENE = Table({
     }), {}),
     "bodies": Field(ListOf(BODY), REQUIRED),
     "joints": Field(ListOf(JOINT), []),
+    "forces": Field(ListOf(FORCE), []),
     "sensors": Field(ListOf(SENSOR), []),
 })
 

@@ -13,6 +13,7 @@ from ffrf.scene import Scene
 
 from .drives import make_drive
 from .flexible_body import FlexibleBody
+from .forces import ForcedSystem, PointForce, SpringDamper, Torque
 from .joints import make_joint
 from .markers import Marker
 from .planar import PlanarBody, PlanarJoint, PlanarMarker, PlanarSystem, in_plane_modes
@@ -161,7 +162,35 @@ def build_model(scene: Scene, roms_by_name: dict) -> Model:
             else _point_site(index[s["body"]], roms[index[s["body"]]], pt, f"{where}.point")
         sensors[s["name"]] = make_marker(site)
     system = (PlanarSystem if planar else System)(system.bodies, joints, data["scene"]["gravity"], names)
+    loads = _loads(data["forces"], scene, index, roms, make_marker, st)
+    if loads:
+        system = ForcedSystem(system, loads)
     return Model(system, roms, sensors, x0, xd0, coord_names)
+
+
+def _loads(specs: list, scene: Scene, index: dict, roms: list, make_marker, st) -> list:
+    loads = []
+    for k, spec in enumerate(specs):
+        where = f"forces[{k}]"
+        if spec["type"] in ("force", "torque"):
+            for key in ("at", "value"):
+                if key not in spec:
+                    raise InputError(f"{where}.{key}", None, f"is required for a {spec['type']}")
+            mk = make_marker(_site(spec["at"], scene, index, roms, f"{where}.at"))
+            loads.append((PointForce if spec["type"] == "force" else Torque)(mk, spec["value"]))
+        else:
+            if "bodies" not in spec:
+                raise InputError(f"{where}.bodies", None, "a spring-damper needs bodies = [end 1, end 2]")
+            ends = [None if r == "ground" else make_marker(_site(r, scene, index, roms, f"{where}.bodies"))
+                    for r in spec["bodies"]]
+            if ends[0] is None and ends[1] is None:
+                raise InputError(f"{where}.bodies", spec["bodies"], "needs at least one body")
+            for s in (0, 1):
+                if ends[s] is None:
+                    ends[s] = make_marker(None, spec["anchor"] if "anchor" in spec else ends[1 - s].position(st))
+            length = spec.get("length", float(np.linalg.norm(ends[1].position(st) - ends[0].position(st))))
+            loads.append(SpringDamper(ends[0], ends[1], spec["stiffness"], spec["damping"], length))
+    return loads
 
 
 def _marker(site: _Site | None, ground_point=None) -> Marker:
