@@ -117,13 +117,3 @@ def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_
     count = np.bincount(cells.ravel(), minlength=n).astype(float)
     out /= np.maximum(count, 1.0)[:, None]
     return np.ascontiguousarray(out.reshape(n, m, 6).transpose(1, 0, 2))
-
-
-def von_mises(s) -> np.ndarray:
-    """Von Mises equivalent stress of Voigt stresses s (..., 6) [xx, yy, zz, yz, xz, xy]:
-    σ_v = sqrt(½((σxx−σyy)² + (σyy−σzz)² + (σzz−σxx)²) + 3(σyz² + σxz² + σxy²))."""
-    s = np.asarray(s, dtype=float)
-    if s.shape[-1:] != (6,):
-        raise InputError("stress shape", s.shape, "allowed: (..., 6) Voigt [xx, yy, zz, yz, xz, xy]")
-    xx, yy, zz, yz, xz, xy = np.moveaxis(s, -1, 0)
-    return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2) + 3.0 * (yz ** 2 + xz ** 2 + xy ** 2))

@@ -8,8 +8,8 @@ from ffrf.errors import InputError
 from ffrf.scene import scene_from_dict
 from preprocess import build_body_model
 from preprocess.fe_assembly import lame
-from reduce.stress_modes import (TET10_EDGES, VOIGT, nodal_stress_modes, reference_gradients, reference_nodes,
-                                 von_mises)
+from multibody.stress import von_mises
+from reduce.stress_modes import TET10_EDGES, VOIGT, nodal_stress_modes, reference_gradients, reference_nodes
 
 E, NU = 2.1e11, 0.3
 LAM, MU = lame(E, NU)
