@@ -23,7 +23,7 @@ $(APT_STAMP):
 $(INSTALL_STAMP): $(APT_STAMP) pyproject.toml constraints.txt
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	$(PY) -m pip install -q --no-build-isolation --no-deps -c constraints.txt --config-settings editable_mode=compat -e .
-	$(PY) -m pip check >/dev/null || { $(PY) -m pip check; exit 1; }
+	$(PY) -c "import numpy, scipy, h5py, mpi4py, petsc4py, slepc4py, dolfinx, gmsh, matplotlib, meshio, ffrf"
 	@touch $@
 
 demo: $(INSTALL_STAMP)
