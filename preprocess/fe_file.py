@@ -74,6 +74,15 @@ def write_fe_body(path, body: FEBody) -> Path:
     return path
 
 
+def stored_input_hash(path) -> str | None:
+    """The input hash of an FE body file, read without loading the model (None if unreadable)."""
+    try:
+        with h5py.File(path, "r") as f:
+            return str(f.attrs["input_hash"]) if f.attrs.get("format") == FORMAT_NAME else None
+    except (OSError, KeyError):
+        return None
+
+
 def read_fe_body(path) -> FEBody:
     """Read and check an FE body file."""
     path = Path(path)

@@ -20,6 +20,7 @@ from ffrf.progress import Progress
 from ffrf.rom import ROM, write_rom
 from ffrf.scene import Scene
 from preprocess import preprocess_body, read_fe_body
+from preprocess.fe_file import stored_input_hash
 from preprocess.fe_assembly import lame
 from preprocess.mass_properties import mass_properties
 
@@ -37,14 +38,7 @@ def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress)
     path = build_dir / f"{name}.fe.h5"
     want = body_input_hash(scene, scene.body(name))
 
-    def current():
-        if not path.is_file():
-            return False
-        try:
-            return read_fe_body(path).input_hash == want
-        except InputError:
-            return False
-    if not share(comm, current() if comm.rank == 0 else None):
+    if not share(comm, stored_input_hash(path) == want if comm.rank == 0 else None):
         preprocess_body(scene, name, path, comm, progress)
     elif progress is not None:
         progress.say(f"FE model {path} is up to date")
