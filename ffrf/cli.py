@@ -70,12 +70,14 @@ def _preprocess(scene_path, body, out, progress):
 
 
 def _reduce(scene_path, body, out, build_dir, progress):
+    from .scene import load_scene
+    scene = load_scene(scene_path)
+    if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
+        from reduce.beam_reduction import reduce_beam
+        return reduce_beam(scene, body, out, build_dir, progress), 0
     from mpi4py import MPI
 
     from reduce import reduce_body
-
-    from .scene import load_scene
-    scene = load_scene(scene_path)
     return reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
 
 

@@ -29,3 +29,17 @@ def body_input_hash(scene: Scene, body: dict) -> str:
 def rom_input_hash(fe_hash: str, reduction: dict) -> str:
     """The FE model's hash, the reduction settings and the ROM schema version."""
     return hashlib.sha256(json.dumps([ROM_VERSION, fe_hash, reduction], sort_keys=True).encode()).hexdigest()
+
+
+BEAM_FORMAT_VERSION = 1
+BEAM_KEYS = ("centerline", "section", "elements", "material", "reference_conditions", "points")
+
+
+def beam_input_hash(scene: Scene, body: dict) -> str:
+    """Everything a beam body's element model depends on (seed's beam route, model = "beam"):
+    centreline, section, element count, material, reference conditions, named points (they
+    become ROM interfaces), the element kind (planar scenes use the planar element) and the beam
+    format version. The ROM's hash is rom_input_hash(beam_input_hash(...), reduction)."""
+    keys = {k: body.get(k) for k in BEAM_KEYS}
+    kind = "planar" if scene.data["scene"]["planar"] else "spatial"
+    return hashlib.sha256(json.dumps(["beam", BEAM_FORMAT_VERSION, kind, keys], sort_keys=True).encode()).hexdigest()

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .hashing import body_input_hash, rom_input_hash
+from .hashing import beam_input_hash, body_input_hash, rom_input_hash
 from .progress import Progress
 from .rom import read_rom, rigid_rom
 from .scene import Scene
@@ -35,10 +35,10 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None)
     roms = {}
     for b in scene.bodies:
         name, where = b["name"], f"bodies.{b['name']}"
-        if b["model"] == "beam":
-            raise InputError(f"{where}.model", "beam", "the beam route is not built yet (issue 5); use 'solid'")
         if "rom" in b:
             roms[name] = read_rom(scene.resolve(b["rom"]))
+        elif b["model"] == "beam" and b["type"] == "flexible":
+            roms[name] = _beam_rom(scene, b, build_dir, progress)
         elif b["type"] == "rigid" and "mass" in b:
             if "center_of_mass" not in b or "inertia" not in b:
                 raise InputError(f"{where}.inertia", None, "a rigid body with mass needs center_of_mass and inertia")
@@ -59,6 +59,25 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None)
                 progress.say(f"ROM {path} is up to date")
             roms[name] = rom
     return roms
+
+
+def _beam_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress):
+    """The seed's beam route (reduce/beam_reduction.py: numpy/scipy, no meshing, no SLEPc): the
+    beam's ROM, cached in build_dir by its input hash like a flexible solid body's."""
+    from reduce.beam_reduction import reduce_beam
+    name = b["name"]
+    if "reduction" not in b:
+        raise InputError(f"bodies.{name}.reduction", None, "a flexible beam needs reduction = "
+                         "{ method = 'modes', modes = ... }")
+    path = build_dir / f"{name}.rom.h5"
+    want = rom_input_hash(beam_input_hash(scene, b), b["reduction"])
+    rom = _cached_rom(path, want)
+    if rom is None:
+        reduce_beam(scene, name, path, build_dir, progress=progress)
+        rom = read_rom(path)
+    else:
+        progress.say(f"ROM {path} is up to date")
+    return rom
 
 
 def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress):

@@ -66,6 +66,9 @@ def _point_site(i: int, rom: ROM, p_geometry, where: str) -> _Site:
     m = rom.n_modes
     if m == 0 or rom.n_nodes == 0:
         return _Site(i, x, np.zeros((3, m)), np.zeros((3, m)))
+    if len(rom.cells) == 0:
+        raise InputError(where, list(p_geometry), f"body '{rom.name}' has no mesh to locate a point in; "
+                         f"name one of its points instead: {', '.join(rom.interfaces)}")
     rows = point_rows(rom.nodes, rom.cells, rom.order, rom.modes, x)
     if rows is None:
         raise InputError(where, list(p_geometry), f"lies outside the mesh of body '{rom.name}'")

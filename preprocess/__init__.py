@@ -7,9 +7,15 @@
 `build_body_model` returns the in-memory `FEBody` (M_s, K, nodes, cells, interfaces); the
 shape integrals and mass properties follow from it (`shape_integrals`, `mass_properties`).
 """
-from .body_model import FEBody, build_body_model
-from .fe_file import read_fe_body, write_fe_body, write_mesh_vtu
-from .run import preprocess_body
+import importlib
 
-__all__ = ["FEBody", "build_body_model", "read_fe_body", "write_fe_body",
-           "write_mesh_vtu", "preprocess_body"]
+# Lazy (PEP 562): `import preprocess.beam_model` and the pure modules must not load dolfinx.
+_API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body": "fe_file",
+        "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "preprocess_body": "run"}
+__all__ = list(_API)
+
+
+def __getattr__(name):
+    if name in _API:
+        return getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+    raise AttributeError(f"module 'preprocess' has no attribute {name!r}")

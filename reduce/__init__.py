@@ -9,6 +9,12 @@ Methods (scene `reduction.method`): "free-free" (mean-axis frame at the center o
 the other interfaces), "modes" (the constrained body's modes under reference conditions
 `reduction.fix`, seed eq. 17–19).
 """
-from .run import reduce_body
-
 __all__ = ["reduce_body"]
+
+
+def __getattr__(name):
+    # Lazy (PEP 562): the beam route and the pure modules must not load dolfinx and PETSc.
+    if name == "reduce_body":
+        from .run import reduce_body
+        return reduce_body
+    raise AttributeError(f"module 'reduce' has no attribute {name!r}")
