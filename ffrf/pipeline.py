@@ -37,8 +37,6 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None)
         name, where = b["name"], f"bodies.{b['name']}"
         if "rom" in b:
             roms[name] = read_rom(scene.resolve(b["rom"]))
-        elif b["model"] == "beam" and b["type"] == "flexible":
-            roms[name] = _beam_rom(scene, b, build_dir, progress)
         elif b["type"] == "rigid" and "mass" in b:
             if "center_of_mass" not in b or "inertia" not in b:
                 raise InputError(f"{where}.inertia", None, "a rigid body with mass needs center_of_mass and inertia")
@@ -46,38 +44,31 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None)
         elif b["type"] == "rigid":
             roms[name] = _rigid_from_geometry(scene, b, build_dir, progress)
         else:
-            if "reduction" not in b:
-                raise InputError(f"{where}.reduction", None, "a flexible body needs a reduction table")
-            path = build_dir / f"{name}.rom.h5"
-            want = rom_input_hash(body_input_hash(scene, b), b["reduction"])
-            rom = _cached_rom(path, want)
-            if rom is None:
-                from reduce import reduce_body         # FE code only when a ROM must be built
-                reduce_body(scene, name, path, build_dir, progress=progress)
-                rom = read_rom(path)
-            else:
-                progress.say(f"ROM {path} is up to date")
-            roms[name] = rom
+            roms[name] = _flexible_rom(scene, b, build_dir, progress)
     return roms
 
 
-def _beam_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress):
-    """The seed's beam route (reduce/beam_reduction.py: numpy/scipy, no meshing, no SLEPc): the
-    beam's ROM, cached in build_dir by its input hash like a flexible solid body's."""
-    from reduce.beam_reduction import reduce_beam
+def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress):
+    """The body's ROM from build_dir when its input hash matches, else built: the seed's beam
+    route (numpy/scipy, no meshing) or the solid route (FE code imported only then)."""
     name = b["name"]
     if "reduction" not in b:
-        raise InputError(f"bodies.{name}.reduction", None, "a flexible beam needs reduction = "
-                         "{ method = 'modes', modes = ... }")
+        raise InputError(f"bodies.{name}.reduction", None, "a flexible body needs a reduction table, "
+                         "e.g. reduction = { method = 'modes', modes = 4 }")
+    beam = b["model"] == "beam"
     path = build_dir / f"{name}.rom.h5"
-    want = rom_input_hash(beam_input_hash(scene, b), b["reduction"])
-    rom = _cached_rom(path, want)
-    if rom is None:
-        reduce_beam(scene, name, path, build_dir, progress=progress)
-        rom = read_rom(path)
-    else:
+    fe_hash = beam_input_hash(scene, b) if beam else body_input_hash(scene, b)
+    rom = _cached_rom(path, rom_input_hash(fe_hash, b["reduction"]))
+    if rom is not None:
         progress.say(f"ROM {path} is up to date")
-    return rom
+        return rom
+    if beam:
+        from reduce.beam_reduction import reduce_beam
+        reduce_beam(scene, name, path, build_dir, progress=progress)
+    else:
+        from reduce import reduce_body
+        reduce_body(scene, name, path, build_dir, progress=progress)
+    return read_rom(path)
 
 
 def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress):
