@@ -17,8 +17,8 @@ does not rebuild it. Per-stage wall times of rank 0:
 
 - `read`: `read_fe_body` (reduce_body calls it twice: once to check the input hash, once to load)
 - `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc
-- `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, factorisation included
-  (`factor` is the factorisation alone where it is separable: the block driver)
+- `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, the MUMPS factorisation included
+  (SLEPc factorises inside EPSSolve; the factor's size and flops are MUMPS's INFOG(29), RINFOG(3))
 - `modes other`: the rest of the "modes" stage (rigid modes, Craig-Bampton condensation,
   Rayleigh-Ritz on the final basis, M-orthogonalisation)
 - `invariants`: invariants, interface rows, nodal stress modes;  `output`: writing the ROM file
@@ -107,10 +107,6 @@ def worker_reduce(args):
     from ffrf.scene import scene_from_dict
 
     comm = MPI.COMM_WORLD
-    if args.driver == "krylov-schur":
-        es.BLOCK_ABOVE_DOFS = math.inf
-    elif args.driver == "block":
-        es.BLOCK_ABOVE_DOFS = 0
     times: dict[str, float] = {}
     extra: dict = {"solver": []}
 
@@ -130,8 +126,6 @@ def worker_reduce(args):
     cls = es.ShiftInvertEigensolver
     cls.solve = timed("eigensolve", cls.solve)
     cls.solve_shifted = timed("eigensolve", cls.solve_shifted)
-    if hasattr(cls, "_factor"):
-        cls._factor = timed("factor", cls._factor)
     destroy = cls.destroy
 
     def destroy_and_record(self):
@@ -356,7 +350,7 @@ def report(data: dict, command: str) -> str:
     out += ["### FE models (preprocess, built once per size, serial; not part of the reduce times)", ""]
     out += _head(["P", "target", "h mm", "DOFs", "cells", "preprocess s", "RSS GiB", "FE file MB"])
     for f in fes:
-        out.append(_row([f["order"], f"{f['target']:.0e}", f"{f['size'] * 1e3:.2f}", f"{f['dofs']:,}", f"{f['cells']:,}",
+        out.append(_row([f["order"], f"{f['target']:.0e}" if f["target"] else "(sweep)", f"{f['size'] * 1e3:.2f}", f"{f['dofs']:,}", f"{f['cells']:,}",
                          f"{f['api_s']:.2f}", f"{_gib(f['rss_kib'][0]):.2f}", f"{f['fe_bytes'] / 1e6:.0f}"]))
     out.append("")
 
@@ -396,25 +390,6 @@ def report(data: dict, command: str) -> str:
                              f"{p['times']['eigensolve'] / s['times']['eigensolve']:.2f}", f"**{p['api_s'] / s['api_s']:.2f}**",
                              f"{sum(p['rss_kib']) / sum(s['rss_kib']):.2f}",
                              f"{_rel(p['frequencies_hz'], s['frequencies_hz']):.1e}"]))
-        out.append("")
-
-    # exact reference (Krylov-Schur driver) vs default driver at the same size
-    refs = [r for r in runs if r.get("part") == "driver" and not r.get("failed")]
-    if refs:
-        out += ["### Eigensolver drivers on the same FE file: Krylov-Schur (one solve per vector) against the block "
-                "driver (multi-RHS solves)", ""]
-        out += _head(["DOFs", "method", "modes", "ranks", "driver", "eigensolve s", "api s", "RSS sum GiB",
-                      "solves", "max rel. freq. difference to Krylov-Schur"])
-        for ks in refs:
-            same = [ks] + [y for y in main if y["target"] == ks["target"] and y["method"] == ks["method"]
-                           and y["modes"] == ks["modes"] and y["ranks"] == ks["ranks"]]
-            for x in same:
-                sv = x["solver"][0] if x["solver"] else {}
-                what = (f"ncv {sv.get('ncv')}, {sv.get('restarts')} restarts" if sv.get("driver") == "krylov-schur"
-                        else f"{sv.get('solves')} in {sv.get('cycles')} cycles")
-                out.append(_row([f"{x['dofs']:,}", x["method"], x["modes"], x["ranks"], sv.get("driver", "?"),
-                                 f"{x['times']['eigensolve']:.1f}", f"{x['api_s']:.1f}", f"{_gib(sum(x['rss_kib'])):.2f}",
-                                 what, "(reference)" if x is ks else f"{_rel(x['frequencies_hz'], ks['frequencies_hz']):.1e}"]))
         out.append("")
 
     # scipy vs slepc
@@ -513,8 +488,7 @@ def main(argv=None):
     p.add_argument("--large-cases", nargs="+", default=["free-free:10", "free-free:20", "craig-bampton:20", "free-free:50"],
                    help="method:modes cases at the largest DOF target (each is minutes there), in this order")
     p.add_argument("--parts", nargs="+", default=["main", "eig", "accuracy"],
-                   help="main: the reduce table; driver: Krylov-Schur against the block driver at the largest size; "
-                        "eig: SLEPc against scipy; accuracy: the P1/P2 sweep")
+                   help="main: the reduce table; eig: SLEPc against scipy; accuracy: the P1/P2 sweep")
     p.add_argument("--scipy-dofs", type=float, nargs="+", default=[1e4, 1e5], help="sizes for scipy's eigsh")
     p.add_argument("--eig-modes", type=int, default=20)
     p.add_argument("--p2-sizes", type=float, nargs="+", default=[0.05, 0.02, 0.0075],
@@ -595,12 +569,6 @@ def main(argv=None):
                                          "dofs": fes[tgt]["dofs"], "modes": args.eig_modes,
                                          "note": "not run: see the reading"})
                 save()
-        big = max(args.dofs)
-        if "driver" in args.parts and big in fes:
-            r = run_reduce(fes[big], "free-free", TARGET["modes"], 1, args, tmp, driver="krylov-schur")
-            r["part"] = "driver"
-            data["runs"].append(r)
-            save()
         if "accuracy" in args.parts:
             for order, sizes in ((2, args.p2_sizes), (1, args.p1_sizes)):
                 for h in sizes:
