@@ -178,23 +178,22 @@ def test_too_large_explicit_step_stops_with_a_diagnosis(roms):
         run(s, roms["soft"])
 
 
-@pytest.mark.parametrize("edit, field", [
-    ("dt = 2.0", "solver.dt"), ("dt = 0.0", "solver.dt"), ("dt = -1e-3", "solver.dt"),
-])
-def test_bad_steps_via_cli(tmp_path, edit, field):
-    scene = tmp_path / "s.toml"
-    scene.write_text(f"""
-[scene]
-t_end = 1.0
-[solver]
-{edit}
+RIGID_BAR = """
 [[bodies]]
 name = "bar"
 type = "rigid"
 mass = 1.0
 center_of_mass = [0.0, 0.0, 0.0]
 inertia = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]
-""")
+"""
+
+
+@pytest.mark.parametrize("edit, field", [
+    ("dt = 2.0", "solver.dt"), ("dt = 0.0", "solver.dt"), ("dt = -1e-3", "solver.dt"),
+])
+def test_bad_steps_via_cli(tmp_path, edit, field):
+    scene = tmp_path / "s.toml"
+    scene.write_text(f"[scene]\nt_end = 1.0\n[solver]\n{edit}\n" + RIGID_BAR)
     p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--quiet", cwd=tmp_path)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and field in p.stderr
@@ -203,13 +202,7 @@ inertia = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]
 
 def test_zero_joint_axis_via_cli(tmp_path):
     scene = tmp_path / "s.toml"
-    scene.write_text("""
-[[bodies]]
-name = "bar"
-type = "rigid"
-mass = 1.0
-center_of_mass = [0.0, 0.0, 0.0]
-inertia = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]
+    scene.write_text(RIGID_BAR + """
 [[joints]]
 type = "revolute"
 bodies = ["ground", "bar"]
