@@ -71,11 +71,28 @@ def _inv3(J: np.ndarray):
         return adj / det[..., None, None], det
 
 
+def _stress_operator(B: np.ndarray, lam: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Per cell the map D (c, nn, 6, nn, 3) from nodal displacements u_ja to nodal stresses σ_pv,
+    σ = 2μ ε + λ tr(ε) I with ε = sym ∇u, ∇u_ab at node p = Σ_j u_ja B[p, j, b]."""
+    c, nn = B.shape[0], B.shape[1]
+    lam, mu = lam[:, None, None], mu[:, None, None]
+    D = np.zeros((c, nn, 6, nn, 3))
+    for v in range(3):                                   # normal stresses
+        for a in range(3):
+            D[:, :, v, :, a] = (lam + 2.0 * mu if a == v else lam) * B[..., a]
+    for v in range(3, 6):                                # shear stresses μ (∂u_a/∂x_b + ∂u_b/∂x_a)
+        a, b = VOIGT[v]
+        D[:, :, v, :, a] = mu * B[..., b]
+        D[:, :, v, :, b] = mu * B[..., a]
+    return D
+
+
 def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_000) -> np.ndarray:
     """Stress of each mode (column of Phi, 3n x m, dof 3*i+k) at the nodes, averaged over the
     cells sharing each node: (m, n, 6) in Voigt order [xx, yy, zz, yz, xz, xy], Pa per unit
     modal coordinate. Nodes in no cell get zero. Vectorised over cells, in blocks of at most
-    about `block` float64 values of workspace."""
+    about `block` float64 values of workspace: per cell the operator D (6 nn x 3 nn) from its
+    nodal displacements to its nodal stresses, applied to all modes by one batched product."""
     X = np.asarray(nodes, dtype=float)
     cells = np.asarray(cells)
     Phi = np.asarray(Phi, dtype=float)
@@ -88,11 +105,11 @@ def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_
     lam, mu = _per_cell(lam_cell, c, "lam_cell"), _per_cell(mu_cell, c, "mu_cell")
     m, nn = Phi.shape[1], cells.shape[1]
     G = reference_gradients(order, reference_nodes(order))               # (nn_p, nn_j, 3): ∂N_j/∂ξ at node p
-    U = Phi.reshape(n, 3, m)
+    U = Phi.reshape(n, 3 * m)                                            # row i: [u_x, u_y, u_z] of all modes
     out = np.zeros((n, 6 * m))
-    step = max(1, block // max(1, nn * 9 * m))
+    step = max(1, block // max(1, nn * nn * 18 + nn * 9 * m))
     for i0 in range(0, c, step):                                         # blocks of cells, not cells
-        cb, lam_b, mu_b = cells[i0:i0 + step], lam[i0:i0 + step, None, None], mu[i0:i0 + step, None, None]
+        cb = cells[i0:i0 + step]
         k = len(cb)
         J = np.einsum("cja,pjr->cpar", X[cb], G)                         # J[a,r] = ∂x_a/∂ξ_r at node p
         Jinv, det = _inv3(J)
@@ -101,19 +118,13 @@ def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_
         if bad.any():
             raise InputError("cells", f"cell {i0 + int(np.argwhere(bad)[0, 0])}",
                              "degenerate tetrahedron: zero Jacobian at a node")
-        B = np.einsum("pjr,cpra->cjpa", G, Jinv)            # ∂N_j/∂x_b at node p
-        Ut = U[cb].transpose(0, 2, 3, 1).reshape(k, 3 * m, nn)           # u_j, rows (component a, mode)
-        R = (Ut @ B.reshape(k, nn, nn * 3)).reshape(k, 3, m, nn, 3)      # R[c,a,mode,p,b] = ∂u_a/∂x_b
-
-        def g(a, b):
-            return R[:, a, :, :, b]                                      # (cell, mode, node p)
-        lt = lam_b * (g(0, 0) + g(1, 1) + g(2, 2))                       # λ tr(ε)
-        voigt = np.stack([2.0 * mu_b * g(0, 0) + lt, 2.0 * mu_b * g(1, 1) + lt, 2.0 * mu_b * g(2, 2) + lt,
-                          mu_b * (g(1, 2) + g(2, 1)), mu_b * (g(0, 2) + g(2, 0)), mu_b * (g(0, 1) + g(1, 0))],
-                         axis=-1)                                        # σ = 2μ ε + λ tr(ε) I
-        voigt = voigt.transpose(0, 2, 1, 3).reshape(k * nn, 6 * m)       # rows (cell, node p)
-        scatter = sp.csr_matrix((np.ones(cb.size), (cb.ravel(), np.arange(cb.size))), shape=(n, cb.size))
-        out += scatter @ voigt                                           # Σ over the cells of each node
+        B = G[None] @ Jinv                                               # B[c,p,j,b] = ∂N_j/∂x_b at node p
+        D = _stress_operator(B, lam[i0:i0 + step], mu[i0:i0 + step]).reshape(k, nn * 6, nn * 3)
+        Ue = U[cb].reshape(k, nn, 3, m).reshape(k, nn * 3, m)            # cell dofs (j, a) x modes
+        S = (D @ Ue).reshape(k * nn, 6 * m)                              # rows (cell, node p), cols (v, mode)
+        touched, local = np.unique(cb, return_inverse=True)              # only the block's own nodes
+        scatter = sp.csr_matrix((np.ones(cb.size), (local.ravel(), np.arange(cb.size))), shape=(len(touched), cb.size))
+        out[touched] += scatter @ S                                      # Σ over the cells of each node
     count = np.bincount(cells.ravel(), minlength=n).astype(float)
     out /= np.maximum(count, 1.0)[:, None]
-    return np.ascontiguousarray(out.reshape(n, m, 6).transpose(1, 0, 2))
+    return np.ascontiguousarray(out.reshape(n, 6, m).transpose(2, 0, 1))
