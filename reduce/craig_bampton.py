@@ -25,11 +25,12 @@ from .modal_basis import rayleigh_ritz
 
 
 def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=None, where: str = "reduction",
-                  loads=None):
+                  loads=None, held: tuple = ("reduction.frame", None)):
     """On root: (ω², Φ (3n x m), U) with m = n_modes + len(boundary); (None, None, None) elsewhere.
     `K`, `M`, `T`, `boundary` (columns of T that are boundary masters) are needed on root only.
     `loads` (root: condensed loads (T.shape[1], k), or None): U = T ũ (3n x k) are their static
-    displacements with the frame held (None without loads)."""
+    displacements with the frame held (None without loads). `held` = (field, value): the scene
+    field that holds the body, named when it does not hold every piece (K_ii singular)."""
     root = comm.rank == 0
     if root:
         Kt, Mt = (T.T @ K @ T).tocsr(), (T.T @ M @ T).tocsr()
@@ -43,7 +44,9 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
         raise InputError(f"{where}.modes", n_modes, f"more modes than free DOFs; allowed: <= {n_i - 1}")
     Kp = petsc_matrix(comm, K_ii if root else None, n_i)
     Mp = petsc_matrix(comm, M_ii if root else None, n_i)
-    solver = ShiftInvertEigensolver(Kp, Mp, 0.0, progress)    # K_ii is positive definite
+    solver = ShiftInvertEigensolver(Kp, Mp, 0.0, progress, singular=(
+        *held, "K is singular with these DOFs held: a piece of the body is free (disjoint volumes?); allowed: "
+        "reference conditions that hold every piece, or method = 'free-free'"))
     Phi_n = solver.solve(n_modes)[1] if n_modes else (np.zeros((n_i, 0)) if root else None)
     if n_b:
         if progress is not None:

@@ -1,5 +1,7 @@
 """Generalised symmetric eigenproblem K φ = λ M φ with SLEPc: Krylov–Schur, shift-and-invert
-with a MUMPS Cholesky factorisation of K − σM (distributed under mpirun).
+with a Cholesky factorisation of K − σM: CHOLMOD in one process (supernodal, METIS ordering; at
+1e6 P2 DOFs it factorises 1.3× and solves 1.5× faster than Debian's PORD-only MUMPS,
+bench/RESULTS.md), MUMPS distributed under mpirun (CHOLMOD is sequential in PETSc).
 
 Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
 factorisation is kept so that static solves with K − σM (Craig–Bampton constraint modes, σ = 0)
@@ -47,13 +49,23 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
     return gather_rows(comm, v.getArray().copy())
 
 
-class ShiftInvertEigensolver:
-    """Lowest `nev` eigenpairs of (K, M) nearest σ; M-normalised eigenvectors gathered on root."""
+ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
 
-    def __init__(self, K: PETSc.Mat, M: PETSc.Mat, sigma: float, progress=None, tol: float = 1e-10):
+
+class ShiftInvertEigensolver:
+    """Lowest `nev` eigenpairs of (K, M) nearest σ; M-normalised eigenvectors gathered on root.
+
+    K − σM must be positive definite; if it is singular, `singular` = (field, value, allowed)
+    is the InputError raised (default: a generic one)."""
+
+    def __init__(self, K: PETSc.Mat, M: PETSc.Mat, sigma: float, progress=None, tol: float = 1e-10,
+                 singular: tuple | None = None):
         self.comm = K.getComm().tompi4py()
         self.K, self.M, self.sigma, self.progress, self.tol = K, M, sigma, progress, tol
+        self.singular = singular or ("K − σM", f"σ = {sigma:.3g}", "singular: the body is not held (a piece "
+                                     "without reference conditions?)")
         eps = SLEPc.EPS().create(comm=K.getComm())
+        eps.setOptionsPrefix(f"ffrf{id(self)}_")
         eps.setOperators(K, M)
         eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
@@ -66,9 +78,26 @@ class ShiftInvertEigensolver:
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY)
-        pc.setFactorSolverType("mumps")
+        if self.comm.size == 1:
+            pc.setFactorSolverType("cholmod")      # stops at a zero pivot
+        else:
+            pc.setFactorSolverType("mumps")        # counts null pivots (INFOG(28)) instead of dividing by them
+            PETSc.Options().setValue(f"{ksp.getOptionsPrefix()}mat_mumps_icntl_24", 1)
         self.eps, self.ksp = eps, ksp
         self._ready = False
+
+    def _factorise(self):
+        """K − σM = L Lᵀ, inside EPSSetUp."""
+        try:
+            self.eps.setUp()
+        except PETSc.Error as e:
+            if e.ierr not in ZERO_PIVOT:
+                raise
+            raise InputError(*self.singular) from None
+        F = self.ksp.getPC().getFactorMatrix()
+        if F.getType() == "mumps" and F.getMumpsInfog(28) > 0:
+            raise InputError(*self.singular)
+        self._ready = True
 
     def solve(self, nev: int, deflation: list | None = None):
         eps = self.eps
@@ -86,8 +115,8 @@ class ShiftInvertEigensolver:
                     last[0] = nconv
                     self.progress.say(f"  eigensolve: iteration {it}, {min(nconv, nev)}/{nev} converged")
             eps.setMonitor(monitor)
+        self._factorise()
         eps.solve()
-        self._ready = True
         nconv = eps.getConverged()
         if nconv < nev:
             raise InputError("reduction.modes", nev, f"SLEPc converged only {nconv} eigenpairs; "
@@ -120,8 +149,7 @@ class ShiftInvertEigensolver:
         """x_j = (K − σM)⁻¹ b_j with the eigensolver's factorisation; columns gathered on root."""
         if not self._ready:          # factorise K − σM without an eigensolve (no normal modes asked)
             self.eps.setDimensions(nev=1)
-            self.eps.setUp()
-            self._ready = True
+            self._factorise()
         x = self.K.createVecRight()
         out = []
         for b in rhs:
@@ -130,4 +158,5 @@ class ShiftInvertEigensolver:
         return np.column_stack(out) if self.comm.rank == 0 and out else None
 
     def destroy(self):
+        PETSc.Options().delValue(f"{self.ksp.getOptionsPrefix()}mat_mumps_icntl_24")
         self.eps.destroy()

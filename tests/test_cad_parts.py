@@ -236,3 +236,21 @@ def test_disjoint_volumes_refused_then_allowed(tmp_path):
     V = 2 * 0.4 * 0.1 * 0.05                    # polyhedra again: exact to round-off
     assert s["volume"] == pytest.approx(V, rel=1e-10)
     assert s["mass"] == pytest.approx(RHO * V, rel=1e-10)
+
+
+@pytest.mark.parametrize("ranks", [0, 2])
+def test_frame_that_leaves_a_piece_free_is_refused(tmp_path, ranks):
+    # the two boxes 0.2 m apart, Craig–Bampton held at the left end only: the right box keeps its
+    # six rigid motions, K_ii is singular (CHOLMOD stops at the zero pivot; MUMPS under mpirun
+    # counts null pivots). Free–free reduces the same body (its zero modes are found and dropped).
+    step = write_boxes_step(tmp_path / "apart.step", [(-500, -50, -25, 400, 100, 50), (100, -50, -25, 400, 100, 50)])
+    left = {"center": [-0.5, 0.0, 0.0], "select": {"plane": {"point": [-0.5, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}}}
+    body = solid_body("bar", geometry={"step": str(step), "allow_disjoint": True}, size=0.05,
+                      interfaces={"A": left}, reduction={"method": "craig-bampton", "modes": 4, "frame": "A"})
+    scene = write_scene(tmp_path / "scene.toml", body)
+    out = tmp_path / "out" / "bar.rom.h5"
+    p = run_ffrf("reduce", scene, "--body", "bar", "-o", out, "--quiet", cwd=tmp_path, mpi=ranks)
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("ffrf: error:")]
+    assert len(lines) == 1 and "bodies.bar.reduction.frame" in lines[0] and "free" in lines[0], p.stderr
+    assert not out.exists()
