@@ -102,6 +102,7 @@ def worker_reduce(args):
     from ffrf.scene import scene_from_dict
 
     comm = MPI.COMM_WORLD
+    es.SERIAL_PACKAGE = args.package
     times: dict[str, float] = {}
     extra: dict = {"solver": []}
 
@@ -124,17 +125,18 @@ def worker_reduce(args):
     destroy = cls.destroy
 
     def destroy_and_record(self):
-        info = dict(getattr(self, "stats", {"driver": "krylov-schur"}))
+        info = {}
         try:
-            if getattr(self, "block", False):
-                info["ncv"] = None
-            else:
-                info["ncv"] = self.eps.getDimensions()[1]
-                info["restarts"] = self.eps.getIterationNumber()
+            info["ncv"] = self.eps.getDimensions()[1]
+            info["restarts"] = self.eps.getIterationNumber()
             F = self.ksp.getPC().getFactorMatrix()
-            info.update({"factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
-                         "mumps_mem_mb_max": F.getMumpsInfog(21), "mumps_mem_mb_sum": F.getMumpsInfog(22),
-                         "ordering": F.getMumpsInfog(7), "n": self.K.getSize()[0]})
+            info.update({"factor_package": F.getType(), "n": self.K.getSize()[0]})
+            if F.getType() == "mumps":
+                info.update({"factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
+                             "mumps_mem_mb_max": F.getMumpsInfog(21), "mumps_mem_mb_sum": F.getMumpsInfog(22),
+                             "ordering": F.getMumpsInfog(7)})
+            else:                                   # CHOLMOD: PETSc reports the factor's entries, not its flops
+                info["factor_entries"] = int(F.getInfo()["nz_used"])
         except Exception as e:  # noqa: BLE001 - record what is there
             info["info_error"] = str(e)
         extra["solver"].append(info)
@@ -159,7 +161,7 @@ def worker_reduce(args):
     rom_bytes = os.path.getsize(s["rom"])
     print(MARK + json.dumps({
         "method": args.method, "modes": args.modes, "rom_modes": s["modes"], "ranks": comm.size, "dofs": s["dofs"],
-        "driver": args.driver, "times": t, "stage_s": progress.times, "api_s": api, "rss_kib": rss,
+        "package": extra["solver"][0].get("factor_package") if extra["solver"] else None, "times": t, "stage_s": progress.times, "api_s": api, "rss_kib": rss,
         "rss_start_kib": rss_start, "peak_after_stage_kib": progress.peak_after, "rom_bytes": rom_bytes,
         "frequencies_hz": s["frequencies_hz"], "solver": extra["solver"]}), flush=True)
 
@@ -259,17 +261,17 @@ def build_fe(target: float, order: int, args, tmp: Path, size: float | None = No
     return r
 
 
-def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, driver: str = "auto") -> dict:
+def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, package: str = "cholmod") -> dict:
     build = Path(tempfile.mkdtemp(prefix="reduce-", dir=tmp))
     os.symlink(fe["fe"], build / "box.fe.h5")
     if fe["dofs"] >= args.idle_above:
         _idle(args)
-    say(f"reduce {fe['dofs']:,} DOFs P{fe['order']}, {method}, {modes} modes, {ranks} rank(s), driver {driver} ...")
+    say(f"reduce {fe['dofs']:,} DOFs P{fe['order']}, {method}, {modes} modes, {ranks} rank(s), {package if ranks == 1 else 'mumps'} ...")
     r = launch("reduce", ["--size", repr(fe["size"]), "--order", str(fe["order"]), "--build-dir", str(build),
-                          "--method", method, "--modes", str(modes), "--driver", driver], ranks, args, build)
+                          "--method", method, "--modes", str(modes), "--package", package], ranks, args, build)
     shutil.rmtree(build, ignore_errors=True)
     r.update(target=fe["target"], size=fe["size"], order=fe["order"], method=method, modes=modes, ranks=ranks,
-             driver=driver, preprocess_s=fe["api_s"])
+             preprocess_s=fe["api_s"])
     if r.get("failed"):
         say(f"  FAILED (exit {r['returncode']}): {r['stderr'][-800:]}")
     else:
@@ -314,7 +316,7 @@ def report(data: dict, command: str) -> str:
     out = ["## Reduce scaling", "",
            f"- date: {info['date']}", f"- machine: {m['nproc']} cores, {m['model']}, {m['mem_gib']:.0f} GiB, "
            f"Linux {m['kernel']}, Python {m['python']}",
-           "- " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + f"; slepc4py {info['slepc']}, MUMPS 5.5.1 "
+           "- " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + f"; slepc4py {info['slepc']}, CHOLMOD (SuiteSparse 5.12, METIS), MUMPS 5.5.1 "
            f"(Debian: PORD ordering only), scipy {info['scipy']}; repo at `{m['commit']}`",
            f"- command: `{command}`",
            f"- body: steel box {BOX[0]} x {BOX[1]} x {BOX[2]} m (E 210 GPa, nu 0.3, rho 7850), tetrahedra, one "
@@ -333,30 +335,49 @@ def report(data: dict, command: str) -> str:
 
     main = [r for r in runs if r.get("part") == "main" and not r.get("failed")]
     out += ["### reduce_body: time per stage (s, rank 0) and peak memory", ""]
-    out += _head(["DOFs", "method", "modes", "ranks", *STAGES, "api s", "process s", "cpu / wall",
+    out += _head(["DOFs", "method", "modes", "ranks", "package", *STAGES, "api s", "process s", "cpu / wall",
                   "RSS r0 GiB", "RSS sum GiB", "factor GB", "factor Tflop", "ncv / restarts", "busy"])
     for r in main:
         t = r["times"]
         sv = r["solver"][0] if r["solver"] else {}
-        out.append(_row([f"{r['dofs']:,}", r["method"], r["modes"], r["ranks"],
+        out.append(_row([f"{r['dofs']:,}", r["method"], r["modes"], r["ranks"], r.get("package"),
                          *(f"{t.get(s, 0.0):.2f}" for s in STAGES),
                          f"**{r['api_s']:.1f}**", f"{r['process_s']:.1f}", f"{r['cpu_s'] / r['process_s']:.2f}",
                          f"{_gib(r['rss_kib'][0]):.2f}", f"**{_gib(sum(r['rss_kib'])):.2f}**",
-                         f"{sv.get('factor_entries', 0) * 8 / 1e9:.2f}", f"{sv.get('factor_flops', 0) / 1e12:.2f}",
+                         f"{sv.get('factor_entries', 0) * 8 / 1e9:.2f}",
+                         f"{sv['factor_flops'] / 1e12:.2f}" if "factor_flops" in sv else "–",
                          f"{sv.get('ncv')} / {sv.get('restarts')}", f"{r['others_busy_cores']:.2f}"]))
     for r in runs:
         if r.get("failed") and r.get("part") == "main":
-            out.append(_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], "FAILED: " +
+            out.append(_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], r.get("package"), "FAILED: " +
                              r["stderr"].strip().splitlines()[-1][:80] if r["stderr"].strip() else "FAILED",
                              *([""] * 14)]))
     out.append("")
+
+    # serial packages side by side
+    duos = []
+    for r in main:
+        if r["ranks"] == 1 and r.get("package") == "mumps":
+            c = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
+                      and x["modes"] == r["modes"] and x.get("package") == "cholmod"), None)
+            if c:
+                duos.append((c, r))
+    if duos:
+        out += ["### serial: CHOLMOD / MUMPS (same FE file, one invocation; < 1 is faster with CHOLMOD)", ""]
+        out += _head(["DOFs", "method", "modes", "eigensolve", "api", "RSS", "max rel. freq. difference"])
+        for c, r in duos:
+            out.append(_row([f"{c['dofs']:,}", c["method"], c["modes"],
+                             f"{c['times']['eigensolve'] / r['times']['eigensolve']:.2f}", f"**{c['api_s'] / r['api_s']:.2f}**",
+                             f"{c['rss_kib'][0] / r['rss_kib'][0]:.2f}",
+                             f"{_rel(c['frequencies_hz'], r['frequencies_hz']):.1e}"]))
+        out.append("")
 
     # mpirun vs serial
     pairs = []
     for r in main:
         if r["ranks"] > 1:
             s = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
-                      and x["modes"] == r["modes"] and x["driver"] == r["driver"]), None)
+                      and x["modes"] == r["modes"] and x["package"] != "mumps"), None)
             if s:
                 pairs.append((s, r))
     if pairs:
@@ -484,7 +505,9 @@ def main(argv=None):
     p.add_argument("--fe", help=argparse.SUPPRESS)
     p.add_argument("--build-dir", help=argparse.SUPPRESS)
     p.add_argument("--method", help=argparse.SUPPRESS)
-    p.add_argument("--driver", default="auto", help=argparse.SUPPRESS)
+    p.add_argument("--package", default="cholmod", help=argparse.SUPPRESS)
+    p.add_argument("--serial-packages", nargs="+", default=["cholmod", "mumps"],
+                   help="factorisation packages of the serial runs, side by side (mpirun runs use MUMPS)")
     p.add_argument("--solver", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
@@ -527,16 +550,16 @@ def main(argv=None):
                 if tgt == max(args.dofs) and len(args.dofs) > 1:
                     cases = [(c.split(":")[0], int(c.split(":")[1])) for c in args.large_cases]
                 for method, modes in cases:
-                    if True:
-                        r = run_reduce(fes[tgt], method, modes, 1, args, tmp)
+                    for package in args.serial_packages:
+                        r = run_reduce(fes[tgt], method, modes, 1, args, tmp, package)
                         r["part"] = "main"
                         data["runs"].append(r)
                         save()
-                        if args.ranks > 1 and modes in args.mpi_modes:
-                            r = run_reduce(fes[tgt], method, modes, args.ranks, args, tmp)
-                            r["part"] = "main"
-                            data["runs"].append(r)
-                            save()
+                    if args.ranks > 1 and modes in args.mpi_modes:
+                        r = run_reduce(fes[tgt], method, modes, args.ranks, args, tmp)
+                        r["part"] = "main"
+                        data["runs"].append(r)
+                        save()
             if "eig" in args.parts:
                 if any(abs(tgt / s - 1) < 0.01 for s in args.scipy_dofs):
                     data["runs"].append({**run_eig(fes[tgt], "slepc", args.eig_modes, args, tmp), "part": "eig"})

@@ -49,6 +49,7 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
     return gather_rows(comm, v.getArray().copy())
 
 
+SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-package mumps measures the alternative
 ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
 
 
@@ -78,10 +79,9 @@ class ShiftInvertEigensolver:
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY)
-        if self.comm.size == 1:
-            pc.setFactorSolverType("cholmod")      # stops at a zero pivot
-        else:
-            pc.setFactorSolverType("mumps")        # counts null pivots (INFOG(28)) instead of dividing by them
+        package = SERIAL_PACKAGE if self.comm.size == 1 else "mumps"
+        pc.setFactorSolverType(package)            # CHOLMOD stops at a zero pivot; MUMPS counts null
+        if package == "mumps":                     # pivots (INFOG(28)) instead of dividing by them
             PETSc.Options().setValue(f"{ksp.getOptionsPrefix()}mat_mumps_icntl_24", 1)
         self.eps, self.ksp = eps, ksp
         self._ready = False
