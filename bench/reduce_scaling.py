@@ -17,8 +17,12 @@ does not rebuild it. Per-stage wall times of rank 0:
 
 - `read`: `read_fe_body` (reduce_body calls it twice: once to check the input hash, once to load)
 - `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc
-- `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, the MUMPS factorisation included
-  (SLEPc factorises inside EPSSolve; the factor's size and flops are MUMPS's INFOG(29), RINFOG(3))
+- `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, the factorisation included
+  (SLEPc factorises inside EPSSetUp; the factor's size is MUMPS's INFOG(29) or CHOLMOD's entries
+  as PETSc reports them, the flops MUMPS's RINFOG(3); CHOLMOD reports none)
+
+Serial runs are repeated with each package of --serial-packages (CHOLMOD, reduce's choice in one
+process, and MUMPS, its choice under mpirun), so their ratio comes from one invocation.
 - `modes other`: the rest of the "modes" stage (rigid modes, Craig-Bampton condensation,
   Rayleigh-Ritz on the final basis, M-orthogonalisation)
 - `invariants`: invariants, interface rows, nodal stress modes;  `output`: writing the ROM file

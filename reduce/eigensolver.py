@@ -20,11 +20,12 @@ from ffrf.parallel import gather_rows, row_range, scatter_rows_csr
 
 
 def petsc_matrix(comm, A: sp.csr_matrix | None, n: int) -> PETSc.Mat:
-    """Root's CSR matrix (n x n, symmetric) as a row-distributed PETSc AIJ matrix."""
-    indptr, indices, data = scatter_rows_csr(comm, A, n)
+    """Root's CSR matrix (n x n, symmetric) as a row-distributed PETSc SBAIJ matrix: the upper
+    triangle only, half the memory of AIJ for K, M and the shifted K − σM SLEPc builds, and the
+    input CHOLMOD and MUMPS factorise without a copy of their own."""
+    indptr, indices, data = scatter_rows_csr(comm, sp.triu(A, format="csr") if comm.rank == 0 else None, n)
     r0, r1 = row_range(n, comm.size, comm.rank)
-    P = PETSc.Mat().createAIJ(size=((r1 - r0, n), (r1 - r0, n)), csr=(indptr, indices, data), comm=comm)
-    P.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    P = PETSc.Mat().createSBAIJ(size=((r1 - r0, n), (r1 - r0, n)), bsize=1, csr=(indptr, indices, data), comm=comm)
     P.assemble()
     return P
 
