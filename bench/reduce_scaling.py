@@ -165,7 +165,8 @@ def worker_reduce(args):
     rom_bytes = os.path.getsize(s["rom"])
     print(MARK + json.dumps({
         "method": args.method, "modes": args.modes, "rom_modes": s["modes"], "ranks": comm.size, "dofs": s["dofs"],
-        "package": extra["solver"][0].get("factor_package") if extra["solver"] else None, "times": t, "stage_s": progress.times, "api_s": api, "rss_kib": rss,
+        "package": extra["solver"][0].get("factor_package") if extra["solver"] else None,
+        "times": t, "stage_s": progress.times, "api_s": api, "rss_kib": rss,
         "rss_start_kib": rss_start, "peak_after_stage_kib": progress.peak_after, "rom_bytes": rom_bytes,
         "frequencies_hz": s["frequencies_hz"], "solver": extra["solver"]}), flush=True)
 
@@ -270,7 +271,8 @@ def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, p
     os.symlink(fe["fe"], build / "box.fe.h5")
     if fe["dofs"] >= args.idle_above:
         _idle(args)
-    say(f"reduce {fe['dofs']:,} DOFs P{fe['order']}, {method}, {modes} modes, {ranks} rank(s), {package if ranks == 1 else 'mumps'} ...")
+    say(f"reduce {fe['dofs']:,} DOFs P{fe['order']}, {method}, {modes} modes, {ranks} rank(s), "
+        f"{package if ranks == 1 else 'mumps'} ...")
     r = launch("reduce", ["--size", repr(fe["size"]), "--order", str(fe["order"]), "--build-dir", str(build),
                           "--method", method, "--modes", str(modes), "--package", package], ranks, args, build)
     shutil.rmtree(build, ignore_errors=True)
@@ -320,7 +322,8 @@ def report(data: dict, command: str) -> str:
     out = ["## Reduce scaling", "",
            f"- date: {info['date']}", f"- machine: {m['nproc']} cores, {m['model']}, {m['mem_gib']:.0f} GiB, "
            f"Linux {m['kernel']}, Python {m['python']}",
-           "- " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + f"; slepc4py {info['slepc']}, CHOLMOD (SuiteSparse 5.12, METIS), MUMPS 5.5.1 "
+           "- " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + f"; slepc4py {info['slepc']}, "
+           "CHOLMOD (SuiteSparse 5.12, METIS), MUMPS 5.5.1 "
            f"(Debian: PORD ordering only), scipy {info['scipy']}; repo at `{m['commit']}`",
            f"- command: `{command}`",
            f"- body: steel box {BOX[0]} x {BOX[1]} x {BOX[2]} m (E 210 GPa, nu 0.3, rho 7850), tetrahedra, one "
@@ -381,7 +384,7 @@ def report(data: dict, command: str) -> str:
     for r in main:
         if r["ranks"] > 1:
             s = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
-                      and x["modes"] == r["modes"] and x["package"] != "mumps"), None)
+                      and x["modes"] == r["modes"] and x.get("package") != "mumps"), None)
             if s:
                 pairs.append((s, r))
     if pairs:

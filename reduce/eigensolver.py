@@ -50,7 +50,7 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
     return gather_rows(comm, v.getArray().copy())
 
 
-SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-package mumps measures the alternative
+SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-packages cholmod mumps compares the two
 ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
 
 
@@ -67,7 +67,7 @@ class ShiftInvertEigensolver:
         self.singular = singular or ("K − σM", f"σ = {sigma:.3g}", "singular: the body is not held (a piece "
                                      "without reference conditions?)")
         eps = SLEPc.EPS().create(comm=K.getComm())
-        eps.setOptionsPrefix(f"ffrf{id(self)}_")
+        eps.setOptionsPrefix(f"ffrf{id(self)}_")   # its own: the MUMPS option below is this solver's only
         eps.setOperators(K, M)
         eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)

@@ -120,7 +120,7 @@ def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_
                              "degenerate tetrahedron: zero Jacobian at a node")
         B = G[None] @ Jinv                                               # B[c,p,j,b] = ∂N_j/∂x_b at node p
         D = _stress_operator(B, lam[i0:i0 + step], mu[i0:i0 + step]).reshape(k, nn * 6, nn * 3)
-        Ue = U[cb].reshape(k, nn, 3, m).reshape(k, nn * 3, m)            # cell dofs (j, a) x modes
+        Ue = U[cb].reshape(k, nn * 3, m)                                 # cell dofs (j, a) x modes
         S = (D @ Ue).reshape(k * nn, 6 * m)                              # rows (cell, node p), cols (v, mode)
         touched, local = np.unique(cb, return_inverse=True)              # only the block's own nodes
         scatter = sp.csr_matrix((np.ones(cb.size), (local.ravel(), np.arange(cb.size))), shape=(len(touched), cb.size))
