@@ -361,41 +361,31 @@ def report(data: dict, command: str) -> str:
                              *([""] * 14)]))
     out.append("")
 
-    # serial packages side by side
-    duos = []
-    for r in main:
-        if r["ranks"] == 1 and r.get("package") == "mumps":
-            c = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
-                      and x["modes"] == r["modes"] and x.get("package") == "cholmod"), None)
-            if c:
-                duos.append((c, r))
-    if duos:
-        out += ["### serial: CHOLMOD / MUMPS (same FE file, one invocation; < 1 is faster with CHOLMOD)", ""]
-        out += _head(["DOFs", "method", "modes", "eigensolve", "api", "RSS", "max rel. freq. difference"])
-        for c, r in duos:
-            out.append(_row([f"{c['dofs']:,}", c["method"], c["modes"],
-                             f"{c['times']['eigensolve'] / r['times']['eigensolve']:.2f}", f"**{c['api_s'] / r['api_s']:.2f}**",
-                             f"{c['rss_kib'][0] / r['rss_kib'][0]:.2f}",
-                             f"{_rel(c['frequencies_hz'], r['frequencies_hz']):.1e}"]))
-        out.append("")
+    def ratio_table(title, rss_head, pick, base_of, rss):
+        """Rows r (pick(r)) against the serial run base_of(r) of the same case: time and memory."""
+        duos = []
+        for r in main:
+            if pick(r):
+                b = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
+                          and x["modes"] == r["modes"] and base_of(x)), None)
+                if b:
+                    duos.append((r, b))
+        if not duos:
+            return []
+        rows = [f"### {title}", "", *_head(["DOFs", "method", "modes", "eigensolve", "api", rss_head,
+                                              "max rel. freq. difference"])]
+        for r, b in duos:
+            rows.append(_row([f"{b['dofs']:,}", b["method"], b["modes"],
+                              f"{r['times']['eigensolve'] / b['times']['eigensolve']:.2f}",
+                              f"**{r['api_s'] / b['api_s']:.2f}**", f"{rss(r) / rss(b):.2f}",
+                              f"{_rel(r['frequencies_hz'], b['frequencies_hz']):.1e}"]))
+        return rows + [""]
 
-    # mpirun vs serial
-    pairs = []
-    for r in main:
-        if r["ranks"] > 1:
-            s = next((x for x in main if x["ranks"] == 1 and x["target"] == r["target"] and x["method"] == r["method"]
-                      and x["modes"] == r["modes"] and x.get("package") != "mumps"), None)
-            if s:
-                pairs.append((s, r))
-    if pairs:
-        out += ["### mpirun -n 2 / serial (same FE file, same settings; < 1 is faster under mpirun)", ""]
-        out += _head(["DOFs", "method", "modes", "eigensolve", "api", "RSS sum", "max rel. freq. difference"])
-        for s, p in pairs:
-            out.append(_row([f"{s['dofs']:,}", s["method"], s["modes"],
-                             f"{p['times']['eigensolve'] / s['times']['eigensolve']:.2f}", f"**{p['api_s'] / s['api_s']:.2f}**",
-                             f"{sum(p['rss_kib']) / sum(s['rss_kib']):.2f}",
-                             f"{_rel(p['frequencies_hz'], s['frequencies_hz']):.1e}"]))
-        out.append("")
+    out += ratio_table("serial: CHOLMOD / MUMPS (same FE file, one invocation; < 1 is faster with CHOLMOD)", "RSS",
+                       lambda r: r["ranks"] == 1 and r.get("package") == "cholmod",
+                       lambda x: x.get("package") == "mumps", lambda r: r["rss_kib"][0])
+    out += ratio_table("mpirun -n 2 / serial (same FE file, same settings; < 1 is faster under mpirun)", "RSS sum",
+                       lambda r: r["ranks"] > 1, lambda x: x.get("package") != "mumps", lambda r: sum(r["rss_kib"]))
 
     # scipy vs slepc
     eig = [r for r in runs if r.get("part") == "eig"]
