@@ -46,6 +46,11 @@ class Step:
     iterations: int = 0               # Newton residual evaluations (= updates) of the step
 
 
+# Above this ρ∞ the index-3 method leaves its 2h mode in the constraint directions undamped:
+# the kernels then project velocities (kernels.ga_steps), validity.MultiplierGuard watches it.
+UNDAMPED_RHO_INF = 0.99
+
+
 class GeneralizedAlpha:
     def __init__(self, system, h: float, rho_inf: float = 0.9, tol: float = 1e-10, max_iter: int = 20,
                  hint=None):
@@ -59,7 +64,7 @@ class GeneralizedAlpha:
         N = system.n + system.n_constraints
         self._Sinv = np.zeros((N, N))                            # inverse iteration matrix (kept between steps)
         self._state = np.zeros(1, dtype=np.int64)                # 0: analytic tangent, 1: finite differences
-        self.project = rho_inf > 0.99                            # see kernels.ga_steps
+        self.project = rho_inf > UNDAMPED_RHO_INF                # see kernels.ga_steps
         self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol,
                               float(self.project)], float)
         self._model = system.model

@@ -10,7 +10,7 @@ from ffrf.progress import Progress
 from ffrf.scene import Scene
 
 from .explicit import RungeKutta4, highest_frequency
-from .generalized_alpha import GeneralizedAlpha, SimulationError, consistent_initial_state
+from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, SimulationError, consistent_initial_state
 from .history import BodyTrack, History
 from .initial_state import project_rigid
 from .model import Model, build_model
@@ -30,7 +30,7 @@ def _check_time(scene: Scene):
 def _stiffness_hint(model: Model, rho_inf: float):
     f_max = max((float(r.frequencies_hz.max()) for r in model.roms if r.n_modes), default=0.0)
     undamped = (f"; rho_inf = {rho_inf:g} leaves the index-3 method's step-to-step oscillation undamped: "
-                f"try solver.rho_inf <= 0.99") if rho_inf > 0.99 else ""
+                f"try solver.rho_inf <= {UNDAMPED_RHO_INF:g}") if rho_inf > UNDAMPED_RHO_INF else ""
     if f_max == 0.0:
         return lambda: undamped or "; likely cause: a joint drive or initial state the joints cannot follow"
     return lambda: (f"; the highest mode is {f_max:.4g} Hz (period {1 / f_max:.3g} s): try "

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .generalized_alpha import SimulationError
+from .generalized_alpha import UNDAMPED_RHO_INF, SimulationError
 
 
 class DeflectionGuard:
@@ -74,7 +74,7 @@ class MultiplierGuard:
 
     def check(self, t, L):
         """t, L: consecutive steps, the chunk with the two steps before it."""
-        if self.rho_inf <= 0.99 or len(L) < 3 or L.shape[1] == 0:
+        if self.rho_inf <= UNDAMPED_RHO_INF or len(L) < 3 or L.shape[1] == 0:
             return
         d2 = np.abs(L[2:] - 2 * L[1:-1] + L[:-2]).max(axis=1) / (np.abs(L).max() + 1e-300)
         if self.start is None:                   # the start-up's oscillation: its first 50 steps
@@ -85,4 +85,4 @@ class MultiplierGuard:
             raise SimulationError(f"the constraint forces oscillate from step to step, growing, at t = "
                                   f"{t[j]:.6g} s ({d2[j - 1]:.2g} of their size, {self.start:.2g} at the start); "
                                   f"likely cause: rho_inf = {self.rho_inf:g} leaves this oscillation of the "
-                                  f"index-3 method undamped: use solver.rho_inf <= 0.99")
+                                  f"index-3 method undamped: use solver.rho_inf <= {UNDAMPED_RHO_INF:g}")

@@ -110,9 +110,9 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
                 if root else None
             loads = _condensed_loads(fe, plan, tr, cases) if root and stiffen else None
-            held = ("frame", red.get("frame")) if red["method"] == "craig-bampton" else ("fix", red.get("fix"))
+            held = "frame" if red["method"] == "craig-bampton" else "fix"     # what holds the body
             lam, Phi, U = craig_bampton(K, M, tr.T if root else None, boundary, red["modes"], comm, progress,
-                                        where + ".reduction", loads, (f"{where}.reduction.{held[0]}", held[1]))
+                                        where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
     K_G = None
     if stiffen:
         with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
