@@ -38,24 +38,23 @@ BLOCKS = (1, 8, 32)
 
 
 def shifted(fe_file):
-    import scipy.sparse as sp
     from preprocess import read_fe_body
     fe = read_fe_body(fe_file)
     K, M = fe.K, fe.M
     sigma = -1e-7 * float(K.diagonal().mean() / M.diagonal().mean())
-    A = (K - sigma * M).tocsr()
-    A.sort_indices()
-    return sp.csr_matrix(A)
+    return (K - sigma * M).tocsr()
 
 
 def petsc_package(A, package):
-    """(factor s, entries, solve(B) -> X) with PETSc's Cholesky through `package`."""
+    """(factor s, entries, solve(B) -> X) with PETSc's Cholesky through `package`, on the SBAIJ
+    matrix reduce gives it (reduce.eigensolver.petsc_matrix)."""
     import numpy as np
+    from mpi4py import MPI
     from petsc4py import PETSc
+
+    from reduce.eigensolver import petsc_matrix
     n = A.shape[0]
-    P = PETSc.Mat().createAIJ(size=(n, n), csr=(A.indptr, A.indices, A.data), comm=PETSc.COMM_SELF)
-    P.setOption(PETSc.Mat.Option.SYMMETRIC, True)
-    P.assemble()
+    P = petsc_matrix(MPI.COMM_SELF, A, n)
     ksp = PETSc.KSP().create(PETSc.COMM_SELF)
     ksp.setOperators(P)
     ksp.setType("preonly")
@@ -86,10 +85,10 @@ def pardiso_package(A, lib_path):
     """The same with MKL PARDISO (mtype 2: real SPD, upper triangle, METIS nested dissection,
     two-level parallel factorisation, zero-based indices)."""
     import numpy as np
-    import scipy.sparse as sp
+
+    from reduce.eigensolver import upper_triangle
     lib = ctypes.CDLL(lib_path)
-    U = sp.triu(A).tocsr()
-    U.sort_indices()
+    U = upper_triangle(A)
     n = U.shape[0]
     ia, ja, a = U.indptr.astype(np.int32), U.indices.astype(np.int32), U.data
     pt = np.zeros(64, dtype=np.int64)
