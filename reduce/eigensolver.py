@@ -1,6 +1,6 @@
 """Generalised symmetric eigenproblem K φ = λ M φ with SLEPc: Krylov–Schur, shift-and-invert
 with a Cholesky factorisation of K − σM: CHOLMOD in one process (supernodal, METIS ordering; at
-1e6 P2 DOFs it factorises 1.2× and solves 1.4× faster than Debian's PORD-only MUMPS,
+1e6 P2 DOFs it factorises 1.2–1.5× and solves 1.4–1.5× faster than Debian's PORD-only MUMPS,
 bench/RESULTS.md), MUMPS distributed under mpirun (CHOLMOD is sequential in PETSc).
 
 Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
