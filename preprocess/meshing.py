@@ -10,6 +10,7 @@ import numpy as np
 from ffrf.errors import InputError
 
 ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
+SURFACE_DELAUNAY = 5                      # gmsh Mesh.Algorithm (2-D): Delaunay
 HXT_ABOVE_TETS = 2e5
 
 # Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
@@ -76,6 +77,10 @@ def add_refinement(interfaces: dict, size: float):
         fmin = mf.add("Min")
         mf.setNumbers(fmin, "FieldsList", fields)
         mf.setAsBackgroundMesh(fmin)
+        # gmsh 4.8's default surface mesher (Frontal-Delaunay) can leave a small zone inside a
+        # face unrefined (a local size of 1/8 the global one was ignored on a box's end face);
+        # its Delaunay mesher follows the background field
+        gmsh.option.setNumber("Mesh.Algorithm", SURFACE_DELAUNAY)
 
 
 def estimate_tets(volume: float, size: float) -> float:

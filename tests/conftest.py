@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PARTS = ROOT.parent / "shared" / "parts"
+PARTS = ROOT / "meshes"
 FFRF = [sys.executable, "-m", "ffrf.cli"]
 STEEL = {"E": 2.1e11, "nu": 0.3, "rho": 7850.0}
 

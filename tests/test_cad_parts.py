@@ -1,7 +1,7 @@
 """Real CAD parts through `ffrf preprocess`: volume, mass and inertia against OpenCASCADE,
 the STEP length unit, and multi-volume STEP files (touching volumes fused, disjoint refused).
 
-The parts (in /work/shared/parts) are a crankshaft exported by CATIA (Kurbelwelle.stp,
+The parts (in meshes/) are a crankshaft exported by CATIA (Kurbelwelle.stp,
 about 19 x 63 x 18 mm, 2.13e-6 m^3) and t20_data.step (a Rhino part, about 43 x 33 x 37 mm);
 both declare millimetres.
 """

@@ -26,15 +26,32 @@ def test_plane_and_within_select_exactly_the_geometric_sets():
     assert body.interfaces["ball"].coupling == "rigid"
 
 
-def test_local_refinement_near_interface():
-    # mesh_size = size / 4 near the pin: about (4)^3 = 64x the node density there.
-    pin = {"center": [-0.5, 0, 0], "select": {"within": 0.02}}
-    coarse = build(size=0.04, interfaces={"pin": pin})
-    fine = build(size=0.04, interfaces={"pin": {**pin, "mesh_size": 0.01}})
-    near = lambda b: np.sum(np.linalg.norm(b.nodes - [-0.5, 0, 0], axis=1) < 0.025)  # noqa: E731
-    far = lambda b: np.sum(np.abs(b.nodes[:, 0]) < 0.1)  # noqa: E731
-    assert near(fine) > 8 * near(coarse)
-    assert far(fine) < 1.5 * far(coarse)                     # the rest of the bar is untouched
+def mean_edge_lengths(body):
+    """Cell centroids (ncells, 3) and the mean length of each tetrahedron's six edges."""
+    v = body.nodes[body.cells[:, :4]]                 # the vertices come first in dolfinx's order
+    edges = [np.linalg.norm(v[:, i] - v[:, j], axis=1) for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))]
+    return v.mean(axis=1), np.mean(edges, axis=0)
+
+
+@pytest.mark.parametrize("h", [0.01, 0.005])
+def test_local_refinement_follows_the_size_field(h):
+    # The size field asks for `mesh_size` inside the ball `within` the interface (here the
+    # middle of the bar's end face) and the global size far from it. gmsh's tetrahedra have mean
+    # edge lengths near the size asked for (Delaunay meshes of a uniform field: 0.8-1.3 of it),
+    # so the ball's cells must average within a factor 1.6 of h whatever h is, and the far part
+    # of the bar (beyond the ramp back to the global size) keeps the global size's edges.
+    size, r, c = 0.04, 0.02, np.array([-0.5, 0.0, 0.0])
+    pin = {"center": list(c), "select": {"within": r}}
+    uniform = build(size=size, order=1, interfaces={"pin": pin})
+    refined = build(size=size, order=1, interfaces={"pin": {**pin, "mesh_size": h}})
+    for body, want in ((refined, h), (uniform, size)):
+        x, edge = mean_edge_lengths(body)
+        near = np.linalg.norm(x - c, axis=1) < r
+        assert near.sum() >= 2 and want / 1.6 < edge[near].mean() < 1.6 * want
+    x_u, e_u = mean_edge_lengths(uniform)
+    x_r, e_r = mean_edge_lengths(refined)
+    far = lambda x: np.abs(x[:, 0]) < 0.3                    # noqa: E731  (> 0.2 m beyond the ramp)
+    assert e_r[far(x_r)].mean() == pytest.approx(e_u[far(x_u)].mean(), rel=0.1)
 
 
 def write_two_region_msh(path, scale=1.0):

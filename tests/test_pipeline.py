@@ -50,7 +50,7 @@ def test_roms_are_reused_until_their_inputs_change(tmp_path):
 def test_slider_crank_runs_planar(tmp_path):
     scene = tmp_path / "sc.toml"
     scene.write_text((ROOT / "scenes" / "slider_crank.toml").read_text()
-                     .replace("t_end = 0.1", "t_end = 0.005").replace("../../shared", str(ROOT.parent / "shared")))
+                     .replace("t_end = 0.1", "t_end = 0.005"))
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
     assert s["steps"] == 500 and s["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
