@@ -13,7 +13,9 @@ from pathlib import Path
 
 from multibody.generalized_alpha import SimulationError
 
+from . import __version__
 from .errors import InputError
+from .files import check_output_dir, check_output_file
 from .progress import Progress
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
@@ -26,8 +28,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="ffrf", description="Flexible multibody dynamics by the floating frame of reference formulation.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = _Parser(prog="ffrf", description="Flexible multibody dynamics by the floating frame of reference formulation.",
+                epilog="Each command has --help. Exit codes: 0 ok, 2 bad input or a run that cannot go on, "
+                       "130 interrupted.")
+    p.add_argument("--version", action="version", version=f"ffrf {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     def common(sp):
         sp.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -166,11 +171,27 @@ def _rank() -> int:
     return int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", 0)))
 
 
+def _check_outputs(args):
+    """Output paths are refused before any scene is loaded or anything built."""
+    if args.command in ("preprocess", "reduce"):
+        if args.out is not None:
+            check_output_file(args.out, "--out")
+    else:
+        check_output_dir(args.out, "--out")
+    if getattr(args, "build_dir", None) is not None:
+        check_output_dir(args.build_dir, "--build-dir")
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:                         # `ffrf` alone: what it can do
+        parser.print_help()
+        return 0
     logging.getLogger().setLevel(logging.WARNING)   # FFCx logs each form compilation at INFO
     progress = Progress(enabled=not args.quiet)
     try:
+        _check_outputs(args)
         if args.command == "preprocess":
             summary, rank = _preprocess(args.scene, args.body, args.out, progress)
             text = _human
@@ -192,6 +213,10 @@ def main(argv=None) -> int:
         if _rank() == 0:
             print(f"ffrf: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:                        # atomic writes have removed their temporary files
+        if _rank() == 0:
+            print("ffrf: interrupted; no output was written by the unfinished stage", file=sys.stderr)
+        return 130
     if rank == 0:
         print(json.dumps(summary) if args.json else text(summary), flush=True)
     return 0

@@ -12,3 +12,12 @@ class InputError(ValueError):
 def _short(value) -> str:
     text = repr(value) if not isinstance(value, str) else f"'{value}'"
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+def did_you_mean(word, options) -> str:
+    """"did you mean 'x'? " for the closest of `options` to a mistyped `word`, else ""."""
+    import difflib
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, [str(o) for o in options], n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'? " if close else ""

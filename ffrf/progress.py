@@ -5,14 +5,19 @@ import time
 
 
 class Progress:
-    def __init__(self, enabled: bool = True, stream=None):
-        self.enabled = enabled
+    def __init__(self, enabled: bool = True, stream=None, warnings: bool = True):
+        self.enabled, self.warnings = enabled, warnings
         self.stream = stream or sys.stderr
         self.times: dict[str, float] = {}
 
     def say(self, message: str):
         if self.enabled:
             print(f"ffrf: {message}", file=self.stream, flush=True)
+
+    def warn(self, message: str):
+        """Printed even when progress is off (`--quiet`); warnings=False silences it."""
+        if self.warnings:
+            print(f"ffrf: warning: {message}", file=self.stream, flush=True)
 
     @contextlib.contextmanager
     def stage(self, name: str, what: str = ""):

@@ -12,7 +12,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, did_you_mean
+from .references import check_references
 
 REQUIRED = object()
 
@@ -255,8 +256,8 @@ def _validate(spec, value, path):
             raise InputError(path, value, "must be a table")
         unknown = sorted(set(value) - set(spec.fields))
         if unknown:
-            raise InputError(f"{path}.{unknown[0]}", value[unknown[0]],
-                             f"unknown key; allowed: {', '.join(spec.fields)}")
+            raise InputError(f"{path}.{unknown[0]}" if path else unknown[0], value[unknown[0]],
+                             f"unknown key; {did_you_mean(unknown[0], spec.fields)}allowed: {', '.join(spec.fields)}")
         if spec.one_of:
             present = [k for k in spec.one_of if k in value]
             if len(present) != 1:
@@ -320,7 +321,8 @@ class Scene:
         for b in self.bodies:
             if b["name"] == name:
                 return b
-        raise InputError("--body", name, f"unknown body; allowed: {', '.join(b['name'] for b in self.bodies)}")
+        names = [b["name"] for b in self.bodies]
+        raise InputError("--body", name, f"unknown body; {did_you_mean(name, names)}allowed: {', '.join(names)}")
 
     def resolve(self, path: str) -> Path:
         p = Path(path).expanduser()
@@ -340,7 +342,9 @@ def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
             raise InputError(f"bodies.{n}.name", n, "must not be 'ground' nor contain '.'")
     for b in checked["bodies"]:
         _check_body(b)
-    return Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)
+    scene = Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)
+    check_references(checked, scene.resolve)
+    return scene
 
 
 def _check_body(b: dict):

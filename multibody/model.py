@@ -152,17 +152,13 @@ def build_model(scene: Scene, roms_by_name: dict) -> Model:
         name = f"{k}:{j['type']} {refs[0]}–{refs[1]}"
         drive = make_drive(j.get("drive"), f"joints[{k}]")
         if planar:
-            joints.append(_planar_joint(j, name, markers, st, drive, k))
+            joints.append(_planar_joint(j, name, markers, st, drive))
         else:
             A = [np.eye(3) if mk.body is None else placements[mk.body] for mk in markers]
-            if j["type"].startswith("planar-"):
-                raise InputError(f"joints[{k}].type", j["type"], "planar joints need scene.planar = true")
             joints.append(make_joint(j, name, markers[0], markers[1], A[0], A[1], drive))
     sensors = {}
     for s in data["sensors"]:
         where = f"sensors.{s['name']}"
-        if s["body"] not in index:
-            raise InputError(f"{where}.body", s["body"], f"unknown body; allowed: {', '.join(names)}")
         pt = s["point"]
         site = _site(f"{s['body']}.{pt}", scene, index, roms, f"{where}.point") if isinstance(pt, str) \
             else _point_site(index[s["body"]], roms[index[s["body"]]], pt, f"{where}.point")
@@ -211,18 +207,13 @@ def _planar_marker(site: _Site | None, ground_point=None) -> PlanarMarker:
     return PlanarMarker(site.body, site.x[:2], site.Phi_t[:2], site.Phi_r[2], group=site.group)
 
 
-def _planar_joint(j: dict, name: str, markers, st, drive, k: int) -> PlanarJoint:
+def _planar_joint(j: dict, name: str, markers, st, drive) -> PlanarJoint:
+    """A planar joint (its kind and axis checked with the scene: ffrf.references)."""
     kind = j["type"].removeprefix("planar-")
-    if kind == "spherical":
-        raise InputError(f"joints[{k}].type", j["type"], "allowed in a planar scene: revolute, prismatic, fixed")
     m1, m2 = markers
     axis = np.asarray(j["axis"], float)
-    if kind == "revolute" and np.linalg.norm(axis[:2]) > 1e-12 * np.linalg.norm(axis):
-        raise InputError(f"joints[{k}].axis", j["axis"], "a planar revolute joint turns about z: [0, 0, 1]")
     axis_local = None
     if kind == "prismatic":
-        if np.linalg.norm(axis[:2]) == 0:
-            raise InputError(f"joints[{k}].axis", j["axis"], "a planar prismatic joint slides in the plane")
         a1 = m1.angle(st)
         c, s = np.cos(a1), np.sin(a1)
         axis_local = np.array([[c, s], [-s, c]]) @ (axis[:2] / np.linalg.norm(axis[:2]))

@@ -106,6 +106,7 @@ def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
         if len(q) == 0:
             raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
         quality = {"min": float(q.min()), "mean": float(q.mean())}
+        meshing.warn_quality(q, body["name"], mesh_opts, progress)
         info["done"] = f"{len(q)} tetrahedra of order {mesh_opts['order']}, quality min {quality['min']:.3f} " \
                        f"mean {quality['mean']:.3f}"
     groups = {}

@@ -12,6 +12,7 @@ from ffrf.errors import InputError
 ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
 SURFACE_DELAUNAY = 5                      # gmsh Mesh.Algorithm (2-D): Delaunay
 HXT_ABOVE_TETS = 2e5
+MIN_QUALITY = 0.01                        # radius ratio below which a tetrahedron is a sliver
 
 # Calibrated on gmsh 4.8 meshes of boxes (see bench/RESULTS.md): tetrahedra per volume/size^3,
 # P2 nodes per tetrahedron, and peak preprocess memory per P2 degree of freedom.
@@ -133,6 +134,16 @@ def tetra_vertices():
             raise InputError("geometry.msh", name, "unsupported element; allowed: tetrahedra of order 1 or 2")
         verts.append(x[lookup[nodes.astype(np.int64).reshape(-1, nn)[:, :4]]])
     return np.concatenate(verts) if verts else np.zeros((0, 4, 3))
+
+
+def warn_quality(q: np.ndarray, name: str, mesh_opts: dict, progress):
+    """Warn when slivers (radius ratio below MIN_QUALITY) are in the mesh: their stiffness and
+    stresses are unreliable, and they make the stiffness matrix ill-conditioned."""
+    bad = int(np.sum(q < MIN_QUALITY))
+    if bad:
+        progress.warn(f"body {name}: {bad} tetrahedra of quality below {MIN_QUALITY:g} (radius ratio, 1 = "
+                      f"regular; minimum {q.min():.2g}): try another bodies.{name}.mesh.size (now "
+                      f"{mesh_opts['size']:g}) or mesh.algorithm (now '{mesh_opts['algorithm']}')")
 
 
 def tet_quality(v: np.ndarray) -> np.ndarray:

@@ -62,10 +62,7 @@ def _plan(body: dict, fe, where: str) -> Plan:
     method = red["method"]
     centers = {k: v.center for k, v in fe.interfaces.items()}
     if method == "craig-bampton":
-        frame = red.get("frame")
-        if frame not in fe.interfaces:
-            raise InputError(f"{where}.reduction.frame", frame,
-                             f"unknown frame interface; allowed: {', '.join(fe.interfaces) or 'none defined'}")
+        frame = red["frame"]                      # an interface of the body (ffrf.references)
         fixed = {frame: list(COMPONENTS)}
         return Plan(fe.interfaces, fixed, [k for k in fe.interfaces if k != frame], centers[frame],
                     f"attached to interface '{frame}' (its 6-dof master held at zero), geometry axes")

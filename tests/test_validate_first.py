@@ -1,0 +1,140 @@
+"""Everything a scene refers to, and every output path, is checked when the scene is loaded,
+before anything is meshed, assembled or reduced; and the CLI's basics (usage, version,
+"did you mean", Ctrl-C).
+
+Each bad case runs `ffrf simulate` on a scene whose body is a solid that would be meshed first,
+and asserts without a timer that nothing was built: the build folder stays empty. A case that
+got as far as meshing would leave the FE file there.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import FFRF, ROOT, run_ffrf
+
+SCENE = """
+[solver]
+dt = 1e-3
+[scene]
+t_end = 0.002
+[[bodies]]
+name = "rod"
+geometry = { box = [1.0, 0.02, 0.02] }
+material = { E = 7.0e10, nu = 0.33, rho = 2700.0 }
+mesh = { size = 0.02, order = 1 }
+reduction = { method = "craig-bampton", modes = 2, frame = "pin" }
+position = [0.5, 0.0, 0.0]
+points = { tip = [0.5, 0.0, 0.0] }
+[bodies.interfaces.pin]
+center = [-0.5, 0.0, 0.0]
+select = { plane = { point = [-0.5, 0.0, 0.0], normal = [1.0, 0.0, 0.0] } }
+[[joints]]
+type = "revolute"
+bodies = ["ground", "rod.pin"]
+[[sensors]]
+name = "end"
+body = "rod"
+point = "tip"
+"""
+
+
+def run_bad(tmp_path, text, *extra, out="out"):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    build = tmp_path / "build"
+    p = run_ffrf("simulate", scene, "--out", tmp_path / out, "--build-dir", build, "--quiet", *extra, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ffrf: error:"), p.stderr
+    assert not build.exists() or not any(build.iterdir()), "something was built before the error"
+    return lines[0]
+
+
+@pytest.mark.parametrize("old, new, field, hint", [
+    ('body = "rod"', 'body = "rdo"', "sensors.end.body", "did you mean 'rod'?"),
+    ('point = "tip"', 'point = "tpi"', "sensors.end.point", "did you mean 'tip'?"),
+    ('"rod.pin"', '"rod.pni"', "joints[0].bodies", "did you mean 'rod.pin'?"),
+    ('"rod.pin"', '"rdo.pin"', "joints[0].bodies", "unknown body; did you mean 'rod'?"),
+    ('frame = "pin"', 'frame = "pen"', "bodies.rod.reduction.frame", "did you mean 'pin'?"),
+    ('size = 0.02, order = 1', 'sise = 0.02, order = 1', "bodies.rod.mesh.sise", "did you mean 'size'?"),
+    ('[[joints]]', '[[forces]]\ntype = "force"\nat = "rod.tp"\nvalue = [0, 1, 0]\n[[joints]]', "forces[0].at",
+     "did you mean 'rod.tip'?"),
+    ('type = "revolute"', 'type = "planar-revolute"', "joints[0].type", "scene.planar = true"),
+])
+def test_a_bad_reference_is_refused_before_meshing(tmp_path, old, new, field, hint):
+    assert old in SCENE
+    line = run_bad(tmp_path, SCENE.replace(old, new, 1))
+    assert field in line and hint in line, line
+
+
+def test_reference_conditions_name_interfaces(tmp_path):
+    text = SCENE.replace('reduction = { method = "craig-bampton", modes = 2, frame = "pin" }',
+                         'reduction = { method = "modes", modes = 2, fix = { pn = ["x", "y", "z"] } }')
+    line = run_bad(tmp_path, text)
+    assert "bodies.rod.reduction.fix.pn" in line and "did you mean 'pin'?" in line, line
+
+
+def test_an_output_folder_that_is_a_file_is_refused_first(tmp_path):
+    (tmp_path / "taken").write_text("a user's file")
+    line = run_bad(tmp_path, SCENE, out="taken")
+    assert "--out" in line and "existing file" in line
+    assert (tmp_path / "taken").read_text() == "a user's file"
+
+
+def test_a_build_folder_that_is_a_file_is_refused_first(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE)
+    (tmp_path / "build").write_text("x")
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--quiet")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--build-dir" in p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_preprocess_output_that_is_a_folder_is_refused(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE)
+    (tmp_path / "rod.fe.h5").mkdir()
+    p = run_ffrf("preprocess", scene, "--body", "rod", "-o", tmp_path / "rod.fe.h5", "--quiet")
+    assert p.returncode == 2 and "existing folder" in p.stderr and p.stderr.count("\n") == 1
+    assert not any((tmp_path / "rod.fe.h5").iterdir())
+
+
+def test_mistyped_body_of_a_command(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE)
+    p = run_ffrf("preprocess", scene, "--body", "rood", "-o", tmp_path / "x.fe.h5", "--quiet")
+    assert p.returncode == 2 and "did you mean 'rod'?" in p.stderr and not (tmp_path / "x.fe.h5").exists()
+
+
+def test_bare_command_prints_usage_and_version():
+    p = run_ffrf()
+    assert p.returncode == 0 and "usage: ffrf" in p.stdout
+    for command in ("demo", "preprocess", "reduce", "simulate", "study"):
+        assert command in p.stdout
+    from ffrf import __version__
+    v = run_ffrf("--version")
+    assert v.returncode == 0 and v.stdout.strip() == f"ffrf {__version__}"
+
+
+def test_ctrl_c_is_one_line_exit_130_and_leaves_no_output(tmp_path):
+    # A run long enough to be interrupted in its time integration (a rigid pendulum: no FE
+    # code, so the signal arrives in the integrator's Python loop or between kernel calls).
+    scene = tmp_path / "pendulum.toml"
+    scene.write_text((ROOT / "scenes" / "rigid_pendulum.toml").read_text().replace("t_end = ", "t_end = 1e3 #"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(FFRF + ["simulate", str(scene), "--out", str(out), "--build-dir", str(tmp_path / "b")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    deadline = time.monotonic() + 300
+    seen = ""
+    while "step " not in seen and time.monotonic() < deadline:   # progress: the integration is running
+        seen += proc.stderr.readline()
+    proc.send_signal(signal.SIGINT)
+    stdout, rest = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert rest.splitlines() == ["ffrf: interrupted; no output was written by the unfinished stage"], rest
+    assert "Traceback" not in seen + rest and stdout == ""
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
