@@ -1,4 +1,4 @@
-"""Flexible slider-crank (Simeon 1996; DESIGN.md section 4): the rod as the seed's beam elements
+"""Flexible slider-crank (Simeon 1996; docs/design.md section 4): the rod as the seed's beam elements
 (scenes/slider_crank_beam.toml) against the rod as a P2 solid (scenes/slider_crank.toml), side by
 side in one run: ROM build time, integration wall time, midpoint deflection.
 

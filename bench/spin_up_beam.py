@@ -1,4 +1,4 @@
-"""Spin-up beam (Kane, Ryan & Banerjee 1987; DESIGN.md section 4) at Ω_s = 4, 6, 10 rad/s:
+"""Spin-up beam (Kane, Ryan & Banerjee 1987; docs/design.md section 4) at Ω_s = 4, 6, 10 rad/s:
 linear FFRF with and without geometric stiffening against the planar corotational beam of
 tests/reference/corotational_beam.py (geometrically nonlinear, shares no code with ffrf).
 

@@ -109,7 +109,7 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
 
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
     """Build what is missing, integrate, write DIR/sensors.csv, results.h5, plots and the
-    ParaView animation; return the summary of DESIGN.md section 3."""
+    ParaView animation; return the summary of docs/design.md section 3."""
     from multibody.results import write_results
     from multibody.simulate import simulate
 

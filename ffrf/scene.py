@@ -1,6 +1,6 @@
 """The scene file (TOML, SI units): parsing, validation against a declarative schema, defaults.
 
-Every key of DESIGN.md section 3 is declared here once, with its type, default and allowed
+Every key of docs/design.md section 3 is declared here once, with its type, default and allowed
 values. Validation errors are `InputError`s whose field is the dotted path a user would write,
 with bodies named by their `name` (e.g. ``bodies.rod.material.E``), as `ffrf study --vary` does.
 """

@@ -1,4 +1,4 @@
-"""Speed–accuracy studies (DESIGN.md section 5): a grid of scene variants ("knobs"), each run's
+"""Speed–accuracy studies (docs/design.md section 5): a grid of scene variants ("knobs"), each run's
 error against a converged reference and its cost, as tables and a Pareto plot.
 
 Functions on dicts and arrays; the processes that run the grid are in ffrf/study_runner.py.

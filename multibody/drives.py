@@ -10,7 +10,7 @@ def constant_speed(speed: float):
 
 def spin_up(omega: float, T: float):
     """Kane, Ryan & Banerjee (1987): θ = (Ω/T)[t²/2 + (T/2π)²(cos(2πt/T) − 1)] for t ≤ T,
-    θ = Ω (t − T/2) after (DESIGN.md section 4)."""
+    θ = Ω (t − T/2) after (docs/design.md section 4)."""
     def theta(t):
         if t <= T:
             return omega / T * (t * t / 2 + (T / (2 * np.pi)) ** 2 * (np.cos(2 * np.pi * t / T) - 1))

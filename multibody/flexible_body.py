@@ -1,4 +1,4 @@
-"""One floating-frame body from its reduced invariants (DESIGN.md section 2): the mass matrix,
+"""One floating-frame body from its reduced invariants (docs/theory.md section 4): the mass matrix,
 the quadratic velocity vector, gravity, elastic and damping forces, energy and momentum.
 
 A point of the body: r = R + A ū, ū = x̄ + Φ q (body frame). Velocities are v = [Ṙ, ω̄, q̇]

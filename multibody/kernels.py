@@ -22,7 +22,7 @@ from collections import namedtuple
 
 import numpy as np
 
-try:                                      # compiled code behind the same API (DESIGN.md section 1)
+try:                                      # compiled code behind the same API (docs/design.md section 1)
     from numba import njit as _njit
 
     def entry(f):

@@ -1,4 +1,4 @@
-"""Write a simulation `History` as the results folder of `ffrf simulate` (DESIGN.md section 3):
+"""Write a simulation `History` as the results folder of `ffrf simulate` (docs/design.md section 3):
 
   sensors.csv        t,<sensor>.x,<sensor>.y,<sensor>.z,… one row per step, %.17g (round-trips)
   results.h5         format "ffrf-results", version 1: every array of the History (schema below)

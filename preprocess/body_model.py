@@ -59,7 +59,7 @@ class FEBody:
         return mass_properties(self.M_s, self.nodes)
 
     def summary(self) -> dict:
-        """The keys `ffrf preprocess --json` prints (DESIGN.md section 3)."""
+        """The keys `ffrf preprocess --json` prints (docs/design.md section 3)."""
         mp = self.mass_properties()
         return {
             "body": self.name,

@@ -50,7 +50,7 @@ def _assemble(a, mat_type=None):
 
 
 def scalar_mass(V_s, rho):
-    """M_s[i, j] = ∫ ρ φ_i φ_j dV (DESIGN.md section 2: every shape integral follows from it)."""
+    """M_s[i, j] = ∫ ρ φ_i φ_j dV (docs/theory.md (3.1): every shape integral follows from it)."""
     u, v = ufl.TrialFunction(V_s), ufl.TestFunction(V_s)
     return _assemble(rho * u * v * ufl.dx)
 

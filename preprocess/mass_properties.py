@@ -2,7 +2,7 @@
 
 Isoparametric Lagrange elements interpolate the geometry exactly (x = Σ φ_i X_i), so
   m = 1ᵀ M_s 1,  s0 = Xᵀ M_s 1 (first moment),  P0 = Xᵀ M_s X (second moments),
-are exact whenever M_s is integrated exactly (DESIGN.md section 2).
+are exact whenever M_s is integrated exactly (docs/theory.md section 3).
 """
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ from ffrf.parallel import bcast_json
 
 def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:
     """Build body `name`, write `out` (default build/<name>.fe.h5) and its ParaView mesh
-    (<out stem>.mesh.vtu); return the summary of DESIGN.md section 3 on every rank."""
+    (<out stem>.mesh.vtu); return the summary of docs/design.md section 3 on every rank."""
     t0 = time.perf_counter()
     if progress is None or comm.rank != 0:
         progress = Progress(enabled=False)

@@ -4,7 +4,7 @@ With the vector basis N = φ ⊗ I3 (dof 3*i + k is component k of node i):
   S_kl = ∫ρ N_kᵀ N_l dV = M_s ⊗ e_k e_lᵀ                (seed: S_kl = ∫ρ S_kᵀ S_l dV)
   S̄_k  = ∫ρ N_k dV     = (1ᵀ M_s) ⊗ e_kᵀ                (Lagrange bases sum to one)
   S_ff = S_xx + S_yy + S_zz = M_s ⊗ I3 = M
-(Zwölfer & Gerstmayr, Multibody Syst Dyn 49 (2020), DESIGN.md section 2.)
+(Zwölfer & Gerstmayr, Multibody Syst Dyn 49 (2020), docs/theory.md section 3.)
 """
 from __future__ import annotations
 

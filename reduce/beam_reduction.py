@@ -183,7 +183,7 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
     """Build beam body `name`'s ROM and write it (default <build_dir>/<name>.rom.h5); the summary
-    of DESIGN.md section 3 (rom, frequencies_hz, modes, method, wall_s) plus the element data."""
+    of docs/design.md section 3 (rom, frequencies_hz, modes, method, wall_s) plus the element data."""
     t0 = time.perf_counter()
     progress = progress or Progress(enabled=False)
     out = Path(out) if out else Path(build_dir) / f"{name}.rom.h5"

@@ -1,4 +1,4 @@
-"""Reduced inertia invariants of a solid Lagrange body (DESIGN.md section 2).
+"""Reduced inertia invariants of a solid Lagrange body (docs/theory.md section 3).
 
 With node coordinates X (n x 3, body frame), the mode matrix Φ (3n x m, dof 3*i+k is
 component k of node i, Φ_k = Φ[k::3]) and the scalar consistent mass M_s (n x n):

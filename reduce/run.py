@@ -81,7 +81,7 @@ def _plan(body: dict, fe, where: str) -> Plan:
 def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.COMM_WORLD,
                 progress: Progress | None = None) -> dict:
     """Reduce body `name` to a ROM file (default <build_dir>/<name>.rom.h5); the summary of
-    DESIGN.md section 3 on every rank."""
+    docs/design.md section 3 on every rank."""
     t0 = time.perf_counter()
     progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
     body = scene.body(name)

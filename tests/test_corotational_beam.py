@@ -18,7 +18,7 @@ from reference.corotational_beam import (Beam, band_to_dense, internal_force, ki
                                          tip_transverse)
 
 BEAM = Beam()  # Kane et al. 1987 beam, n_el = 20
-BETA_L = np.array([1.8751, 4.6941])  # cantilever roots of cos(bL) cosh(bL) = -1 (DESIGN.md section 4)
+BETA_L = np.array([1.8751, 4.6941])  # cantilever roots of cos(bL) cosh(bL) = -1 (docs/design.md section 4)
 OMEGA_0 = BETA_L**2 * np.sqrt(BEAM.EI / BEAM.rhoA) / BEAM.L**2
 
 

@@ -145,7 +145,7 @@ def test_nearly_incompressible_slender_bar_p2_against_p1_locking(tmp_path, nu, p
 
 
 def test_a_crank_far_too_fast_for_its_rod_stops_naming_the_drive(tmp_path):
-    # The flexible slider-crank of DESIGN.md section 4 at 10× its crank speed: inertia loads grow
+    # The flexible slider-crank of docs/design.md section 4 at 10× its crank speed: inertia loads grow
     # as ω², the rod's midpoint deflection from ~2 mm to beyond 10 % of its length within a
     # few crank degrees, and the run stops naming the loads and drive speeds.
     scene_file = Path(__file__).parent.parent / "scenes" / "slider_crank.toml"

@@ -4,7 +4,7 @@ axial tip force and its Euler buckling load, the solid route against the beam ro
 run-time load factors against statics, and the spin-up beam (Kane, Ryan & Banerjee 1987)
 against the corotational reference of tests/reference/corotational_beam.py.
 
-Closed forms use the Euler–Bernoulli mode shapes φ of DESIGN.md section 4 and Rayleigh
+Closed forms use the Euler–Bernoulli mode shapes φ of docs/design.md section 4 and Rayleigh
 quotients with the axial force N(x) of each load case (Rayleigh's principle: first-order
 perturbation of ω² by K_G is exactly the quotient on the unperturbed mode):
   K_s = ∫ N(x)/(ρAΩ²) φ'² dx / ∫ φ² dx       (Southwell; 1.1933 for the cantilever's first mode

@@ -1,4 +1,4 @@
-"""Reduced invariants (DESIGN.md section 2) against closed-form box mass properties, the FE
+"""Reduced invariants (docs/theory.md section 3) against closed-form box mass properties, the FE
 body's mass properties, and a direct projection with the nine shape integrals S_kl."""
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Rigid mass properties from the M_s route against closed forms (DESIGN.md section 4)."""
+"""Rigid mass properties from the M_s route against closed forms (docs/design.md section 4)."""
 import gmsh
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Shape integrals of the M_s route (DESIGN.md section 2) against direct dolfinx assembly,
+"""Shape integrals of the M_s route (docs/theory.md section 3) against direct dolfinx assembly,
 and the structure of K (rigid-body null space, symmetry)."""
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """Planar corotational Euler–Bernoulli beam clamped to a hub of prescribed angle.
 
-An independent geometrically nonlinear reference for the spin-up beam (DESIGN.md section 4):
+An independent geometrically nonlinear reference for the spin-up beam (docs/design.md section 4):
 it shares no code with ffrf/multibody/reduce. Each element is a linear Euler–Bernoulli beam
 in a frame that follows its chord (Crisfield 1991, Non-linear FE Analysis of Solids and
 Structures vol. 1, section 7.3: the "simple co-rotational element"), so rigid motions of any
@@ -64,7 +64,7 @@ class Beam:
 
 
 def spin_up_angle(t, omega_s, T_s):
-    """Hub angle of the spin-up manoeuvre (Kane, Ryan & Banerjee 1987; DESIGN.md section 4)."""
+    """Hub angle of the spin-up manoeuvre (Kane, Ryan & Banerjee 1987; docs/design.md section 4)."""
     t = np.asarray(t, dtype=float)
     ramp = (omega_s / T_s) * (0.5 * t**2 + (T_s / (2 * np.pi))**2 * (np.cos(2 * np.pi * t / T_s) - 1.0))
     return np.where(t <= T_s, ramp, omega_s * (t - 0.5 * T_s))
