@@ -13,10 +13,22 @@ INSTALL_STAMP := $(VENV)/.installed
 
 setup: $(INSTALL_STAMP)
 
+# apt as root, through sudo otherwise; without apt, the list of Debian packages to install.
+# No recommended packages (documentation, the gmsh GUI, Sphinx); dpkg without fsync per file.
+SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
 $(APT_STAMP):
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
+		if ! command -v apt-get >/dev/null 2>&1; then \
+			echo "ffrf needs Debian 12's packages: $(APT_PACKAGES)" >&2; \
+			echo "apt-get is not on this machine: install their equivalents, then run make again" >&2; exit 1; \
+		fi; \
+		if [ -n "$(SUDO)" ] && ! command -v sudo >/dev/null 2>&1; then \
+			echo "installing Debian's packages needs root: run 'make setup' as root, or install sudo;" >&2; \
+			echo "as root: apt-get install --no-install-recommends $(APT_PACKAGES)" >&2; exit 1; \
+		fi; \
 		echo "installing Debian's FEniCSx stack (about a minute)"; \
-		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(APT_PACKAGES); \
+		$(SUDO) apt-get update -q && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+			--no-install-recommends -o Dpkg::Options::=--force-unsafe-io $(APT_PACKAGES); \
 	fi
 	@mkdir -p $(VENV) && touch $@
 
