@@ -13,7 +13,7 @@ from pathlib import Path
 
 from multibody.generalized_alpha import SimulationError
 
-from . import __version__
+from . import __version__, interrupt
 from .errors import InputError
 from .files import check_output_dir, check_output_file
 from .progress import Progress
@@ -166,11 +166,6 @@ def _human(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _rank() -> int:
-    import os
-    return int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", 0)))
-
-
 def _check_outputs(args):
     """Output paths are refused before any scene is loaded or anything built."""
     if args.command in ("preprocess", "reduce"):
@@ -210,13 +205,12 @@ def main(argv=None) -> int:
             text = lambda s: f"scene {s['scene']}\n" + _human_simulate(s) + \
                 f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView; plots: {args.out}/*.png"  # noqa: E731
     except (InputError, SimulationError) as e:
-        if _rank() == 0:
+        if interrupt.launch_rank() == 0:
             print(f"ffrf: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:                        # atomic writes have removed their temporary files
-        if _rank() == 0:
-            print("ffrf: interrupted; no output was written by the unfinished stage", file=sys.stderr)
-        return 130
+        interrupt.report()
+        return interrupt.EXIT_CODE
     if rank == 0:
         print(json.dumps(summary) if args.json else text(summary), flush=True)
     return 0

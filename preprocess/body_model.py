@@ -15,6 +15,7 @@ from mpi4py import MPI
 
 from ffrf.errors import InputError
 from ffrf.hashing import body_input_hash
+from ffrf.interrupt import exit_on_interrupt
 from ffrf.parallel import bcast_json, gather_csr, gather_rows, on_root
 from ffrf.progress import Progress
 from ffrf.scene import Scene
@@ -88,7 +89,7 @@ def _materials_by_region(body: dict, regions: dict, where: str) -> dict:
 
 def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
     """gmsh part (rank 0): geometry, memory check, meshing, quality, surface-group node coordinates."""
-    import gmsh
+    from .gmsh_api import gmsh
 
     mesh_opts = body["mesh"]
     with progress.stage("geometry", f"geometry of {body['name']}") as info:
@@ -135,7 +136,7 @@ class Discretisation:
 
 def discretise(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> Discretisation:
     """Geometry -> gmsh mesh (rank 0) -> distributed dolfinx mesh, spaces and material fields."""
-    import gmsh
+    from .gmsh_api import gmsh
     from dolfinx.io import gmshio
 
     body = scene.body(name)
@@ -144,19 +145,20 @@ def discretise(scene: Scene, name: str, comm=MPI.COMM_WORLD, progress: Progress 
         raise InputError(f"{where}.geometry", None, "is required to preprocess a body")
     progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
     root = comm.rank == 0
-    if root:
-        gmsh.initialize(readConfigFiles=False)
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add(name)
-    try:
-        meshed = on_root(comm, lambda: _mesh_on_root(scene, body, where, progress))
-        info_geo, quality, groups = meshed if root else (None, None, None)
-        materials = on_root(comm, lambda: _materials_by_region(body, info_geo.regions, where))
-        with progress.stage("distribution", "dolfinx mesh"):
-            mesh, cell_tags, _ = gmshio.model_to_mesh(gmsh.model if root else None, comm, 0)
-    finally:
+    with exit_on_interrupt():                    # gmsh: Ctrl-C is one line and exit 130 here too
         if root:
-            gmsh.finalize()
+            gmsh.initialize(readConfigFiles=False)
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add(name)
+        try:
+            meshed = on_root(comm, lambda: _mesh_on_root(scene, body, where, progress))
+            info_geo, quality, groups = meshed if root else (None, None, None)
+            materials = on_root(comm, lambda: _materials_by_region(body, info_geo.regions, where))
+            with progress.stage("distribution", "dolfinx mesh"):
+                mesh, cell_tags, _ = gmshio.model_to_mesh(gmsh.model if root else None, comm, 0)
+        finally:
+            if root:
+                gmsh.finalize()
     data = [materials, info_geo.regions, info_geo.scale] if root else None
     materials, regions, scale = bcast_json(comm, data) if comm.size > 1 else data
     if scale != 1.0:

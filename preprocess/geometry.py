@@ -12,10 +12,10 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import gmsh
-
 from ffrf.errors import InputError
 from ffrf.scene import LENGTH_UNITS
+
+from .gmsh_api import gmsh
 
 CAD_KINDS = ("step", "iges", "brep")
 DEFAULT_REGION = "body"

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import os
 
-import gmsh
 import numpy as np
 
 from ffrf.errors import InputError
+
+from .gmsh_api import gmsh
 
 ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
 SURFACE_DELAUNAY = 5                      # gmsh Mesh.Algorithm (2-D): Delaunay

@@ -6,15 +6,14 @@ Each bad case runs `ffrf simulate` on a scene whose body is a solid that would b
 and asserts without a timer that nothing was built: the build folder stays empty. A case that
 got as far as meshing would leave the FE file there.
 """
-import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 
 from conftest import FFRF, ROOT, run_ffrf
+from ffrf.interrupt import MESSAGE
 
 SCENE = """
 [solver]
@@ -120,21 +119,36 @@ def test_bare_command_prints_usage_and_version():
     assert v.returncode == 0 and v.stdout.strip() == f"ffrf {__version__}"
 
 
-def test_ctrl_c_is_one_line_exit_130_and_leaves_no_output(tmp_path):
-    # A run long enough to be interrupted in its time integration (a rigid pendulum: no FE
-    # code, so the signal arrives in the integrator's Python loop or between kernel calls).
-    scene = tmp_path / "pendulum.toml"
-    scene.write_text((ROOT / "scenes" / "rigid_pendulum.toml").read_text().replace("t_end = ", "t_end = 1e3 #"))
-    out = tmp_path / "out"
-    proc = subprocess.Popen(FFRF + ["simulate", str(scene), "--out", str(out), "--build-dir", str(tmp_path / "b")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+def interrupt_when(args, cue, tmp_path):
+    """Run ffrf, send SIGINT once `cue` appears in its progress; (exit code, stderr after the cue)."""
+    proc = subprocess.Popen(FFRF + [str(a) for a in args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path)
     deadline = time.monotonic() + 300
     seen = ""
-    while "step " not in seen and time.monotonic() < deadline:   # progress: the integration is running
+    while cue not in seen and time.monotonic() < deadline:
         seen += proc.stderr.readline()
+    time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     stdout, rest = proc.communicate(timeout=120)
-    assert proc.returncode == 130
-    assert rest.splitlines() == ["ffrf: interrupted; no output was written by the unfinished stage"], rest
     assert "Traceback" not in seen + rest and stdout == ""
+    return proc.returncode, rest
+
+
+def test_ctrl_c_in_the_time_integration(tmp_path):
+    # A rigid pendulum run long enough to be interrupted in its time integration (no FE code).
+    scene = tmp_path / "pendulum.toml"
+    scene.write_text((ROOT / "scenes" / "rigid_pendulum.toml").read_text().replace("t_end = ", "t_end = 1e2 #"))
+    out = tmp_path / "out"
+    code, rest = interrupt_when(["simulate", scene, "--out", out, "--build-dir", tmp_path / "b"], "step ", tmp_path)
+    assert code == 130 and rest.splitlines() == [MESSAGE], rest
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_ctrl_c_while_gmsh_meshes(tmp_path):
+    # gmsh runs no Python while it meshes (and its import resets SIGINT): the same one line
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE.replace("size = 0.02, order = 1", "size = 0.002, order = 1"))
+    out = tmp_path / "rod.fe.h5"
+    code, rest = interrupt_when(["preprocess", scene, "--body", "rod", "-o", out], "meshing rod ...", tmp_path)
+    assert code == 130 and rest.splitlines() == [MESSAGE], rest
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]

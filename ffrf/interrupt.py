@@ -1,0 +1,56 @@
+"""Ctrl-C as ffrf reports it: one line on stderr, exit code 130, no traceback, and no output of
+the unfinished stage (every file is written atomically, so none is left half-written).
+
+In Python code SIGINT raises KeyboardInterrupt, which the CLI turns into that line. Inside
+gmsh it cannot: importing gmsh sets SIGINT to the default action (the process dies silently),
+and a long meshing call runs no Python bytecode to raise in. `exit_on_interrupt` covers such
+calls: SIGINT is blocked in the calling thread and a watcher thread waits for it with sigwait,
+prints the line and exits at once (ctypes releases the GIL during the foreign call).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+
+MESSAGE = "ffrf: interrupted; no output was written by the unfinished stage"
+EXIT_CODE = 130                            # 128 + SIGINT, what shells report for Ctrl-C
+
+
+def launch_rank() -> int:
+    """This process's rank under mpirun (0 when not launched by MPI), from the launcher's
+    environment: known before MPI is initialised, and after it has failed."""
+    return int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", 0)))
+
+
+def report():
+    if launch_rank() == 0:
+        print(MESSAGE, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def exit_on_interrupt():
+    """Within the block, Ctrl-C reports and exits the process with EXIT_CODE immediately."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    done = threading.Event()
+
+    def watch():
+        signal.sigwait({signal.SIGINT})
+        if not done.is_set():
+            report()
+            os._exit(EXIT_CODE)
+
+    watcher = threading.Thread(target=watch, name="ffrf-sigint", daemon=True)
+    watcher.start()                        # created with SIGINT blocked, as sigwait needs
+    try:
+        yield
+    finally:
+        done.set()
+        signal.pthread_kill(watcher.ident, signal.SIGINT)
+        watcher.join()
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
