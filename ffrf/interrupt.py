@@ -4,8 +4,8 @@ the unfinished stage (every file is written atomically, so none is left half-wri
 In Python code SIGINT raises KeyboardInterrupt, which the CLI turns into that line. Inside
 gmsh it cannot: importing gmsh sets SIGINT to the default action (the process dies silently),
 and a long meshing call runs no Python bytecode to raise in. `exit_on_interrupt` covers such
-calls: SIGINT is blocked in the calling thread and a watcher thread waits for it with sigwait,
-prints the line and exits at once (ctypes releases the GIL during the foreign call).
+calls: a watcher thread learns of SIGINT through the signal wakeup fd, prints the line and exits
+at once (ctypes releases the GIL during the foreign call).
 """
 from __future__ import annotations
 
@@ -32,25 +32,35 @@ def report():
 
 @contextlib.contextmanager
 def exit_on_interrupt():
-    """Within the block, Ctrl-C reports and exits the process with EXIT_CODE immediately."""
-    if threading.current_thread() is not threading.main_thread():
+    """Within the block, Ctrl-C reports and exits the process with EXIT_CODE immediately.
+
+    Python's C-level handler, in whichever thread the kernel delivers SIGINT to (gmsh's and
+    BLAS's threads too), writes the signal number to the wakeup fd at once; a watcher thread
+    reading it exits without waiting for the main thread to run Python again."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
     done = threading.Event()
 
     def watch():
-        signal.sigwait({signal.SIGINT})
-        if not done.is_set():
-            report()
-            os._exit(EXIT_CODE)
+        while not done.is_set():
+            data = os.read(r, 64)
+            if not done.is_set() and signal.SIGINT in data:
+                report()
+                os._exit(EXIT_CODE)
 
     watcher = threading.Thread(target=watch, name="ffrf-sigint", daemon=True)
-    watcher.start()                        # created with SIGINT blocked, as sigwait needs
+    watcher.start()
     try:
         yield
     finally:
         done.set()
-        signal.pthread_kill(watcher.ident, signal.SIGINT)
+        signal.set_wakeup_fd(previous)
+        os.write(w, b"\0")                   # wake the watcher to end
         watcher.join()
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        os.close(r)
+        os.close(w)
