@@ -1,8 +1,9 @@
 """The main job: scene -> (missing or stale) FE models and ROMs -> motion -> results.
 
 Only what a scene requires is built: rigid bodies with given mass properties never touch FE
-code, and a ROM whose input hash matches the scene is reused. FE code (gmsh, dolfinx, SLEPc)
-is imported only when a ROM must be built.
+code, and a ROM whose input hash matches the scene is reused from the build cache
+(ffrf/cache.py: files named by body and content hash, bounded after each build). FE code
+(gmsh, dolfinx, SLEPc) is imported only when a ROM must be built.
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cache import bound, cache_path, mark_used
 from .errors import InputError
 from .hashing import beam_input_hash, body_input_hash, rom_input_hash
 from .progress import Progress
@@ -19,13 +21,17 @@ from .scene import Scene
 
 
 def _cached_rom(path: Path, want: str):
+    """The ROM at `path` if its stored input hash is `want` (the name alone is not trusted)."""
     if not path.is_file():
         return None
     try:
         rom = read_rom(path)
     except InputError:
         return None
-    return rom if rom.input_hash == want else None
+    if rom.input_hash != want:
+        return None
+    mark_used(path)
+    return rom
 
 
 def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None, build: bool = True) -> dict:
@@ -76,7 +82,7 @@ def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bu
     name = b["name"]
     _, want = built_inputs(scene, b)
     beam = b["model"] == "beam"
-    path = build_dir / f"{name}.rom.h5"
+    path = cache_path(build_dir, name, want, "rom")
     rom = _cached_rom(path, want)
     if rom is not None:
         progress.say(f"ROM {path} is up to date")
@@ -89,19 +95,25 @@ def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bu
     else:
         from reduce import reduce_body
         reduce_body(scene, name, path, build_dir, progress=progress)
-    return read_rom(path)
+    rom = read_rom(path)
+    bound(build_dir, name, progress)
+    return rom
 
 
 def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool):
     from preprocess import preprocess_body, read_fe_body
-    path = build_dir / f"{b['name']}.fe.h5"
     want, _ = built_inputs(scene, b)
+    path = cache_path(build_dir, b["name"], want, "fe")
     fe = read_fe_body(path) if path.is_file() else None
-    if fe is None or fe.input_hash != want:
+    if fe is not None and fe.input_hash == want:
+        mark_used(path)
+        progress.say(f"FE model {path} is up to date")
+    else:
         if not build:
             raise _not_built(path)
         preprocess_body(scene, b["name"], path, progress=progress)
         fe = read_fe_body(path)
+        bound(build_dir, b["name"], progress)
     mp = fe.mass_properties()
     return rigid_rom(b["name"], mp["mass"], mp["center_of_mass"], mp["inertia"], input_hash=want,
                      interfaces={k: v.center for k, v in fe.interfaces.items()})

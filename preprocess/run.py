@@ -6,6 +6,7 @@ from pathlib import Path
 
 from mpi4py import MPI
 
+from ffrf.cache import BUILD_DIR, cache_path, mesh_vtu_beside
 from ffrf.progress import Progress
 from ffrf.scene import Scene
 
@@ -15,18 +16,19 @@ from ffrf.parallel import bcast_json
 
 
 def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:
-    """Build body `name`, write `out` (default build/<name>.fe.h5) and its ParaView mesh
-    (<out stem>.mesh.vtu); return the summary of DESIGN.md section 3 on every rank."""
+    """Build body `name`, write `out` (default: its place in the build cache,
+    build/<name>-<hash>.fe.h5) and its ParaView mesh (<out stem>.mesh.vtu); return the summary
+    of DESIGN.md section 3 on every rank."""
     t0 = time.perf_counter()
     if progress is None or comm.rank != 0:
         progress = Progress(enabled=False)
-    out = Path(out) if out else Path("build") / f"{name}.fe.h5"
-    body = build_body_model(scene, name, comm, progress)
+    body = build_body_model(scene, name, comm, progress)            # None on ranks other than 0
     summary = None
     if comm.rank == 0:
+        out = Path(out) if out else cache_path(BUILD_DIR, name, body.input_hash, "fe")
         with progress.stage("output", f"writing {out}"):
             write_fe_body(out, body)
-            vtu = write_mesh_vtu(out.with_name(out.name.removesuffix(".fe.h5") + ".mesh.vtu"), body)
+            vtu = write_mesh_vtu(mesh_vtu_beside(out), body)
         summary = body.summary()
         summary["stage_s"]["output"] = round(progress.times.get("output", 0.0), 3)
         summary["outputs"] = {"fe_model": str(out), "mesh_vtu": str(vtu)}

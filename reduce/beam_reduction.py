@@ -22,6 +22,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ffrf.cache import cache_path
 from ffrf.errors import InputError
 from ffrf.hashing import beam_input_hash, rom_input_hash
 from ffrf.progress import Progress
@@ -182,12 +183,13 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
 
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
-    """Build beam body `name`'s ROM and write it (default <build_dir>/<name>.rom.h5); the summary
-    of DESIGN.md section 3 (rom, frequencies_hz, modes, method, wall_s) plus the element data."""
+    """Build beam body `name`'s ROM and write it (default: its place in the build cache,
+    <build_dir>/<name>-<hash>.rom.h5); the summary of DESIGN.md section 3 (rom, frequencies_hz,
+    modes, method, wall_s) plus the element data."""
     t0 = time.perf_counter()
     progress = progress or Progress(enabled=False)
-    out = Path(out) if out else Path(build_dir) / f"{name}.rom.h5"
     rom, info = build_beam_rom(scene, name, progress)
+    out = Path(out) if out else cache_path(build_dir, name, rom.input_hash, "rom")
     with progress.stage("output", f"writing {out}"):
         write_rom(out, rom)
     body = info["body"]

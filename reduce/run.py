@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
+from ffrf.cache import cache_path, mark_used
 from ffrf.errors import InputError
 from ffrf.hashing import body_input_hash, rom_input_hash
 from ffrf.parallel import on_root, share
@@ -36,14 +37,18 @@ from .stress_modes import nodal_stress_modes
 
 
 def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress):
-    """The body's FE model on root (None elsewhere), rebuilt when missing or stale."""
-    path = build_dir / f"{name}.fe.h5"
+    """The body's FE model from the build cache on root (None elsewhere), built when missing
+    or stale."""
     want = body_input_hash(scene, scene.body(name))
+    path = cache_path(build_dir, name, want, "fe")
 
     if not share(comm, stored_input_hash(path) == want if comm.rank == 0 else None):
         preprocess_body(scene, name, path, comm, progress)
-    elif progress is not None:
-        progress.say(f"FE model {path} is up to date")
+    else:
+        if comm.rank == 0:
+            mark_used(path)
+        if progress is not None:
+            progress.say(f"FE model {path} is up to date")
     return read_fe_body(path) if comm.rank == 0 else None
 
 
@@ -83,8 +88,8 @@ def _plan(body: dict, fe, where: str) -> Plan:
 
 def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.COMM_WORLD,
                 progress: Progress | None = None) -> dict:
-    """Reduce body `name` to a ROM file (default <build_dir>/<name>.rom.h5); the summary of
-    DESIGN.md section 3 on every rank."""
+    """Reduce body `name` to a ROM file (default: its place in the build cache,
+    <build_dir>/<name>-<hash>.rom.h5); the summary of DESIGN.md section 3 on every rank."""
     t0 = time.perf_counter()
     progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
     body = scene.body(name)
@@ -92,7 +97,6 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     if body["type"] != "flexible" or "reduction" not in body:
         raise InputError(f"{where}.reduction", body.get("reduction"), "a flexible body with a reduction table is needed")
     build_dir = Path(build_dir)
-    out = Path(out) if out else build_dir / f"{name}.rom.h5"
     red = body["reduction"]
     fe = fe_model(scene, name, build_dir, comm, progress)
     root = comm.rank == 0
@@ -123,6 +127,7 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             rom = _assemble_rom(fe, body, plan, lam, Phi)
             if stiffen:
                 rom.geometric_stiffness = {"cases": load_case_names(cases), "K_G": K_G}
+        out = Path(out) if out else cache_path(build_dir, name, rom.input_hash, "rom")
         with progress.stage("output", f"writing {out}"):
             write_rom(out, rom)
         summary = {"body": name, "rom": str(out), "method": red["method"], "modes": rom.n_modes,

@@ -1,0 +1,140 @@
+"""The build cache of FE models and ROMs, keyed by content.
+
+Each cached file is named by its body and the first HASH_CHARS hex digits of its input hash
+(ffrf/hashing.py): `build/rod-<hash>.fe.h5` with `build/rod-<hash>.mesh.vtu` beside it, and
+`build/rod-<hash>.rom.h5`. Scenes that share a body name therefore never overwrite each
+other's models. The name only finds a file: readers still check the input hash stored inside.
+
+Use is recorded in the file's mtime (a cache hit touches it), so "most recently used" needs no
+index file. The cache is bounded per body name and kind: the KEEP most recently used FE models
+and the KEEP most recently used ROMs of each body stay, older ones are removed after every build
+and by `ffrf cache clean`. Only files whose names match the cache's pattern are ever removed.
+Pure Python, no FE code.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import stat
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+BUILD_DIR = Path("build")
+HASH_CHARS = 12
+KEEP = 3                          # entries kept per body name and kind
+TEMP_GRACE_S = 600.0              # a younger temporary file may belong to a run writing it now
+SUFFIXES = {"fe": ".fe.h5", "rom": ".rom.h5", "mesh": ".mesh.vtu"}
+ENTRY_KIND = {"fe": "fe", "mesh": "fe", "rom": "rom"}     # the mesh VTU belongs to its FE model
+
+_SUFFIX = "|".join(re.escape(s) for s in SUFFIXES.values())
+_CACHED = re.compile(rf"(?P<name>[^/]+)-(?P<hash>[0-9a-f]{{{HASH_CHARS}}})(?P<suffix>{_SUFFIX})")
+_TEMP = re.compile(r"\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp")      # ffrf/files.py: .<target>.<random>.tmp
+
+
+def cache_path(build_dir, name: str, input_hash: str, kind: str) -> Path:
+    """Where body `name`'s file of `kind` ('fe', 'rom' or 'mesh') with `input_hash` is cached."""
+    return Path(build_dir) / f"{name}-{input_hash[:HASH_CHARS]}{SUFFIXES[kind]}"
+
+
+def mesh_vtu_beside(fe_path) -> Path:
+    """The ParaView mesh written beside an FE file: <stem>.mesh.vtu for <stem>.fe.h5."""
+    fe_path = Path(fe_path)
+    return fe_path.with_name(fe_path.name.removesuffix(SUFFIXES["fe"]) + SUFFIXES["mesh"])
+
+
+def mark_used(path):
+    """Record a cache hit: the file's mtime is its last use (a read-only cache just is not bounded)."""
+    with contextlib.suppress(OSError):
+        os.utime(path)
+
+
+@dataclass
+class Entry:
+    """One cached FE model (with its mesh VTU) or ROM."""
+    name: str
+    kind: str                         # 'fe' or 'rom'
+    hash: str                         # the HASH_CHARS hex digits in the file name
+    files: list = field(default_factory=list)
+    last_used: float = 0.0            # the newest mtime of its files
+    size: int = 0                     # bytes
+
+
+def entries(build_dir) -> list:
+    """The cache entries in build_dir, most recently used first."""
+    found = {}
+    for path, st in _files(build_dir):
+        m = _CACHED.fullmatch(path.name)
+        if m is None:
+            continue
+        kind = ENTRY_KIND[next(k for k, s in SUFFIXES.items() if s == m["suffix"])]
+        key = (m["name"], kind, m["hash"])
+        e = found.setdefault(key, Entry(*key))
+        e.files.append(path)
+        e.last_used, e.size = max(e.last_used, st.st_mtime), e.size + st.st_size
+    return sorted(found.values(), key=lambda e: e.last_used, reverse=True)
+
+
+def temporary_files(build_dir, older_than: float = 0.0) -> list:
+    """Temporary files of cache writes (atomic_path) untouched for `older_than` seconds:
+    leftovers of runs that were killed while writing."""
+    now = time.time()
+    out = []
+    for path, st in _files(build_dir):
+        m = _TEMP.fullmatch(path.name)
+        if m and _CACHED.fullmatch(m["target"]) and now - st.st_mtime >= older_than:
+            out.append(path)
+    return out
+
+
+def stale(found: list, keep: int = KEEP) -> list:
+    """The entries beyond the `keep` most recently used of each body name and kind."""
+    seen, out = {}, []
+    for e in found:                                   # most recently used first
+        n = seen[e.name, e.kind] = seen.get((e.name, e.kind), 0) + 1
+        if n > keep:
+            out.append(e)
+    return out
+
+
+def remove(paths: list, progress=None, why: str = "") -> list:
+    """Delete the files (one already gone is fine: another run may clean too); say each."""
+    removed = []
+    for path in paths:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+            removed.append(path)
+            if progress is not None:
+                progress.say(f"removed {path}{why}")
+    return removed
+
+
+def bound(build_dir, name: str, progress=None, keep: int = KEEP) -> list:
+    """After a build: remove body `name`'s entries beyond the `keep` most recently used of each
+    kind; returns the removed files."""
+    old = [e for e in stale(entries(build_dir), keep) if e.name == name]
+    return remove([p for e in old for p in e.files], progress, f" (cache keeps {keep} per body and kind)")
+
+
+def clean(build_dir, everything: bool = False, keep: int = KEEP, progress=None) -> list:
+    """Remove stale entries (beyond `keep` per body and kind) and temporary files older than
+    TEMP_GRACE_S, or with `everything` every cache entry and temporary file; returns the
+    removed files. Files not named like cache files are never touched."""
+    found = entries(build_dir)
+    old = found if everything else stale(found, keep)
+    temps = temporary_files(build_dir, 0.0 if everything else TEMP_GRACE_S)
+    return remove([p for e in old for p in e.files] + temps, progress)
+
+
+def _files(build_dir) -> list:
+    """(path, stat) of the regular files in build_dir (not symlinks: what they point to is not
+    the cache's); a file removed meanwhile by another run is skipped."""
+    build_dir = Path(build_dir)
+    out = []
+    for path in build_dir.iterdir() if build_dir.is_dir() else ():
+        with contextlib.suppress(FileNotFoundError):
+            st = path.lstat()
+            if stat.S_ISREG(st.st_mode):
+                out.append((path, st))
+    return out
