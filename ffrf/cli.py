@@ -13,6 +13,7 @@ from pathlib import Path
 
 from multibody.generalized_alpha import SimulationError
 
+from . import cache
 from .errors import InputError
 from .progress import Progress
 
@@ -41,14 +42,16 @@ def _parser() -> argparse.ArgumentParser:
     pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
     pp.add_argument("scene", help="scene file (TOML)")
     pp.add_argument("--body", required=True, help="name of the body in the scene")
-    pp.add_argument("-o", "--out", help="FE body file to write (default build/<body>.fe.h5)")
+    pp.add_argument("-o", "--out", help="FE body file to write (default: the build cache, "
+                                        "build/<body>-<hash>.fe.h5, then bounded as after every build)")
     common(pp)
 
     rd = sub.add_parser("reduce", help="modal reduction of one body into a ROM file (SLEPc; runs under mpirun)")
     rd.add_argument("scene", help="scene file (TOML)")
     rd.add_argument("--body", required=True, help="name of the body in the scene")
-    rd.add_argument("-o", "--out", help="ROM file to write (default build/<body>.rom.h5)")
-    rd.add_argument("--build-dir", default="build", help="where FE models are cached (default build)")
+    rd.add_argument("-o", "--out", help="ROM file to write (default: the build cache, <build-dir>/<body>-<hash>.rom.h5)")
+    rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
+                                                         "bounded after a build (default build)")
     common(rd)
 
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
@@ -75,6 +78,22 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores, runs of a stage))")
     st.add_argument("--out", required=True, help="study folder (study.csv, study.md, pareto.png, runs/, build/)")
     common(st)
+
+    ca = sub.add_parser("cache", help="list or clean the build cache of FE models and ROMs", description=(
+        f"FE models and ROMs are cached as <body>-<{cache.HASH_CHARS} hex digits of the input hash>.fe.h5 "
+        f"(+ .mesh.vtu) and .rom.h5; a file's use is its mtime. After every build the {cache.KEEP} most "
+        "recently used entries of each body and kind are kept and older ones removed. Only files named "
+        "like that (and their temporary files) are ever removed."))
+    act = ca.add_subparsers(dest="action", metavar="{list,clean}", required=True, parser_class=_Parser)
+    ls = act.add_parser("list", help="the cached FE models and ROMs, most recently used first")
+    cl = act.add_parser("clean", help=f"remove stale entries (beyond --keep per body and kind) and temporary files "
+                                      f"of killed runs (untouched for {cache.TEMP_GRACE_S:.0f} s)")
+    cl.add_argument("--all", action="store_true", help="remove every cache entry and temporary file instead")
+    cl.add_argument("--keep", type=int, default=cache.KEEP,
+                    help=f"entries kept per body name and kind (default {cache.KEEP})")
+    for sp in (ls, cl):
+        sp.add_argument("--build-dir", default=str(cache.BUILD_DIR), help="the cache folder (default build)")
+        common(sp)
     return p
 
 
@@ -85,7 +104,10 @@ def _preprocess(scene_path, body, out, progress):
 
     from .scene import load_scene
     scene = load_scene(scene_path)
-    return preprocess_body(scene, body, out, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+    summary = preprocess_body(scene, body, out, MPI.COMM_WORLD, progress)
+    if out is None and MPI.COMM_WORLD.rank == 0:
+        cache.bound(cache.BUILD_DIR, body, progress)
+    return summary, MPI.COMM_WORLD.rank
 
 
 def _reduce(scene_path, body, out, build_dir, progress):
@@ -93,11 +115,15 @@ def _reduce(scene_path, body, out, build_dir, progress):
     scene = load_scene(scene_path)
     if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
         from reduce.beam_reduction import reduce_beam
-        return reduce_beam(scene, body, out, build_dir, progress), 0
-    from mpi4py import MPI
+        summary, rank = reduce_beam(scene, body, out, build_dir, progress), 0
+    else:
+        from mpi4py import MPI
 
-    from reduce import reduce_body
-    return reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+        from reduce import reduce_body
+        summary, rank = reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+    if rank == 0:                                    # the FE model, and the ROM without -o, went into the cache
+        cache.bound(build_dir, body, progress)
+    return summary, rank
 
 
 def _human_reduce(s: dict) -> str:
@@ -146,6 +172,37 @@ def _human_study(s: dict) -> str:
     return "\n".join(lines)
 
 
+def _cache(args, progress):
+    """`ffrf cache list|clean`: the entries, or what was removed."""
+    folder = Path(args.build_dir)
+    if not folder.is_dir():
+        raise InputError("--build-dir", args.build_dir, "no such folder; allowed: an existing build cache folder")
+    if args.action == "list":
+        return {"build_dir": str(folder), "entries": [_entry_json(e) for e in cache.entries(folder)]}, 0
+    if args.keep < 1:
+        raise InputError("--keep", args.keep, "allowed: an integer >= 1 (use --all to empty the cache)")
+    removed = cache.clean(folder, everything=args.all, keep=args.keep, progress=progress)
+    return {"build_dir": str(folder), "removed": [str(p) for p in removed],
+            "kept": [_entry_json(e) for e in cache.entries(folder)]}, 0
+
+
+def _entry_json(e) -> dict:
+    return {"body": e.name, "kind": e.kind, "hash": e.hash, "files": [str(p) for p in e.files],
+            "bytes": e.size, "last_used": e.last_used}
+
+
+def _human_cache(s: dict) -> str:
+    from datetime import datetime
+    listed = s.get("entries", s.get("kept"))
+    lines = [f"removed {len(s['removed'])} file(s) from {s['build_dir']}"] if "removed" in s else []
+    lines.append(f"{len(listed)} cache entr{'y' if len(listed) == 1 else 'ies'} in {s['build_dir']}"
+                 + (", most recently used first:" if listed else ""))
+    for e in listed:
+        used = datetime.fromtimestamp(e["last_used"]).strftime("%Y-%m-%d %H:%M:%S")
+        lines.append(f"  {e['body']:<16} {e['kind']:<3} {e['hash']}  {e['bytes'] / 1e6:9.2f} MB  used {used}")
+    return "\n".join(lines)
+
+
 def _human(summary: dict) -> str:
     lines = [f"body {summary['body']}: {summary['cells']} cells P{summary['order']}, {summary['nodes']} nodes, "
              f"{summary['dofs']} dofs, mesh quality min {summary['quality']['min']:.3f}"]
@@ -180,6 +237,9 @@ def main(argv=None) -> int:
         elif args.command == "study":
             summary, rank = _study(args, progress)
             text = _human_study
+        elif args.command == "cache":
+            summary, rank = _cache(args, progress)
+            text = _human_cache
         elif args.command == "simulate":
             summary, rank = _simulate(args.scene, args.out, args.build_dir, progress)
             text = _human_simulate

@@ -4,10 +4,11 @@ peak memory (ru_maxrss of that process, from wait4) are its own.
 
 How cost is counted (the same in the tables):
 - Every distinct FE model (content hash, ffrf/hashing.py) is meshed and assembled once and every
-  distinct ROM reduced once, in DIR/build/ (never the user's build cache), each in its own
-  process. A run is charged the full cost of the FE models and ROMs it uses: what the run costs
-  alone from an empty cache. Runs that share a model (e.g. dt varied at fixed modes) each show
-  its full cost; the study's own wall time, which pays it once, is reported separately.
+  distinct ROM reduced once, into DIR/build/ (a build cache of the study's own, never the
+  user's; not bounded, since every entry is in use), each in its own process. A run is charged
+  the full cost of the FE models and ROMs it uses: what the run costs alone from an empty cache.
+  Runs that share a model (e.g. dt varied at fixed modes) each show its full cost; the study's
+  own wall time, which pays it once, is reported separately.
 - preprocess_s, reduce_s and simulate_s are measured inside the process around the work (the
   job's functions, including their file writes and the reading of their inputs); interpreter
   start-up and imports (about 1–2 s per process, the same for every run) are not counted.
@@ -32,6 +33,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .cache import cache_path
 from .errors import InputError
 from .files import atomic_path
 from .progress import Progress
@@ -65,11 +67,12 @@ def plan_tasks(points: list, knobs: list, out_dir: Path) -> tuple[dict, list]:
     from .pipeline import built_inputs
 
     fe_tasks, rom_tasks, sims, runs = {}, {}, {}, []
+    build = out_dir / "build"                 # the study's own build cache; each task logs in a folder of its own
     for i, p in enumerate(points):
         scene = p.scene
         spec = {"scene": scene.data, "base_dir": str(scene.base_dir), "source": scene.source}
         run_dir = out_dir / "runs" / f"{i:03d}"
-        links, used = {}, []
+        used = []
         for b in scene.bodies:
             name = b["name"]
             fe_hash, rom_hash = built_inputs(scene, b)
@@ -77,26 +80,21 @@ def plan_tasks(points: list, knobs: list, out_dir: Path) -> tuple[dict, list]:
             if fe_hash:
                 fe_id = f"fe-{name}-{fe_hash[:16]}"
                 if fe_id not in fe_tasks:
-                    folder = out_dir / "build" / fe_id
                     fe_tasks[fe_id] = Task(fe_id, "preprocess",
-                                           dict(spec, body=name, out=str(folder / f"{name}.fe.h5")),
-                                           [], folder, f"FE model of {name} ({p.label(knobs)})")
-                links[f"{name}.fe.h5"] = fe_tasks[fe_id].spec["out"]
+                                           dict(spec, body=name, out=str(cache_path(build, name, fe_hash, "fe"))),
+                                           [], build / fe_id, f"FE model of {name} ({p.label(knobs)})")
                 used.append(fe_id)
             if rom_hash:
                 rom_id = f"rom-{name}-{rom_hash[:16]}"
                 if rom_id not in rom_tasks:
-                    folder = out_dir / "build" / rom_id
-                    fe_dir = out_dir / "build" / fe_id if fe_id else folder     # where reduce finds the FE model
                     rom_tasks[rom_id] = Task(rom_id, "reduce",
-                                             dict(spec, body=name, out=str(folder / f"{name}.rom.h5"),
-                                                  build_dir=str(fe_dir)),
-                                             [fe_id] if fe_id else [], folder, f"ROM of {name} ({p.label(knobs)})")
-                links[f"{name}.rom.h5"] = rom_tasks[rom_id].spec["out"]
+                                             dict(spec, body=name, out=str(cache_path(build, name, rom_hash, "rom")),
+                                                  build_dir=str(build)),
+                                             [fe_id] if fe_id else [], build / rom_id,
+                                             f"ROM of {name} ({p.label(knobs)})")
                 used.append(rom_id)
         sim_id = f"run-{i:03d}"
-        sims[sim_id] = Task(sim_id, "simulate", dict(spec, build_dir=str(run_dir / "build"), links=links,
-                                                     out=str(run_dir / "sensors.csv")),
+        sims[sim_id] = Task(sim_id, "simulate", dict(spec, build_dir=str(build), out=str(run_dir / "sensors.csv")),
                             list(used), run_dir, f"run {i} ({p.label(knobs)})")
         runs.append({"build": used, "simulate": sim_id})
     return {**fe_tasks, **rom_tasks, **sims}, runs
@@ -326,15 +324,8 @@ def _work(spec: dict) -> dict:
     from multibody.simulate import simulate
 
     from .pipeline import body_roms
-    build = Path(spec["build_dir"])
-    build.mkdir(parents=True, exist_ok=True)
-    for name, target in spec["links"].items():
-        link = build / name
-        if link.is_symlink() or link.exists():
-            link.unlink()
-        link.symlink_to(target)
     t0 = time.perf_counter()
-    roms = body_roms(scene, build, progress, build=False)
+    roms = body_roms(scene, spec["build_dir"], progress, build=False)
     load_s = time.perf_counter() - t0
     warm = dict(spec["scene"], scene=dict(spec["scene"]["scene"], t_end=2 * spec["scene"]["solver"]["dt"]))
     simulate(scene_from_dict(warm, spec["base_dir"], spec["source"]), roms)

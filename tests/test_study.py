@@ -198,8 +198,8 @@ def test_flexible_study_charges_fe_and_rom_to_each_run(tmp_path):
         parts = sum(float(r[k]) for k in ("preprocess_s", "reduce_s", "simulate_s"))
         assert float(r["total_s"]) == pytest.approx(parts, rel=1e-5)
     assert float(rows[1]["max_err_m"]) == 0.0 and float(rows[0]["max_err_m"]) > 0
-    assert len(list((out / "build").glob("fe-rod-*/rod.fe.h5"))) == 1
-    assert len(list((out / "build").glob("rom-rod-*/rod.rom.h5"))) == 2
+    assert len(list((out / "build").glob("rod-*.fe.h5"))) == 1
+    assert len(list((out / "build").glob("rod-*.rom.h5"))) == 2
     assert s["rows"][1]["settings"] == {"modes": 4}
 
 
@@ -215,7 +215,7 @@ def test_beam_study_has_no_preprocess_stage(tmp_path):
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert all(float(r["preprocess_s"]) == 0.0 and float(r["reduce_s"]) > 0 for r in rows)
     assert float(rows[1]["max_err_m"]) == 0.0 and float(rows[0]["max_err_m"]) > 0
-    assert len(list((out / "build").glob("rom-rod-*/rod.rom.h5"))) == 2 and not list((out / "build").glob("fe-*"))
+    assert len(list((out / "build").glob("rod-*.rom.h5"))) == 2 and not list((out / "build").glob("*.fe.h5"))
 
 
 @pytest.mark.parametrize("vary, field", [
