@@ -6,6 +6,7 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import ROOT, run_ffrf, scene_dict, solid_body
+from ffrf.cache import cache_path
 from ffrf.errors import InputError
 from ffrf.pipeline import body_roms, simulate_scene
 from ffrf.rom import read_rom
@@ -449,10 +450,10 @@ def test_beam_agrees_with_the_solid_route(tmp_path, rc):
 def test_beam_rom_is_cached_by_hash_and_round_trips(tmp_path):
     scene = scene_from_dict({"scene": {"planar": True}, "bodies": [beam_body(rc="pinned-sliding", modes=2)]})
     rom = body_roms(scene, tmp_path)["bar"]
-    path = tmp_path / "bar.rom.h5"
-    stamp = path.stat().st_mtime_ns
+    path = cache_path(tmp_path, "bar", rom.input_hash, "rom")
+    stamp = path.stat().st_ino                     # a rewrite is a new file (temporary + rename)
     again = body_roms(scene, tmp_path)["bar"]
-    assert path.stat().st_mtime_ns == stamp and again.input_hash == rom.input_hash
+    assert path.stat().st_ino == stamp and again.input_hash == rom.input_hash
     assert rom.method == "modes" and rom.order == 0 and len(rom.cells) == 0
     assert set(rom.interfaces) >= {"start", "end", "mid"}
     assert np.allclose(rom.interfaces["mid"]["center"], 0.0)
@@ -487,7 +488,8 @@ def test_slider_crank_beam_scene_runs(tmp_path):
     assert out["steps"] == 200 and out["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,slider.x,slider.y,slider.z"
-    rom = read_rom(tmp_path / "build" / "rod.rom.h5")
+    [path] = (tmp_path / "build").glob("rod-*.rom.h5")
+    rom = read_rom(path)
     assert np.allclose(rom.frequencies_hz, [203.19, 812.97], rtol=1e-4)
 
 

@@ -50,4 +50,5 @@ def test_reduce_mpirun_2_matches_serial(tmp_path):
     f_s, f_p = np.array(serial["frequencies_hz"]), np.array(par["frequencies_hz"])
     assert np.abs(f_p / f_s - 1).max() < 1e-8
     assert _schema(par["rom"]) == _schema(serial["rom"])
-    assert sorted(p.name for p in (tmp_path / "mpi").iterdir()) == ["rod.fe.h5", "rod.mesh.vtu", "rod.rom.h5"]
+    suffixes = sorted(p.name.removeprefix("rod-")[12:] for p in (tmp_path / "mpi").iterdir())
+    assert suffixes == [".fe.h5", ".mesh.vtu", ".rom.h5"]

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 from conftest import ROOT, run_json
+from ffrf.cache import cache_path
 from ffrf.pipeline import body_roms
 from ffrf.scene import load_scene, scene_from_dict
 
@@ -36,10 +37,10 @@ def test_roms_are_reused_until_their_inputs_change(tmp_path):
             "mesh": {"size": 0.02, "order": 2}, "reduction": {"method": "free-free", "modes": 2}}
     scene = scene_from_dict({"bodies": [body]})
     first = body_roms(scene, tmp_path)["bar"]
-    rom_file = tmp_path / "bar.rom.h5"
-    stamp = rom_file.stat().st_mtime_ns
+    rom_file = cache_path(tmp_path, "bar", first.input_hash, "rom")
+    stamp = rom_file.stat().st_ino                 # a rewrite is a new file (temporary + rename)
     again = body_roms(scene, tmp_path)["bar"]
-    assert rom_file.stat().st_mtime_ns == stamp and again.input_hash == first.input_hash
+    assert rom_file.stat().st_ino == stamp and again.input_hash == first.input_hash
     stiffer = scene_from_dict({"bodies": [{**body, "material": {**body["material"], "E": 2.1e11}}]})
     rebuilt = body_roms(stiffer, tmp_path)["bar"]
     assert rebuilt.input_hash != first.input_hash

@@ -1,12 +1,15 @@
 """Modal reduction against Euler–Bernoulli beam theory, orthonormality, static completeness of
 Craig–Bampton, reference conditions, and the ROM's invariants at q = 0."""
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from conftest import scene_dict, solid_body
+from ffrf.cache import cache_path
 from ffrf.errors import InputError
+from ffrf.hashing import body_input_hash
 from ffrf.progress import Progress
 from ffrf.rom import read_rom
 from ffrf.scene import scene_from_dict
@@ -37,8 +40,10 @@ def bar(reduction, size=0.01, interfaces=None):
 
 
 def reduced(tmp_path, reduction, **kw):
-    s = reduce_body(bar(reduction, **kw), "bar", build_dir=tmp_path)
-    return s, read_rom(s["rom"]), read_fe_body(tmp_path / "bar.fe.h5")
+    scene = bar(reduction, **kw)
+    s = reduce_body(scene, "bar", build_dir=tmp_path)
+    fe_path = cache_path(tmp_path, "bar", body_input_hash(scene, scene.body("bar")), "fe")
+    return s, read_rom(s["rom"]), read_fe_body(fe_path)
 
 
 def bending(freqs):
@@ -147,7 +152,7 @@ def test_bad_reductions_are_refused(tmp_path, red, field, words):
     with pytest.raises(InputError) as e:
         reduce_body(bar(red, size=0.05), "bar", build_dir=tmp_path)
     assert e.value.field == f"bodies.bar.{field}" and words in str(e.value)
-    assert not (tmp_path / "bar.rom.h5").exists()
+    assert not list(tmp_path.glob("*.rom.h5"))
 
 
 def test_interface_couplings(tmp_path):
@@ -186,7 +191,7 @@ def test_corrupt_or_newer_rom_is_refused_by_simulate(tmp_path, damage):
 
     from conftest import run_ffrf
     s, rom, _ = reduced(tmp_path, {"method": "free-free", "modes": 2}, size=0.05, interfaces={})
-    path = tmp_path / "bar.rom.h5"
+    path = Path(s["rom"])
     if damage == "truncate":
         data = path.read_bytes()
         path.write_bytes(data[: len(data) // 3])
