@@ -569,7 +569,8 @@ def main(argv=None):
         return worker_eom(*args.worker_eom)
 
     sys.path.insert(0, str(ROOT))
-    from ffrf.pipeline import simulate_scene
+    from ffrf.cache import cache_path
+    from ffrf.pipeline import built_inputs, simulate_scene
     from ffrf.progress import Progress
     from ffrf.rom import read_rom
     from preprocess import read_fe_body
@@ -592,8 +593,9 @@ def main(argv=None):
         summary = simulate_scene(scene, tmp / "out", build_dir=tmp / "build", progress=prog)
         t_pipeline = time.perf_counter() - t0
     pipeline = {"wall_s": t_pipeline, "stage_s": dict(prog.times), "busy": bm.others, "steps": summary["steps"]}
-    fe = read_fe_body(tmp / "build" / "rod.fe.h5")
-    roms = {"rod": read_rom(tmp / "build" / "rod.rom.h5")}
+    fe_hash, rom_hash = built_inputs(scene, scene.body("rod"))
+    fe = read_fe_body(cache_path(tmp / "build", "rod", fe_hash, "fe"))
+    roms = {"rod": read_rom(cache_path(tmp / "build", "rod", rom_hash, "rom"))}
     b = scene.body("rod")
     data, lam_min, asym_M, asym_K = export_fe(fe, tmp / "in.npz", b["reduction"]["modes"], scene.data["scene"]["t_end"],
                                               rho, scene.data["scene"]["gravity"], b["position"])

@@ -12,8 +12,8 @@ Every measured run is a fresh process (a fresh `mpirun` for the parallel ones), 
 resident memory (getrusage ru_maxrss) is its own; under mpirun it is given for rank 0 and summed
 over the ranks. The FE model of each size is built once beforehand (`preprocess_body`, a fresh
 process, timed and reported separately) into a temporary directory; each reduction gets its own
-empty build directory with a link to that FE file, so `reduce_body` finds an up-to-date model and
-does not rebuild it. Per-stage wall times of rank 0:
+empty build directory with a link to that FE file under its build-cache name, so `reduce_body`
+finds an up-to-date model and does not rebuild it. Per-stage wall times of rank 0:
 
 - `read`: `read_fe_body` (reduce_body calls it twice: once to check the input hash, once to load)
 - `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc
@@ -267,8 +267,11 @@ def build_fe(target: float, order: int, args, tmp: Path, size: float | None = No
 
 
 def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, package: str = "cholmod") -> dict:
+    from ffrf.cache import cache_path
+    from preprocess.fe_file import stored_input_hash
+
     build = Path(tempfile.mkdtemp(prefix="reduce-", dir=tmp))
-    os.symlink(fe["fe"], build / "box.fe.h5")
+    os.symlink(fe["fe"], cache_path(build, "box", stored_input_hash(fe["fe"]), "fe"))
     if fe["dofs"] >= args.idle_above:
         _idle(args)
     say(f"reduce {fe['dofs']:,} DOFs P{fe['order']}, {method}, {modes} modes, {ranks} rank(s), "

@@ -336,8 +336,8 @@ def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
     for n in names:
         if names.count(n) > 1:
             raise InputError(f"bodies.{n}.name", n, "must be unique")
-        if n == "ground" or "." in n:
-            raise InputError(f"bodies.{n}.name", n, "must not be 'ground' nor contain '.'")
+        if n in ("", "ground") or "." in n or "/" in n:      # it names the body's files in the build cache
+            raise InputError(f"bodies.{n}.name", n, "must not be empty nor 'ground' nor contain '.' or '/'")
     for b in checked["bodies"]:
         _check_body(b)
     return Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)

@@ -2,7 +2,7 @@
 
     from ffrf.scene import load_scene
     from preprocess import preprocess_body
-    summary = preprocess_body(load_scene("scenes/flexible_pendulum.toml"), "rod", "build/rod.fe.h5")
+    summary = preprocess_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod-<hash>.fe.h5
 
 `build_body_model` returns the in-memory `FEBody` (M_s, K, nodes, cells, interfaces); the
 shape integrals and mass properties follow from it (`shape_integrals`, `mass_properties`).

@@ -2,7 +2,7 @@
 
     from ffrf.scene import load_scene
     from reduce import reduce_body
-    summary = reduce_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod.rom.h5
+    summary = reduce_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod-<hash>.rom.h5
 
 Methods (scene `reduction.method`): "free-free" (mean-axis frame at the center of mass),
 "craig-bampton" (frame attached to interface `reduction.frame`, static constraint modes for
