@@ -26,8 +26,8 @@ HASH_CHARS = 12
 KEEP = 3                          # entries kept per body name and kind
 TEMP_GRACE_S = 600.0              # a younger temporary file may belong to a run writing it now
 SUFFIXES = {"fe": ".fe.h5", "rom": ".rom.h5", "mesh": ".mesh.vtu"}
-ENTRY_KIND = {"fe": "fe", "mesh": "fe", "rom": "rom"}     # the mesh VTU belongs to its FE model
 
+_ENTRY_KIND = {".fe.h5": "fe", ".mesh.vtu": "fe", ".rom.h5": "rom"}   # the mesh VTU belongs to its FE model
 _SUFFIX = "|".join(re.escape(s) for s in SUFFIXES.values())
 _CACHED = re.compile(rf"(?P<name>[^/]+)-(?P<hash>[0-9a-f]{{{HASH_CHARS}}})(?P<suffix>{_SUFFIX})")
 _TEMP = re.compile(r"\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp")      # ffrf/files.py: .<target>.<random>.tmp
@@ -68,8 +68,7 @@ def entries(build_dir) -> list:
         m = _CACHED.fullmatch(path.name)
         if m is None:
             continue
-        kind = ENTRY_KIND[next(k for k, s in SUFFIXES.items() if s == m["suffix"])]
-        key = (m["name"], kind, m["hash"])
+        key = (m["name"], _ENTRY_KIND[m["suffix"]], m["hash"])
         e = found.setdefault(key, Entry(*key))
         e.files.append(path)
         e.last_used, e.size = max(e.last_used, st.st_mtime), e.size + st.st_size

@@ -36,7 +36,7 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on the bundled default scene")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
-    d.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
+    d.add_argument("--build-dir", default="build", help="the build cache of FE models and ROMs (default build; see ffrf cache --help)")
     common(d)
 
     pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
@@ -57,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
     sm.add_argument("scene", help="scene file (TOML)")
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
-    sm.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
+    sm.add_argument("--build-dir", default="build", help="the build cache of FE models and ROMs (default build; see ffrf cache --help)")
     common(sm)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
