@@ -18,6 +18,7 @@ from .errors import InputError
 from .progress import Progress
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
+BUILD_DIR_HELP = "the build cache of FE models and ROMs (default build; see ffrf cache --help)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on the bundled default scene")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
-    d.add_argument("--build-dir", default="build", help="the build cache of FE models and ROMs (default build; see ffrf cache --help)")
+    d.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(d)
 
     pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
@@ -49,7 +50,8 @@ def _parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("reduce", help="modal reduction of one body into a ROM file (SLEPc; runs under mpirun)")
     rd.add_argument("scene", help="scene file (TOML)")
     rd.add_argument("--body", required=True, help="name of the body in the scene")
-    rd.add_argument("-o", "--out", help="ROM file to write (default: the build cache, <build-dir>/<body>-<hash>.rom.h5)")
+    rd.add_argument("-o", "--out", help="ROM file to write (default: the build cache, "
+                                        "<build-dir>/<body>-<hash>.rom.h5)")
     rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
                                                          "bounded after a build (default build)")
     common(rd)
@@ -57,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
     sm.add_argument("scene", help="scene file (TOML)")
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
-    sm.add_argument("--build-dir", default="build", help="the build cache of FE models and ROMs (default build; see ffrf cache --help)")
+    sm.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(sm)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
