@@ -13,12 +13,13 @@ from pathlib import Path
 
 from multibody.generalized_alpha import SimulationError
 
-from . import __version__, interrupt
+from . import __version__, cache, interrupt
 from .errors import InputError
 from .files import check_output_dir, check_output_file
 from .progress import Progress
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
+BUILD_DIR_HELP = "the build cache of FE models and ROMs (default build; see ffrf cache --help)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,26 +41,29 @@ def _parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on the bundled default scene")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
-    d.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
+    d.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(d)
 
     pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
     pp.add_argument("scene", help="scene file (TOML)")
     pp.add_argument("--body", required=True, help="name of the body in the scene")
-    pp.add_argument("-o", "--out", help="FE body file to write (default build/<body>.fe.h5)")
+    pp.add_argument("-o", "--out", help="FE body file to write (default: the build cache, "
+                                        "build/<body>-<hash>.fe.h5, then bounded as after every build)")
     common(pp)
 
     rd = sub.add_parser("reduce", help="modal reduction of one body into a ROM file (SLEPc; runs under mpirun)")
     rd.add_argument("scene", help="scene file (TOML)")
     rd.add_argument("--body", required=True, help="name of the body in the scene")
-    rd.add_argument("-o", "--out", help="ROM file to write (default build/<body>.rom.h5)")
-    rd.add_argument("--build-dir", default="build", help="where FE models are cached (default build)")
+    rd.add_argument("-o", "--out", help="ROM file to write (default: the build cache, "
+                                        "<build-dir>/<body>-<hash>.rom.h5)")
+    rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
+                                                         "bounded after a build (default build)")
     common(rd)
 
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
     sm.add_argument("scene", help="scene file (TOML)")
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
-    sm.add_argument("--build-dir", default="build", help="where FE models and ROMs are cached (default build)")
+    sm.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(sm)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
@@ -80,6 +84,22 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores, runs of a stage))")
     st.add_argument("--out", required=True, help="study folder (study.csv, study.md, pareto.png, runs/, build/)")
     common(st)
+
+    ca = sub.add_parser("cache", help="list or clean the build cache of FE models and ROMs", description=(
+        f"FE models and ROMs are cached as <body>-<{cache.HASH_CHARS} hex digits of the input hash>.fe.h5 "
+        f"(+ .mesh.vtu) and .rom.h5; a file's use is its mtime. After every build the {cache.KEEP} most "
+        "recently used entries of each body and kind are kept and older ones removed. Only files named "
+        "like that (and their temporary files) are ever removed."))
+    act = ca.add_subparsers(dest="action", metavar="{list,clean}", required=True, parser_class=_Parser)
+    ls = act.add_parser("list", help="the cached FE models and ROMs, most recently used first")
+    cl = act.add_parser("clean", help=f"remove stale entries (beyond --keep per body and kind) and temporary files "
+                                      f"of killed runs (untouched for {cache.TEMP_GRACE_S:.0f} s)")
+    cl.add_argument("--all", action="store_true", help="remove every cache entry and temporary file instead")
+    cl.add_argument("--keep", type=int, default=cache.KEEP,
+                    help=f"entries kept per body name and kind (default {cache.KEEP})")
+    for sp in (ls, cl):
+        sp.add_argument("--build-dir", default=str(cache.BUILD_DIR), help="the cache folder (default build)")
+        common(sp)
     return p
 
 
@@ -90,7 +110,10 @@ def _preprocess(scene_path, body, out, progress):
 
     from .scene import load_scene
     scene = load_scene(scene_path)
-    return preprocess_body(scene, body, out, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+    summary = preprocess_body(scene, body, out, MPI.COMM_WORLD, progress)
+    if out is None and MPI.COMM_WORLD.rank == 0:
+        cache.bound(cache.BUILD_DIR, body, progress)
+    return summary, MPI.COMM_WORLD.rank
 
 
 def _reduce(scene_path, body, out, build_dir, progress):
@@ -98,11 +121,15 @@ def _reduce(scene_path, body, out, build_dir, progress):
     scene = load_scene(scene_path)
     if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
         from reduce.beam_reduction import reduce_beam
-        return reduce_beam(scene, body, out, build_dir, progress), 0
-    from mpi4py import MPI
+        summary, rank = reduce_beam(scene, body, out, build_dir, progress), 0
+    else:
+        from mpi4py import MPI
 
-    from reduce import reduce_body
-    return reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+        from reduce import reduce_body
+        summary, rank = reduce_body(scene, body, out, build_dir, MPI.COMM_WORLD, progress), MPI.COMM_WORLD.rank
+    if rank == 0:                                    # the FE model, and the ROM without -o, went into the cache
+        cache.bound(build_dir, body, progress)
+    return summary, rank
 
 
 def _human_reduce(s: dict) -> str:
@@ -151,6 +178,37 @@ def _human_study(s: dict) -> str:
     return "\n".join(lines)
 
 
+def _cache(args, progress):
+    """`ffrf cache list|clean`: the entries, or what was removed."""
+    folder = Path(args.build_dir)
+    if not folder.is_dir():
+        raise InputError("--build-dir", args.build_dir, "no such folder; allowed: an existing build cache folder")
+    if args.action == "list":
+        return {"build_dir": str(folder), "entries": [_entry_json(e) for e in cache.entries(folder)]}, 0
+    if args.keep < 1:
+        raise InputError("--keep", args.keep, "allowed: an integer >= 1 (use --all to empty the cache)")
+    removed = cache.clean(folder, everything=args.all, keep=args.keep, progress=progress)
+    return {"build_dir": str(folder), "removed": [str(p) for p in removed],
+            "kept": [_entry_json(e) for e in cache.entries(folder)]}, 0
+
+
+def _entry_json(e) -> dict:
+    return {"body": e.name, "kind": e.kind, "hash": e.hash, "files": [str(p) for p in e.files],
+            "bytes": e.size, "last_used": e.last_used}
+
+
+def _human_cache(s: dict) -> str:
+    from datetime import datetime
+    listed = s.get("entries", s.get("kept"))
+    lines = [f"removed {len(s['removed'])} file(s) from {s['build_dir']}"] if "removed" in s else []
+    lines.append(f"{len(listed)} cache entr{'y' if len(listed) == 1 else 'ies'} in {s['build_dir']}"
+                 + (", most recently used first:" if listed else ""))
+    for e in listed:
+        used = datetime.fromtimestamp(e["last_used"]).strftime("%Y-%m-%d %H:%M:%S")
+        lines.append(f"  {e['body']:<16} {e['kind']:<3} {e['hash']}  {e['bytes'] / 1e6:9.2f} MB  used {used}")
+    return "\n".join(lines)
+
+
 def _human(summary: dict) -> str:
     lines = [f"body {summary['body']}: {summary['cells']} cells P{summary['order']}, {summary['nodes']} nodes, "
              f"{summary['dofs']} dofs, mesh quality min {summary['quality']['min']:.3f}"]
@@ -168,12 +226,10 @@ def _human(summary: dict) -> str:
 
 def _check_outputs(args):
     """Output paths are refused before any scene is loaded or anything built."""
-    if args.command in ("preprocess", "reduce"):
-        if args.out is not None:
-            check_output_file(args.out, "--out")
-    else:
-        check_output_dir(args.out, "--out")
-    if getattr(args, "build_dir", None) is not None:
+    out = getattr(args, "out", None)
+    if out is not None:
+        (check_output_file if args.command in ("preprocess", "reduce") else check_output_dir)(out, "--out")
+    if args.command != "cache" and getattr(args, "build_dir", None) is not None:
         check_output_dir(args.build_dir, "--build-dir")
 
 
@@ -196,6 +252,9 @@ def main(argv=None) -> int:
         elif args.command == "study":
             summary, rank = _study(args, progress)
             text = _human_study
+        elif args.command == "cache":
+            summary, rank = _cache(args, progress)
+            text = _human_cache
         elif args.command == "simulate":
             summary, rank = _simulate(args.scene, args.out, args.build_dir, progress)
             text = _human_simulate
