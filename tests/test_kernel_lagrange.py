@@ -41,12 +41,13 @@ STATES = range(3)
 
 # Tolerances. The mass matrix and the energies are exact on both sides (sums of products of
 # O(1) numbers; the complex step has no truncation or cancellation), so they agree to rounding:
-# 1e-12 relative leaves ~100x margin over the observed ~1e-14.
+# observed ≲ 1e-15 relative, so 1e-12 leaves a 1000x margin.
 TOL_EXACT = 1e-12
-# Lagrange's f uses central differences with step h = 1e-6: truncation O(h² |T'''|) ~ 1e-12 and
-# round-off O(ε |T| / h) ~ 2e-16 · 1e-1... 1e+2 / 1e-6 ~ 1e-10 relative to the terms, so 1e-7
-# relative to the largest term (|Ṁẋ|, |∂T/∂x|, |∂V/∂x|) leaves ~1000x margin; a wrong or
-# missing velocity term (each ≳ 1e-2 of that scale at these states) is 1e5 times larger.
+# Lagrange's f takes central differences with step h = 1e-6 of T, V (|T|, |V| ≲ 1e2 J) and M:
+# truncation O(h² |T'''|) ~ 1e-12 relative, round-off O(ε |T| / h) ~ 2e-16 · 1e2 / 1e-6 = 2e-8
+# absolute, ~1e-10 relative to the largest term (|Ṁẋ|, |∂T/∂x|, |∂V/∂x|, |Dq̇|: 10…300 at these
+# states). Observed ≲ 5e-10, so 1e-7 leaves a 200x margin, while a wrong sign or a missing
+# velocity term (≳ 1 N, ≳ 1e-3 of the scale) would exceed it 1e4 times.
 TOL_LAGRANGE = 1e-7
 
 
@@ -234,7 +235,7 @@ class Reference:
 def case(kind, n_bodies, forces="gravity"):
     """(kernel system, reference) of n_bodies particle bodies (3 and 2 modes)."""
     planar = kind == "planar"
-    rng = np.random.default_rng([n_bodies, planar, FORCES.index(forces)])
+    rng = np.random.default_rng([n_bodies, int(planar), FORCES.index(forces)])
     gravity = np.zeros(3) if forces == "no gravity" else GRAVITY
     parts, bodies = [], []
     for k, m in enumerate((3, 2)[:n_bodies]):
@@ -254,7 +255,7 @@ def case(kind, n_bodies, forces="gravity"):
 
 
 def state(ref, kind, n_bodies, k):
-    return ref.random_state(np.random.default_rng([7, k, n_bodies, kind == "planar"]))
+    return ref.random_state(np.random.default_rng([7, k, n_bodies, int(kind == "planar")]))
 
 
 def rel_err(a, b, scale):
