@@ -121,8 +121,10 @@ def test_bare_command_prints_usage_and_version():
 
 def interrupt_when(args, cue, tmp_path):
     """Run ffrf, send SIGINT once `cue` appears in its progress; (exit code, stderr after the cue)."""
+    # SIGINT at its default action in the child, as in a terminal: a test runner started in the
+    # background of a shell ignores it, and Python leaves an inherited "ignore" alone
     proc = subprocess.Popen(FFRF + [str(a) for a in args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path)
+                            text=True, cwd=tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     seen = ""
     while cue not in seen and time.monotonic() < deadline:
