@@ -403,7 +403,7 @@ class BusyMeter:
 def scene_for(dt: float, rho_inf: float, tol: float):
     import tomllib
 
-    from ffrf.scene import scene_from_dict
+    from contracts.scene import scene_from_dict
     raw = tomllib.loads(SCENE.read_text())
     raw["solver"].update({"method": "generalized-alpha", "dt": dt, "rho_inf": rho_inf, "tol": tol})
     return scene_from_dict(raw, base_dir=SCENE.parent, source=str(SCENE))
@@ -569,10 +569,10 @@ def main(argv=None):
         return worker_eom(*args.worker_eom)
 
     sys.path.insert(0, str(ROOT))
-    from ffrf.cache import cache_path
+    from contracts.cache import cache_path
     from ffrf.pipeline import built_inputs, simulate_scene
-    from ffrf.progress import Progress
-    from ffrf.rom import read_rom
+    from contracts.progress import Progress
+    from contracts.rom import read_rom
     from preprocess import read_fe_body
 
     if not Path(args.exudyn_python).is_file():

@@ -8,7 +8,7 @@
 Every run is a fresh process (a fresh `mpirun` for the parallel ones), so the peak resident memory
 (getrusage ru_maxrss) is that run's own; under mpirun it is reported for rank 0, as the max over
 ranks and as the sum over ranks (an upper bound of the simultaneous total). Per-stage wall times
-are `ffrf.progress.Progress.times` of rank 0 (geometry, meshing, distribution, assembly, gather,
+are `contracts.progress.Progress.times` of rank 0 (geometry, meshing, distribution, assembly, gather,
 output, and whatever stages preprocess adds); `rest` is the part of the `preprocess_body` call
 outside any stage (interface selection, input hash, summary, broadcasts). `api` is the wall time
 of the `preprocess_body` call, `process` the wall time of the whole process as the parent saw it
@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ffrf.progress import Progress  # noqa: E402
+from contracts.progress import Progress  # noqa: E402
 
 BOX = (1.0, 0.1, 0.1)                                       # m
 STEEL = {"E": 2.1e11, "nu": 0.3, "rho": 7850.0}
@@ -138,7 +138,7 @@ def pick_size(target: float, order: int, algorithm: str | None, tol: float = 0.0
 def worker(args) -> None:
     from mpi4py import MPI
 
-    from ffrf.scene import scene_from_dict
+    from contracts.scene import scene_from_dict
     from preprocess import preprocess_body
 
     comm = MPI.COMM_WORLD

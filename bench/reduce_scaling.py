@@ -81,7 +81,7 @@ def reduction_of(method: str, modes: int) -> dict:
 
 def worker_preprocess(args):
     from mpi4py import MPI
-    from ffrf.scene import scene_from_dict
+    from contracts.scene import scene_from_dict
     from preprocess import preprocess_body
     comm = MPI.COMM_WORLD
     scene = scene_from_dict(box_scene(args.size, args.order), base_dir=str(Path(args.fe).parent))
@@ -103,7 +103,7 @@ def worker_reduce(args):
     import reduce.eigensolver as es
     import reduce.free_free as ff
     import reduce.run as run
-    from ffrf.scene import scene_from_dict
+    from contracts.scene import scene_from_dict
 
     comm = MPI.COMM_WORLD
     es.SERIAL_PACKAGE = args.package
@@ -267,7 +267,7 @@ def build_fe(target: float, order: int, args, tmp: Path, size: float | None = No
 
 
 def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, package: str = "cholmod") -> dict:
-    from ffrf.cache import cache_path
+    from contracts.cache import cache_path
     from preprocess.fe_file import stored_input_hash
 
     build = Path(tempfile.mkdtemp(prefix="reduce-", dir=tmp))

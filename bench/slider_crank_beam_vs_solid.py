@@ -31,9 +31,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ffrf.files import atomic_path  # noqa: E402
+from contracts.files import atomic_path  # noqa: E402
 from ffrf.pipeline import body_roms, simulate_scene  # noqa: E402
-from ffrf.scene import load_scene  # noqa: E402
+from contracts.scene import load_scene  # noqa: E402
 
 SECTION = "## Slider-crank: beam vs solid rod"
 MODELS = {"solid": ("scenes/slider_crank.toml", "A", "B"), "beam": ("scenes/slider_crank_beam.toml", "start", "end")}

@@ -85,8 +85,8 @@ def worker(args):
 
     import multibody
     from ffrf.pipeline import body_roms
-    from ffrf.rom import read_rom, rigid_rom
-    from ffrf.scene import load_scene, scene_from_dict
+    from contracts.rom import read_rom, rigid_rom
+    from contracts.scene import load_scene, scene_from_dict
     from multibody.generalized_alpha import GeneralizedAlpha, consistent_initial_state
     from multibody.initial_state import project_rigid
     from multibody.model import build_model
@@ -171,7 +171,7 @@ def compile_worker(args):
     os.chdir(ROOT)
     t0 = time.perf_counter()
     from ffrf.pipeline import body_roms
-    from ffrf.scene import load_scene
+    from contracts.scene import load_scene
     from multibody.simulate import simulate
     res = {"import_s": time.perf_counter() - t0}
     for name in ("rigid_pendulum", "slider_crank"):
@@ -214,8 +214,8 @@ def launch(mode: str, code: str, args, tmp: Path, rom: str, build: str, extra=()
 
 
 def build_rom(tmp: Path) -> str:
-    from ffrf.rom import read_rom  # noqa: F401  (fails early if the stack is missing)
-    from ffrf.scene import scene_from_dict
+    from contracts.rom import read_rom  # noqa: F401  (fails early if the stack is missing)
+    from contracts.scene import scene_from_dict
     from reduce import reduce_body
     scene = scene_from_dict({"bodies": [bar("rod", 64)]})
     return str(reduce_body(scene, "rod", build_dir=tmp / "rom")["rom"])

@@ -11,12 +11,13 @@ import logging
 import sys
 from pathlib import Path
 
+from contracts import cache, interrupt
+from contracts.errors import InputError
+from contracts.files import check_output_dir, check_output_file
+from contracts.progress import Progress
 from multibody.generalized_alpha import SimulationError
 
-from . import __version__, cache, interrupt
-from .errors import InputError
-from .files import check_output_dir, check_output_file
-from .progress import Progress
+from . import __version__
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
 BUILD_DIR_HELP = "the build cache of FE models and ROMs (default build; see ffrf cache --help)"
@@ -108,7 +109,7 @@ def _preprocess(scene_path, body, out, progress):
 
     from preprocess import preprocess_body
 
-    from .scene import load_scene
+    from contracts.scene import load_scene
     scene = load_scene(scene_path)
     summary = preprocess_body(scene, body, out, MPI.COMM_WORLD, progress)
     if out is None and MPI.COMM_WORLD.rank == 0:
@@ -117,7 +118,7 @@ def _preprocess(scene_path, body, out, progress):
 
 
 def _reduce(scene_path, body, out, build_dir, progress):
-    from .scene import load_scene
+    from contracts.scene import load_scene
     scene = load_scene(scene_path)
     if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
         from reduce.beam_reduction import reduce_beam
@@ -143,7 +144,7 @@ def _human_reduce(s: dict) -> str:
 
 def _simulate(scene_path, out, build_dir, progress):
     from .pipeline import simulate_scene
-    from .scene import load_scene
+    from contracts.scene import load_scene
     return simulate_scene(load_scene(scene_path), out, build_dir, progress), 0
 
 

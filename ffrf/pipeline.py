@@ -2,7 +2,7 @@
 
 Only what a scene requires is built: rigid bodies with given mass properties never touch FE
 code, and a ROM whose input hash matches the scene is reused from the build cache
-(ffrf/cache.py: files named by body and content hash, bounded after each build). FE code
+(contracts/cache.py: files named by body and content hash, bounded after each build). FE code
 (gmsh, dolfinx, SLEPc) is imported only when a ROM must be built.
 """
 from __future__ import annotations
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .cache import bound, cache_path, mark_used
-from .errors import InputError
-from .hashing import beam_input_hash, body_input_hash, rom_input_hash
-from .progress import Progress
-from .rom import read_rom, rigid_rom
-from .scene import Scene
+from contracts.cache import bound, cache_path, mark_used
+from contracts.errors import InputError
+from contracts.hashing import beam_input_hash, body_input_hash, rom_input_hash
+from contracts.progress import Progress
+from contracts.rom import read_rom, rigid_rom
+from contracts.scene import Scene
 
 
 def _cached_rom(path: Path, want: str):

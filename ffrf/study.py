@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .scene import Scene, scene_from_dict
+from contracts.errors import InputError
+from contracts.scene import Scene, scene_from_dict
 
 MODES = "modes"
 

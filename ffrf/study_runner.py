@@ -3,7 +3,7 @@ run in a fresh subprocess of its own, up to `jobs` at once, so that each one's w
 peak memory (ru_maxrss of that process, from wait4) are its own.
 
 How cost is counted (the same in the tables):
-- Every distinct FE model (content hash, ffrf/hashing.py) is meshed and assembled once and every
+- Every distinct FE model (content hash, contracts/hashing.py) is meshed and assembled once and every
   distinct ROM reduced once, into DIR/build/ (a build cache of the study's own, never the
   user's; not bounded, since every entry is in use), each in its own process. A run is charged
   the full cost of the FE models and ROMs it uses: what the run costs alone from an empty cache.
@@ -33,10 +33,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .cache import cache_path
-from .errors import InputError
-from .files import atomic_path
-from .progress import Progress
+from contracts.cache import cache_path
+from contracts.errors import InputError
+from contracts.files import atomic_path
+from contracts.progress import Progress
 from .study import (expand_grid, finest_index, knob_lines, markdown, pareto_mask, plot_pareto,
                     sensor_error, write_csv)
 
@@ -191,7 +191,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
     anything is written."""
     from multibody.results import read_sensors_csv
 
-    from .scene import read_scene_file
+    from contracts.scene import read_scene_file
 
     progress = progress or Progress(enabled=False)
     t_start, load_start = time.perf_counter(), os.getloadavg()
@@ -300,7 +300,7 @@ def _rows(points: list, tasks: dict, runs: list) -> list:
 
 def _work(spec: dict) -> dict:
     """Do one task in this (fresh) process; returns {"work_s": ..., ...}."""
-    from .scene import scene_from_dict
+    from contracts.scene import scene_from_dict
 
     kind = spec["kind"]
     scene = scene_from_dict(spec["scene"], spec["base_dir"], spec["source"])

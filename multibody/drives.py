@@ -19,7 +19,7 @@ def spin_up(omega: float, T: float):
 
 
 def make_drive(spec: dict | None, where: str):
-    from ffrf.errors import InputError
+    from contracts.errors import InputError
     if spec is None:
         return None
     if "profile" in spec:

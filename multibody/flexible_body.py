@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffrf.rom import ROM
+from contracts.rom import ROM
 
 from .kernels import pack_body
 

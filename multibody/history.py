@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 ENERGY_KEYS = ("kinetic", "potential", "elastic", "total")
 
@@ -20,7 +20,7 @@ ENERGY_KEYS = ("kinetic", "potential", "elastic", "total")
 @dataclass(eq=False)
 class BodyTrack:            # one body's motion, for animation
     name: str
-    rom: "ROM | None"       # ffrf.rom.ROM of a flexible body (or a rigid ROM with no nodes); None if no mesh
+    rom: "ROM | None"       # contracts.rom.ROM of a flexible body (or a rigid ROM with no nodes); None if no mesh
     R: np.ndarray           # (N, 3) world position of the body frame origin
     A: np.ndarray           # (N, 3, 3) rotation matrix body -> world
     q: np.ndarray           # (N, m) modal coordinates (m = 0 for rigid)
@@ -127,7 +127,7 @@ def _body(b, N: int, i: int) -> BodyTrack:
     if rom is not None:
         modes = getattr(rom, "modes", None)
         if modes is None or np.ndim(modes) != 2:
-            raise InputError(f"{where}.rom", f"<{type(rom).__name__}>", "allowed: an ffrf.rom.ROM or None")
+            raise InputError(f"{where}.rom", f"<{type(rom).__name__}>", "allowed: an contracts.rom.ROM or None")
         if modes.shape[1] != q.shape[1]:
             raise InputError(f"{where}.q shape", q.shape, f"allowed: ({N}, {modes.shape[1]}) (modes of its ROM)")
     return replace(b, name=name, R=_array(b.R, f"{where}.R", (N, 3)), A=_array(b.A, f"{where}.A", (N, 3, 3)), q=q)

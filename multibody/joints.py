@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 from .kernels import _NPAIRS, JOINT_KINDS
 from .markers import Marker

@@ -70,7 +70,7 @@ def pack_body(mass, s0, P0, I3, P1, P2, K, D, planar: bool, K_G=None):
     mass, s0[d], P0[d,d], I3[d,m], P1[d·d,m], P2q[m, d·d·m] (P2q[i, kl·m + j] = P2[k,l,i,j]),
     M_qq[m,m], W (3-D: W_a = P2[b,c] − P2[c,b], a b c cyclic, as Wq[i, a·m + j];
     planar: P2[y,x] − P2[x,y]), K, D, then the number of geometric stiffening cases and their
-    K̂_G[ncases, m, m] (ffrf.rom.load_case_names order)."""
+    K̂_G[ncases, m, m] (contracts.rom.load_case_names order)."""
     d = 2 if planar else 3
     m = np.shape(K)[0]
     P2 = np.asarray(P2, float).reshape(3, 3, m, m)[:d, :d]
@@ -1030,7 +1030,7 @@ def _joint_rows(tag, model, j):
 
 @jit
 def _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, nc):
-    """λ_c of body b's load cases (ffrf.rom.load_case_names order): Aᵀ(R̈ − g), ω̄̇, ω_iω_j, then
+    """λ_c of body b's load cases (contracts.rom.load_case_names order): Aᵀ(R̈ − g), ω̄̇, ω_iω_j, then
     per interface the force and moment (body axes, about the marker point) of the joints there,
     −Φ_xᵀλ on the body's coordinates (needs Φ_x: zero without it), and of the constant forces
     and torques applied there (spring–dampers are left out)."""

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ffrf.errors import InputError
-from ffrf.rom import ROM, stiffening_interfaces
-from ffrf.scene import Scene
+from contracts.errors import InputError
+from contracts.rom import ROM, stiffening_interfaces
+from contracts.scene import Scene
 
 from .drives import make_drive
 from .flexible_body import FlexibleBody
@@ -208,7 +208,7 @@ def _planar_marker(site: _Site | None, ground_point=None) -> PlanarMarker:
 
 
 def _planar_joint(j: dict, name: str, markers, st, drive) -> PlanarJoint:
-    """A planar joint (its kind and axis checked with the scene: ffrf.references)."""
+    """A planar joint (its kind and axis checked with the scene: contracts.references)."""
     kind = j["type"].removeprefix("planar-")
     m1, m2 = markers
     axis = np.asarray(j["axis"], float)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg as la
 
-from ffrf.rom import ROM
+from contracts.rom import ROM
 
 from . import kernels
 from .flexible_body import geometric_stiffness

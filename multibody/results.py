@@ -39,7 +39,7 @@ from xml.sax.saxutils import quoteattr
 import h5py
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 from .history import ENERGY_KEYS, History, check_history
 from .stress import modal_stress, von_mises

@@ -5,9 +5,9 @@ import time
 
 import numpy as np
 
-from ffrf.errors import InputError
-from ffrf.progress import Progress
-from ffrf.scene import Scene
+from contracts.errors import InputError
+from contracts.progress import Progress
+from contracts.scene import Scene
 
 from .explicit import RungeKutta4, highest_frequency
 from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, SimulationError, consistent_initial_state
@@ -51,7 +51,7 @@ def _check_explicit_step(system, x, dt: float):
 
 
 def simulate(scene: Scene, roms: dict, progress: Progress | None = None) -> History:
-    """Integrate `scene` with `roms` (body name -> ffrf.rom.ROM). Raises InputError on bad input
+    """Integrate `scene` with `roms` (body name -> contracts.rom.ROM). Raises InputError on bad input
     and SimulationError when the run cannot go on (the time, the residual and a likely cause)."""
     progress = progress or Progress(enabled=False)
     dt, t_end = _check_time(scene)

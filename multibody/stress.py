@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 
 def modal_stress(stress_modes, q) -> np.ndarray:

@@ -156,7 +156,7 @@ class System:
         return M, f, phi, (np.zeros((0, n)) if J.size == 0 else J) if jacobian else None, E
 
     def stiffening_factors(self, i, x, xd, xdd, lam, t):
-        """The load factors λ_c of body i's geometric stiffening cases (ffrf.rom.case_factor)."""
+        """The load factors λ_c of body i's geometric stiffening cases (contracts.rom.case_factor)."""
         _, J = self.constraints(x, t)
         J = J if J.size else np.zeros((0, 0))
         return kernels.stiffening_factors(self.tag, *self.model, i, _v(x), _v(xd), _v(xdd), _v(lam), _v(J))

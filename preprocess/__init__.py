@@ -1,6 +1,6 @@
 """preprocess: geometry (primitive, STEP/IGES/BREP, .msh) -> gmsh mesh -> dolfinx FE body model.
 
-    from ffrf.scene import load_scene
+    from contracts.scene import load_scene
     from preprocess import preprocess_body
     summary = preprocess_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod-<hash>.fe.h5
 

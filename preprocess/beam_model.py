@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 from .beam_element import (DOFS_PER_NODE, body_rows, element_frame, element_section_moments,
                            element_shape_integrals, element_stiffness)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 SHAPES = ("rectangle", "circle", "tube", "A")
 

@@ -13,12 +13,12 @@ import numpy as np
 import scipy.sparse as sp
 from mpi4py import MPI
 
-from ffrf.errors import InputError
-from ffrf.hashing import body_input_hash
-from ffrf.interrupt import exit_on_interrupt
-from ffrf.parallel import bcast_json, gather_csr, gather_rows, on_root
-from ffrf.progress import Progress
-from ffrf.scene import Scene
+from contracts.errors import InputError
+from contracts.hashing import body_input_hash
+from contracts.interrupt import exit_on_interrupt
+from contracts.parallel import bcast_json, gather_csr, gather_rows, on_root
+from contracts.progress import Progress
+from contracts.scene import Scene
 
 from . import fe_assembly, geometry, meshing
 from .interfaces import Interface, select_interfaces

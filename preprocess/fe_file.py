@@ -12,10 +12,10 @@ import h5py
 import numpy as np
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
-from ffrf.files import atomic_path
+from contracts.errors import InputError
+from contracts.files import atomic_path
 
-from ffrf.hashing import FE_FORMAT_VERSION
+from contracts.hashing import FE_FORMAT_VERSION
 
 from .body_model import FEBody
 from .interfaces import Interface

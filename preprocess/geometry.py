@@ -12,8 +12,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ffrf.errors import InputError
-from ffrf.scene import LENGTH_UNITS
+from contracts.errors import InputError
+from contracts.scene import LENGTH_UNITS
 
 from .gmsh_api import gmsh
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 
 @dataclass

@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 from .gmsh_api import gmsh
 

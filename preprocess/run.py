@@ -6,13 +6,13 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from ffrf.cache import BUILD_DIR, cache_path, mesh_vtu_beside
-from ffrf.progress import Progress
-from ffrf.scene import Scene
+from contracts.cache import BUILD_DIR, cache_path, mesh_vtu_beside
+from contracts.progress import Progress
+from contracts.scene import Scene
 
 from .body_model import build_body_model
 from .fe_file import write_fe_body, write_mesh_vtu
-from ffrf.parallel import bcast_json
+from contracts.parallel import bcast_json
 
 
 def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:

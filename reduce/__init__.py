@@ -1,6 +1,6 @@
 """reduce: FE body model -> ROM file (SLEPc modal reduction and the FFRF invariants).
 
-    from ffrf.scene import load_scene
+    from contracts.scene import load_scene
     from reduce import reduce_body
     summary = reduce_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod-<hash>.rom.h5
 

@@ -22,12 +22,12 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ffrf.cache import cache_path
-from ffrf.errors import InputError
-from ffrf.hashing import beam_input_hash, rom_input_hash
-from ffrf.progress import Progress
-from ffrf.rom import ROM, load_case_names, write_rom
-from ffrf.scene import Scene
+from contracts.cache import cache_path
+from contracts.errors import InputError
+from contracts.hashing import beam_input_hash, rom_input_hash
+from contracts.progress import Progress
+from contracts.rom import ROM, load_case_names, write_rom
+from contracts.scene import Scene
 from preprocess.beam_model import BeamBody, build_beam_model
 
 from . import beam_geometric_stiffness as bgs

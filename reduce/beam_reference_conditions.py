@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 COMPONENTS = {"planar": ("x", "y", "rz"), "spatial": ("x", "y", "z", "rx", "ry", "rz")}
 RIGID_MOTIONS = {"planar": 3, "spatial": 6}

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 

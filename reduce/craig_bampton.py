@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
-from ffrf.parallel import share
+from contracts.errors import InputError
+from contracts.parallel import share
 
 from .eigensolver import ShiftInvertEigensolver, petsc_matrix, petsc_vectors
 from .modal_basis import rayleigh_ritz

@@ -15,8 +15,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from ffrf.errors import InputError
-from ffrf.parallel import gather_rows, row_range, scatter_rows_csr
+from contracts.errors import InputError
+from contracts.parallel import gather_rows, row_range, scatter_rows_csr
 
 
 def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
-from ffrf.parallel import share
+from contracts.errors import InputError
+from contracts.parallel import share
 
 from .coupling import rigid_map
 from .load_cases import relieve

@@ -17,7 +17,7 @@ import ufl
 from dolfinx import fem
 from dolfinx.mesh import create_mesh
 
-from ffrf.parallel import rows_for, share
+from contracts.parallel import rows_for, share
 from preprocess.fe_assembly import lame
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 
 def invariants(M_s: sp.spmatrix, X: np.ndarray, Phi: np.ndarray) -> dict:

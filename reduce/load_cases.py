@@ -1,4 +1,4 @@
-"""Unit load cases of geometric stiffening (ffrf.rom.INERTIAL_CASES, INTERFACE_LOADS), as
+"""Unit load cases of geometric stiffening (contracts.rom.INERTIAL_CASES, INTERFACE_LOADS), as
 body-frame acceleration fields and nodal load vectors, and the inertia relief of free bodies.
 
 Inertial cases: the d'Alembert body force −ρ a_c(x̄) of a unit acceleration field (Wallrapp,
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffrf.rom import INERTIAL_CASES
+from contracts.rom import INERTIAL_CASES
 
 from .coupling import skew
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 
 from .coupling import COMPONENTS
 

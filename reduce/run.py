@@ -13,13 +13,13 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from ffrf.cache import cache_path, mark_used
-from ffrf.errors import InputError
-from ffrf.hashing import body_input_hash, rom_input_hash
-from ffrf.parallel import on_root, share
-from ffrf.progress import Progress
-from ffrf.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
-from ffrf.scene import Scene
+from contracts.cache import cache_path, mark_used
+from contracts.errors import InputError
+from contracts.hashing import body_input_hash, rom_input_hash
+from contracts.parallel import on_root, share
+from contracts.progress import Progress
+from contracts.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
+from contracts.scene import Scene
 from preprocess import preprocess_body, read_fe_body
 from preprocess.fe_file import stored_input_hash
 from preprocess.fe_assembly import lame
@@ -67,7 +67,7 @@ def _plan(body: dict, fe, where: str) -> Plan:
     method = red["method"]
     centers = {k: v.center for k, v in fe.interfaces.items()}
     if method == "craig-bampton":
-        frame = red["frame"]                      # an interface of the body (ffrf.references)
+        frame = red["frame"]                      # an interface of the body (contracts.references)
         fixed = {frame: list(COMPONENTS)}
         return Plan(fe.interfaces, fixed, [k for k in fe.interfaces if k != frame], centers[frame],
                     f"attached to interface '{frame}' (its 6-dof master held at zero), geometry axes")

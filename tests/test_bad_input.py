@@ -16,8 +16,8 @@ import pytest
 
 from conftest import STEEL, run_ffrf, scene_dict, solid_body
 
-from ffrf.errors import InputError
-from ffrf.scene import scene_from_dict
+from contracts.errors import InputError
+from contracts.scene import scene_from_dict
 
 
 # --- helpers -----------------------------------------------------------------------------------

@@ -6,11 +6,11 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import ROOT, run_ffrf, scene_dict, solid_body
-from ffrf.cache import cache_path
-from ffrf.errors import InputError
+from contracts.cache import cache_path
+from contracts.errors import InputError
 from ffrf.pipeline import body_roms, simulate_scene
-from ffrf.rom import read_rom
-from ffrf.scene import load_scene, scene_from_dict
+from contracts.rom import read_rom
+from contracts.scene import load_scene, scene_from_dict
 from preprocess.beam_element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
                                      element_shape_integrals, element_stiffness, nodal_transform, planar_shape,
                                      planar_shape_from_polynomials, strain_rows)

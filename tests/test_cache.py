@@ -8,10 +8,10 @@ import time
 import pytest
 
 from conftest import ROOT, run_ffrf
-from ffrf import cache
+from contracts import cache
 from ffrf.pipeline import body_roms
-from ffrf.progress import Progress
-from ffrf.scene import load_scene
+from contracts.progress import Progress
+from contracts.scene import load_scene
 
 BEAM_SCENE = (ROOT / "scenes" / "slider_crank_beam.toml").read_text().replace("t_end = 0.1", "t_end = 2.0e-5")
 

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffrf.errors import InputError
+from contracts.errors import InputError
 from ffrf.pipeline import body_roms
-from ffrf.rom import read_rom
-from ffrf.scene import scene_from_dict
+from contracts.rom import read_rom
+from contracts.scene import scene_from_dict
 from multibody.generalized_alpha import SimulationError
 from multibody.simulate import simulate
 from multibody.validity import MultiplierGuard

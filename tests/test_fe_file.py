@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import scene_dict, solid_body
-from ffrf.errors import InputError
-from ffrf.scene import scene_from_dict
+from contracts.errors import InputError
+from contracts.scene import scene_from_dict
 from preprocess import build_body_model, read_fe_body, write_fe_body
 
 PIN = {"center": [-0.5, 0.0, 0.0], "select": {"within": 0.03}}

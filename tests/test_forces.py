@@ -4,7 +4,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from ffrf.pipeline import body_roms
-from ffrf.scene import scene_from_dict
+from contracts.scene import scene_from_dict
 from multibody.simulate import simulate
 from preprocess import read_fe_body
 from reduce.coupling import COMPONENTS, build_transform

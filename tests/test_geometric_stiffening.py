@@ -17,11 +17,11 @@ import pytest
 import scipy.linalg as la
 
 from conftest import ROOT, run_json, scene_dict, solid_body
-from ffrf.errors import InputError
-from ffrf.hashing import rom_input_hash
+from contracts.errors import InputError
+from contracts.hashing import rom_input_hash
 from ffrf.pipeline import body_roms
-from ffrf.rom import read_rom
-from ffrf.scene import load_scene, scene_from_dict
+from contracts.rom import read_rom
+from contracts.scene import load_scene, scene_from_dict
 from multibody.generalized_alpha import SimulationError, consistent_initial_state
 from multibody.model import build_model
 from multibody.simulate import simulate

@@ -7,8 +7,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from conftest import scene_dict, solid_body
-from ffrf.errors import InputError
-from ffrf.scene import scene_from_dict
+from contracts.errors import InputError
+from contracts.scene import scene_from_dict
 from preprocess import build_body_model
 from preprocess.mass_properties import mass_properties
 from preprocess.shape_integrals import S_bar, S_kl, vector_mass

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 
-from ffrf.rom import ROM, check_rom
+from contracts.rom import ROM, check_rom
 from multibody.flexible_body import FlexibleBody
 from multibody.planar import PlanarBody, PlanarSystem, in_plane_modes
 from multibody.system import System

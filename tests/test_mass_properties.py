@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import STEEL, scene_dict, solid_body
-from ffrf.scene import scene_from_dict
+from contracts.scene import scene_from_dict
 from preprocess import build_body_model
 
 

@@ -7,9 +7,9 @@ from scipy.integrate import solve_ivp
 from scipy.special import ellipk
 
 from conftest import run_ffrf
-from ffrf.errors import InputError
-from ffrf.rom import read_rom, rigid_rom
-from ffrf.scene import scene_from_dict
+from contracts.errors import InputError
+from contracts.rom import read_rom, rigid_rom
+from contracts.scene import scene_from_dict
 from multibody.explicit import accelerations
 from multibody.generalized_alpha import SimulationError
 from multibody.model import build_model

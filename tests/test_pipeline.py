@@ -4,9 +4,9 @@ import subprocess
 import sys
 
 from conftest import ROOT, run_json
-from ffrf.cache import cache_path
+from contracts.cache import cache_path
 from ffrf.pipeline import body_roms
-from ffrf.scene import load_scene, scene_from_dict
+from contracts.scene import load_scene, scene_from_dict
 
 SCENES = sorted((ROOT / "scenes").glob("*.toml"))
 
@@ -21,7 +21,7 @@ def test_rigid_scene_never_imports_fe_code(tmp_path):
     code = (
         "import sys, json\n"
         "from ffrf.pipeline import simulate_scene\n"
-        "from ffrf.scene import load_scene\n"
+        "from contracts.scene import load_scene\n"
         f"s = load_scene({str(ROOT / 'scenes' / 'rigid_pendulum.toml')!r})\n"
         "s.data['scene']['t_end'] = 0.05\n"
         f"simulate_scene(s, {str(tmp_path / 'out')!r}, {str(tmp_path / 'build')!r})\n"

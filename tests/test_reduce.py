@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from conftest import scene_dict, solid_body
-from ffrf.cache import cache_path
-from ffrf.errors import InputError
-from ffrf.hashing import body_input_hash
-from ffrf.progress import Progress
-from ffrf.rom import read_rom
-from ffrf.scene import scene_from_dict
+from contracts.cache import cache_path
+from contracts.errors import InputError
+from contracts.hashing import body_input_hash
+from contracts.progress import Progress
+from contracts.rom import read_rom
+from contracts.scene import scene_from_dict
 from preprocess import read_fe_body
 from reduce import reduce_body
 from reduce.coupling import interface_dofs, rigid_map

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import multibody.results as results
-from ffrf.errors import InputError
-from ffrf.rom import ROM, check_rom, rigid_rom
+from contracts.errors import InputError
+from contracts.rom import ROM, check_rom, rigid_rom
 from multibody.history import BodyTrack, History, check_history
 from multibody.results import frame_indices, write_results
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-import ffrf.rom
+import contracts.rom
 from conftest import scene_dict, solid_body
-from ffrf.errors import InputError
-from ffrf.rom import FORMAT_NAME, ROM, ROM_VERSION, check_rom, load_case_names, read_rom, rigid_rom, write_rom
+from contracts.errors import InputError
+from contracts.rom import FORMAT_NAME, ROM, ROM_VERSION, check_rom, load_case_names, read_rom, rigid_rom, write_rom
 
 
 def _symmetric(A):
@@ -108,7 +108,7 @@ def test_rigid_round_trip(tmp_path):
 
 def test_fe_body_rom_round_trip(tmp_path):
     """The parts fit: a real P2 bar, its modes, invariants and stress modes through the file."""
-    from ffrf.scene import scene_from_dict
+    from contracts.scene import scene_from_dict
     from preprocess import build_body_model
     from preprocess.fe_assembly import lame
     from reduce.invariants import invariants
@@ -253,7 +253,7 @@ def test_failed_write_leaves_old_file_and_no_temp(rom_file, monkeypatch):
 
     def fail(f, rom):
         raise RuntimeError("disk full")                                # a failure half way through the file
-    monkeypatch.setattr(ffrf.rom, "_write_interfaces", fail)
+    monkeypatch.setattr(contracts.rom, "_write_interfaces", fail)
     with pytest.raises(RuntimeError):
         write_rom(path, synthetic_rom(seed=1))
     assert path.read_bytes() == before

@@ -8,11 +8,11 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from conftest import run_json, scene_dict, solid_body
-from ffrf.scene import scene_from_dict
+from contracts.scene import scene_from_dict
 from preprocess import fe_assembly, read_fe_body
 from preprocess.body_model import discretise
 from preprocess.mass_properties import mass_properties
-from ffrf.parallel import gather_csr
+from contracts.parallel import gather_csr
 from preprocess.shape_integrals import S_bar, S_kl, nodal_masses, vector_mass
 
 # A curved (cylinder) P2 body: the isoparametric geometry makes the M_s route exact there too.

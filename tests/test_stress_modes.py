@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import scene_dict, solid_body
-from ffrf.errors import InputError
-from ffrf.scene import scene_from_dict
+from contracts.errors import InputError
+from contracts.scene import scene_from_dict
 from preprocess import build_body_model
 from preprocess.fe_assembly import lame
 from multibody.stress import von_mises

@@ -12,8 +12,8 @@ import pytest
 from scipy.special import ellipj, ellipk
 
 from conftest import ROOT, run_ffrf
-from ffrf.errors import InputError
-from ffrf.scene import read_scene_file
+from contracts.errors import InputError
+from contracts.scene import read_scene_file
 from ffrf.study import expand_grid, parse_vary, pareto_mask, sensor_error
 
 RIGID = ROOT / "scenes" / "rigid_pendulum.toml"

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from conftest import FFRF, ROOT, run_ffrf
-from ffrf.interrupt import MESSAGE
+from contracts.interrupt import MESSAGE
 
 SCENE = """
 [solver]

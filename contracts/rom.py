@@ -15,9 +15,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ffrf.errors import InputError
-from ffrf.files import atomic_path
-from ffrf.hashing import ROM_VERSION
+from contracts.errors import InputError
+from contracts.files import atomic_path
+from contracts.hashing import ROM_VERSION
 
 FORMAT_NAME = "ffrf-rom"
 METHODS = ("craig-bampton", "free-free", "modes", "rigid")
@@ -177,7 +177,7 @@ def check_rom(rom: ROM) -> ROM:
     """A copy of `rom` with every array coerced to its dtype, after checking types, shapes
     (n nodes, m modes) and finiteness. Raises a one-line InputError naming the field."""
     if not isinstance(rom, ROM):
-        raise InputError("ROM", type(rom).__name__, "allowed: an ffrf.rom.ROM")
+        raise InputError("ROM", type(rom).__name__, "allowed: an contracts.rom.ROM")
     order = rom.order
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or int(order) not in (0, 1, 2):
         raise InputError("ROM order", order, "allowed: 0 (no mesh), 1 or 2")

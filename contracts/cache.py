@@ -1,7 +1,7 @@
 """The build cache of FE models and ROMs, keyed by content.
 
 Each cached file is named by its body and the first HASH_CHARS hex digits of its input hash
-(ffrf/hashing.py): `build/rod-<hash>.fe.h5` with `build/rod-<hash>.mesh.vtu` beside it, and
+(contracts/hashing.py): `build/rod-<hash>.fe.h5` with `build/rod-<hash>.mesh.vtu` beside it, and
 `build/rod-<hash>.rom.h5`. Scenes that share a body name therefore never overwrite each
 other's models. The name only finds a file: readers still check the input hash stored inside.
 
@@ -30,7 +30,7 @@ SUFFIXES = {"fe": ".fe.h5", "rom": ".rom.h5", "mesh": ".mesh.vtu"}
 _ENTRY_KIND = {".fe.h5": "fe", ".mesh.vtu": "fe", ".rom.h5": "rom"}   # the mesh VTU belongs to its FE model
 _SUFFIX = "|".join(re.escape(s) for s in SUFFIXES.values())
 _CACHED = re.compile(rf"(?P<name>[^/]+)-(?P<hash>[0-9a-f]{{{HASH_CHARS}}})(?P<suffix>{_SUFFIX})")
-_TEMP = re.compile(r"\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp")      # ffrf/files.py: .<target>.<random>.tmp
+_TEMP = re.compile(r"\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp")      # contracts/files.py: .<target>.<random>.tmp
 
 
 def cache_path(build_dir, name: str, input_hash: str, kind: str) -> Path:
