@@ -5,10 +5,10 @@ from __future__ import annotations
 import hashlib
 import json
 
+from .rom import ROM_VERSION
 from .scene import Scene
 
 FE_FORMAT_VERSION = 1
-ROM_VERSION = 2                   # 2: geometric stiffening load cases
 GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
 
 

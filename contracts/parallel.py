@@ -8,7 +8,7 @@ import numpy as np
 from mpi4py import MPI
 import scipy.sparse as sp
 
-from contracts.errors import InputError
+from .errors import InputError
 
 
 def gather_rows(comm, local: np.ndarray, root: int = 0):

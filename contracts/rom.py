@@ -15,11 +15,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from contracts.errors import InputError
-from contracts.files import atomic_path
-from contracts.hashing import ROM_VERSION
+from .errors import InputError
+from .files import atomic_path
 
 FORMAT_NAME = "ffrf-rom"
+ROM_VERSION = 2                   # 2: geometric stiffening load cases
 METHODS = ("craig-bampton", "free-free", "modes", "rigid")
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 AXES = ("geometry",)
