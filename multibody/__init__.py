@@ -1,5 +1,3 @@
 """multibody: scene -> motion, reading only ROM files (numpy, scipy, h5py; never dolfinx,
 PETSc or gmsh).
-
-Not built yet: issue 4.
 """

@@ -1,7 +1,7 @@
 """Generalised symmetric eigenproblem K φ = λ M φ with SLEPc: Krylov–Schur, shift-and-invert
-with a Cholesky factorisation of K − σM: CHOLMOD in one process (supernodal, METIS ordering; at
-1e6 P2 DOFs it factorises 1.2–1.5× and solves 1.4–1.5× faster than Debian's PORD-only MUMPS,
-bench/RESULTS.md), MUMPS distributed under mpirun (CHOLMOD is sequential in PETSc).
+with a Cholesky factorisation of K − σM: CHOLMOD in one process (supernodal, METIS ordering;
+faster than Debian's PORD-only MUMPS, bench/RESULTS.md "Reduce at 1e6 P2 DOFs"), MUMPS
+distributed under mpirun (CHOLMOD is sequential in PETSc).
 
 Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
 factorisation is kept so that static solves with K − σM (Craig–Bampton constraint modes, σ = 0)
@@ -20,8 +20,8 @@ from contracts.parallel import gather_rows, row_range, scatter_rows_csr
 
 
 def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
-    """The entries of A on and above the diagonal, by a mask on the CSR arrays (10× faster than
-    scipy.sparse.triu's round trip through COO: 0.7 s against 7.3 s at 1e6 DOFs)."""
+    """The entries of A on and above the diagonal, by a mask on the CSR arrays (no round trip
+    through COO as scipy.sparse.triu makes; bench/RESULTS.md)."""
     A = sp.csr_matrix(A)
     A = A if A.has_sorted_indices else A.sorted_indices()       # PETSc's SBAIJ wants sorted rows
     n = A.shape[0]
