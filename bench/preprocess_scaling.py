@@ -24,113 +24,24 @@ with --json writes the raw measurements.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import datetime
 import json
 import math
 import os
-import platform
-import resource
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import (BOX, ROOT, box_scene, command_line, emit, gib, loadavg, machine, maxrss, md_head, md_row,
+                     mem_progress, mpi_command, pick_size, run_worker, say, size_for_dofs, wait_for_quiet)
+
 sys.path.insert(0, str(ROOT))
 
-from contracts.progress import Progress  # noqa: E402
-
-BOX = (1.0, 0.1, 0.1)                                       # m
-STEEL = {"E": 2.1e11, "nu": 0.3, "rho": 7850.0}
 STAGES = ["geometry", "meshing", "distribution", "assembly", "gather", "output"]
 TARGET = {"dofs": 1e6, "seconds": 30.0, "bytes": 6 * 2**30}
-MARK = "BENCH-RESULT "
-MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OPENBLAS_NUM_THREADS": "1"}
-
-
-def maxrss() -> int:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss       # KiB on Linux
-
-
-class MemProgress(Progress):
-    """A silent Progress that also records the peak RSS reached by the end of each stage."""
-
-    def __init__(self):
-        super().__init__(enabled=False)
-        self.peak_after: dict[str, int] = {}
-
-    @contextlib.contextmanager
-    def stage(self, name, what=""):
-        try:
-            with super().stage(name, what) as info:
-                yield info
-        finally:
-            self.peak_after[name] = maxrss()
-
-
-def box_scene(size: float, order: int = 2, algorithm: str | None = None) -> dict:
-    """The benchmark body: a steel box along x, clamped-like plane interface at x = -L/2 and a
-    ball interface at the tip (so the interface selection runs on the full node set)."""
-    lx, ly, lz = BOX
-    return {"bodies": [{
-        "name": "box", "type": "flexible", "model": "solid",
-        "geometry": {"box": list(BOX)}, "material": dict(STEEL),
-        "mesh": {"size": size, "order": order, **({"algorithm": algorithm} if algorithm else {})},
-        "interfaces": {
-            "root": {"center": [-lx / 2, 0.0, 0.0], "coupling": "rigid",
-                     "select": {"plane": {"point": [-lx / 2, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}}},
-            "tip": {"center": [lx / 2, 0.0, 0.0], "coupling": "average",
-                    "select": {"within": 0.5 * min(ly, lz)}},
-        },
-    }]}
-
-
-def size_for_dofs(dofs: float, order: int = 2) -> float:
-    """Mesh size that gives about `dofs` DOFs, inverting preprocess.meshing.estimate_dofs."""
-    from preprocess import meshing
-    volume = math.prod(BOX)
-    return (meshing.estimate_dofs(volume, 1.0, order) / dofs) ** (1 / 3)
-
-
-def gmsh_dofs(size: float, order: int, algorithm: str | None) -> int:
-    """DOFs of the box meshed by gmsh alone (no dolfinx): the pre-pass that picks the mesh size.
-    Mirrors preprocess.meshing.generate's options; the benchmark's DOFs are those of the real runs."""
-    import gmsh
-    from preprocess import meshing
-    algo = algorithm or "auto"
-    if algo == "auto":
-        algo = meshing.choose_algorithm(algo, math.prod(BOX), size) if hasattr(meshing, "choose_algorithm") else "hxt"
-    gmsh.initialize(readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add("pick")
-        gmsh.model.occ.addBox(*(-x / 2 for x in BOX), *BOX)
-        gmsh.model.occ.synchronize()
-        for name, value in (("Mesh.MeshSizeMax", size), ("Mesh.MeshSizeMin", 0.0),
-                            ("Mesh.Algorithm3D", meshing.ALGORITHMS_3D[algo]),
-                            ("General.NumThreads", 2 if algo == "hxt" else 1), ("Mesh.SecondOrderLinear", 0),
-                            ("Mesh.SecondOrderIncomplete", 0)):
-            gmsh.option.setNumber(name, value)
-        gmsh.model.mesh.generate(3)
-        gmsh.model.mesh.setOrder(order)
-        return 3 * len(gmsh.model.mesh.getNodes()[0])
-    finally:
-        gmsh.finalize()
-
-
-def pick_size(target: float, order: int, algorithm: str | None, tol: float = 0.03) -> float:
-    """Mesh size whose gmsh mesh has target DOFs within `tol`: start from the calibrated estimate
-    (exact for large meshes), correct small meshes for their surface nodes (secant in h^-3)."""
-    size = size_for_dofs(target, order)
-    for _ in range(5):
-        dofs = gmsh_dofs(size, order, algorithm)
-        if abs(dofs / target - 1) <= tol:
-            break
-        size *= (dofs / target) ** (1 / 3)
-    return size
+VERSIONS = ("dolfinx", "gmsh", "petsc4py", "mpi4py", "h5py", "meshio")
 
 
 # --- worker: one preprocess run (serial, or one rank of an mpirun) -----------------------------
@@ -143,14 +54,14 @@ def worker(args) -> None:
 
     comm = MPI.COMM_WORLD
     out = Path(args.out_dir) / "box.fe.h5"
-    scene = scene_from_dict(box_scene(args.size, args.order, args.algorithm), base_dir=args.out_dir)
+    scene = scene_from_dict(box_scene(args.size, args.order, algorithm=args.algorithm, tip=True), base_dir=args.out_dir)
     algorithm = scene.body("box")["mesh"].get("algorithm", "?")
     try:                                                      # what "auto" resolves to
         from preprocess import meshing
         algorithm = meshing.choose_algorithm(algorithm, math.prod(BOX), args.size)
     except (AttributeError, KeyError):
         pass
-    progress = MemProgress()
+    progress = mem_progress()
     rss_start = maxrss()
     comm.Barrier()
     t0 = time.perf_counter()
@@ -168,7 +79,7 @@ def worker(args) -> None:
         nnz = {m: int(f[m]["data"].shape[0]) for m in ("M_s", "K")}
     for p in files.values():
         os.unlink(p)
-    print(MARK + json.dumps({
+    emit({
         "size": args.size, "order": args.order, "ranks": comm.size, "algorithm": algorithm,
         "dofs": summary["dofs"], "nodes": summary["nodes"], "cells": summary["cells"], "vertices": vertices,
         "nnz": nnz, "mass": summary["mass"], "volume": summary["volume"],
@@ -176,58 +87,22 @@ def worker(args) -> None:
         "times": dict(progress.times), "api_s": api, "wall_s": summary["wall_s"],
         "rss_kib": rss, "rss_start_kib": rss_start, "peak_after_stage_kib": progress.peak_after,
         "file_bytes": file_bytes,
-    }), flush=True)
+    })
 
 
 # --- parent: launch the runs, measure, print ---------------------------------------------------
-
-def _busy_jiffies() -> int:
-    with open("/proc/stat") as f:
-        user, nice, system, idle, iowait, irq, softirq = (int(x) for x in f.readline().split()[1:8])
-    return user + nice + system + irq + softirq
-
-
-def wait_idle(max_s: float, threshold: float = 0.3, window: float = 3.0) -> float:
-    """Wait (at most max_s) until the rest of the machine keeps fewer than `threshold` cores busy
-    over `window` seconds; returns the last measured load (cores)."""
-    hz, t_end = os.sysconf("SC_CLK_TCK"), time.perf_counter() + max_s
-    while True:
-        b0 = _busy_jiffies()
-        time.sleep(window)
-        busy = (_busy_jiffies() - b0) / hz / window
-        if busy < threshold or time.perf_counter() >= t_end:
-            return busy
-
 
 def launch(size: float, ranks: int, args, tmp: Path) -> dict:
     """Run one preprocess in a fresh process (ranks = 1: plain python, else mpirun -n ranks)."""
     out_dir = Path(tempfile.mkdtemp(prefix=f"run-{ranks}-", dir=tmp))
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--size", repr(size),
            "--order", str(args.order), "--out-dir", str(out_dir), *(["--algorithm", args.algorithm] if args.algorithm else [])]
-    env = dict(os.environ)
-    if ranks > 1:
-        extra = ["--oversubscribe"] if ranks > (os.cpu_count() or 1) else []
-        cmd = ["mpirun", "-n", str(ranks), *extra, *args.mpirun_args.split(), *cmd]
-        env.update(MPI_ENV)
-    hz = os.sysconf("SC_CLK_TCK")
-    ru0, busy0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), _busy_jiffies(), time.perf_counter()
-    proc = subprocess.run(cmd, env=env, cwd=out_dir, capture_output=True, text=True, timeout=args.timeout)
-    wall = time.perf_counter() - t0
-    ru1, busy1 = resource.getrusage(resource.RUSAGE_CHILDREN), _busy_jiffies()
+    cmd, env = mpi_command(cmd, ranks, args.mpirun_args)
+    r = run_worker(cmd, env=env, cwd=out_dir, timeout=args.timeout)
     shutil.rmtree(out_dir, ignore_errors=True)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(MARK)]
-    if proc.returncode != 0 or not lines:
-        raise SystemExit(f"run failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stderr[-4000:]}")
-    r = json.loads(lines[-1][len(MARK):])
-    ours = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
-    r["process_s"] = wall
-    r["cpu_s"] = ours
-    r["others_busy_cores"] = max(0.0, ((busy1 - busy0) / hz - ours) / wall)
+    if r.get("failed"):
+        raise SystemExit(f"run failed (exit {r['returncode']}): {r['cmd']}\n{r['stderr']}")
     return r
-
-
-def _gib(kib: float) -> float:
-    return kib * 1024 / 2**30
 
 
 def _stages(runs: list[dict]) -> list[str]:
@@ -279,34 +154,6 @@ def calibrate(runs: list[dict]) -> dict:
     }
 
 
-def machine() -> dict:
-    model = "unknown"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    mem = 0
-    for line in open("/proc/meminfo"):
-        if line.startswith("MemTotal:"):
-            mem = int(line.split()[1]) * 1024
-    versions = {}
-    for mod in ("dolfinx", "gmsh", "petsc4py", "mpi4py", "h5py", "meshio"):
-        try:
-            versions[mod] = __import__(mod).__version__
-        except Exception:  # noqa: BLE001 - report what is there
-            versions[mod] = "?"
-    try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"],
-                                capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "?"
-    return {"nproc": os.cpu_count(), "model": model, "mem_gib": mem / 2**30, "python": platform.python_version(),
-            "versions": versions, "commit": commit, "kernel": platform.release()}
-
-
 def report(runs: list[dict], info: dict, cal: dict, command: str) -> str:
     stages = _stages(runs)
     out = ["## Preprocess scaling", ""]
@@ -324,15 +171,14 @@ def report(runs: list[dict], info: dict, cal: dict, command: str) -> str:
             f"{info['bench_s']:.0f} s (warm-up included)", ""]
     head = ["target", "ranks", "DOFs", "cells", "h mm", "mesher", *stages, "rest", "api s", "process s",
             "RSS r0 GiB", "RSS max GiB", "RSS sum GiB", "busy"]
-    out.append("| " + " | ".join(head) + " |")
-    out.append("|" + "---|" * len(head))
+    out += md_head(head)
     for r in runs:
         rss = r["rss_kib"]
         row = [f"{r['target']:.0e}", str(r["ranks"]), f"{r['dofs']:,}", f"{r['cells']:,}", f"{r['size'] * 1e3:.2f}",
                r["algorithm"], *(f"{r['times'].get(s, 0.0):.2f}" for s in stages), f"{_rest(r):.2f}", f"**{r['api_s']:.2f}**",
-               f"{r['process_s']:.2f}", f"{_gib(rss[0]):.2f}", f"{_gib(max(rss)):.2f}", f"**{_gib(sum(rss)):.2f}**",
+               f"{r['process_s']:.2f}", f"{gib(rss[0]):.2f}", f"{gib(max(rss)):.2f}", f"**{gib(sum(rss)):.2f}**",
                f"{r['others_busy_cores']:.2f}"]
-        out.append("| " + " | ".join(row) + " |")
+        out.append(md_row(row))
     out.append("")
 
     ranks = sorted({r["ranks"] for r in runs})
@@ -340,8 +186,7 @@ def report(runs: list[dict], info: dict, cal: dict, command: str) -> str:
         n = ranks[-1]
         out += [f"### mpirun -n {n} / serial (same invocation, same mesh size; < 1 is faster under mpirun)", ""]
         head = ["target", *stages, "rest", "api", "process", "RSS r0", "RSS sum"]
-        out.append("| " + " | ".join(head) + " |")
-        out.append("|" + "---|" * len(head))
+        out += md_head(head)
         for tgt in sorted({r["target"] for r in runs}):
             s = next((r for r in runs if r["target"] == tgt and r["ranks"] == 1), None)
             p = next((r for r in runs if r["target"] == tgt and r["ranks"] == n), None)
@@ -351,32 +196,29 @@ def report(runs: list[dict], info: dict, cal: dict, command: str) -> str:
                    _fmt_ratio(_rest(p), _rest(s)), f"**{_fmt_ratio(p['api_s'], s['api_s'])}**",
                    _fmt_ratio(p["process_s"], s["process_s"]),
                    _fmt_ratio(p["rss_kib"][0], s["rss_kib"][0]), _fmt_ratio(sum(p["rss_kib"]), sum(s["rss_kib"]))]
-            out.append("| " + " | ".join(row) + " |")
+            out.append(md_row(row))
         out.append("")
 
     out += ["### Peak RSS of rank 0 reached by the end of each stage (GiB)", ""]
     head = ["target", "ranks", "start", *stages, "end"]
-    out.append("| " + " | ".join(head) + " |")
-    out.append("|" + "---|" * len(head))
+    out += md_head(head)
     for r in runs:
         pa = r["peak_after_stage_kib"]
-        out.append("| " + " | ".join([f"{r['target']:.0e}", str(r["ranks"]), f"{_gib(r['rss_start_kib']):.2f}",
-                                      *(f"{_gib(pa[s]):.2f}" if s in pa else "–" for s in stages),
-                                      f"{_gib(r['rss_kib'][0]):.2f}"]) + " |")
+        out.append(md_row([f"{r['target']:.0e}", r["ranks"], f"{gib(r['rss_start_kib']):.2f}",
+                           *(f"{gib(pa[s]):.2f}" if s in pa else "–" for s in stages), f"{gib(r['rss_kib'][0]):.2f}"]))
     out.append("")
 
     out += ["### Sizes", ""]
     head = ["target", "ranks", "nodes", "nnz M_s", "nnz K", "FE file MB", "VTU MB", "mass kg", "quality min/mean",
             "interface nodes"]
-    out.append("| " + " | ".join(head) + " |")
-    out.append("|" + "---|" * len(head))
+    out += md_head(head)
     for r in runs:
         fb = r["file_bytes"]
-        out.append("| " + " | ".join([
-            f"{r['target']:.0e}", str(r["ranks"]), f"{r['nodes']:,}", f"{r['nnz']['M_s']:,}", f"{r['nnz']['K']:,}",
+        out.append(md_row([
+            f"{r['target']:.0e}", r["ranks"], f"{r['nodes']:,}", f"{r['nnz']['M_s']:,}", f"{r['nnz']['K']:,}",
             f"{fb['fe_model'] / 1e6:.1f}", f"{fb['mesh_vtu'] / 1e6:.1f}", f"{r['mass']:.6g}",
             f"{r['quality']['min']:.3f} / {r['quality']['mean']:.3f}",
-            ", ".join(f"{k} {v}" for k, v in r["interfaces"].items())]) + " |")
+            ", ".join(f"{k} {v}" for k, v in r["interfaces"].items())]))
     out.append("")
 
     out += ["### Target: 1e6 P2 DOFs in < 30 s and < 6 GiB", ""]
@@ -398,8 +240,7 @@ def report(runs: list[dict], info: dict, cal: dict, command: str) -> str:
     out += ["### Calibration (preprocess/meshing.py)", ""]
     head = ["order", "DOFs", "ranks", "cells", "tets / (V/h³)", "P2 nodes / tet", "P1 nodes / tet",
             "peak bytes / DOF (sum of ranks)"]
-    out.append("| " + " | ".join(head) + " |")
-    out.append("|" + "---|" * len(head))
+    out += md_head(head)
     for p in cal["per_run"]:
         p2 = f"{p['p2_nodes_per_tet']:.3f}" if p["p2_nodes_per_tet"] is not None else "–"
         out.append(f"| P{p['order']} | {p['dofs']:,} | {p['ranks']} | {p['cells']:,} | {p['tets_per_h3']:.3f} | {p2} | "
@@ -426,7 +267,8 @@ def main(argv=None):
                    help="aim at target x this, so that meshing noise stays at or above the target (default 1.02)")
     p.add_argument("--no-warmup", action="store_true", help="skip the JIT warm-up run")
     p.add_argument("--wait-idle", type=float, default=0.0, metavar="S",
-                   help="before each run wait up to S seconds for the machine to be idle (< 0.3 busy cores)")
+                   help="before each run wait up to S seconds for other bench/ jobs to end and the machine to be "
+                        "idle (< 0.3 busy cores)")
     p.add_argument("--timeout", type=float, default=1800.0, help="seconds per run")
     p.add_argument("--json", help="also write the raw measurements here")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -436,31 +278,30 @@ def main(argv=None):
     if args.worker:
         return worker(args)
 
-    command = " ".join([".venv/bin/python", "bench/preprocess_scaling.py", *(argv if argv is not None else sys.argv[1:])])
-    info = {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "machine": machine(),
-            "algorithm": args.algorithm, "overshoot": args.overshoot, "load_before": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    command = command_line(__file__, argv)
+    info = {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "machine": machine(VERSIONS),
+            "algorithm": args.algorithm, "overshoot": args.overshoot, "load_before": loadavg()}
     rank_list = [1] + ([args.ranks] if args.ranks > 1 else [])
     runs = []
     t_bench = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="ffrf-bench-") as tmp:
         tmp = Path(tmp)
         if not args.no_warmup:
-            print("bench: warm-up (JIT cache) ...", file=sys.stderr, flush=True)
+            say("warm-up (JIT cache) ...")
             launch(size_for_dofs(min(args.dofs) / 4, args.order), 1, args, tmp)
         for target in args.dofs:
             size = pick_size(target * args.overshoot, args.order, args.algorithm)
             for ranks in rank_list:
                 if args.wait_idle > 0:
-                    busy = wait_idle(args.wait_idle)
-                    print(f"bench: machine busy {busy:.2f} cores before the run", file=sys.stderr, flush=True)
-                print(f"bench: {target:.0e} DOFs (h = {size * 1e3:.3f} mm), {ranks} rank(s) ...", file=sys.stderr, flush=True)
+                    say(f"machine busy {wait_for_quiet(args.wait_idle):.2f} cores before the run")
+                say(f"{target:.0e} DOFs (h = {size * 1e3:.3f} mm), {ranks} rank(s) ...")
                 r = launch(size, ranks, args, tmp)
                 r["target"] = target
                 runs.append(r)
-                print(f"bench:   {r['dofs']:,} DOFs, {r['cells']:,} cells, api {r['api_s']:.2f} s, "
-                      f"process {r['process_s']:.2f} s, RSS sum {_gib(sum(r['rss_kib'])):.2f} GiB, "
-                      f"stages {json.dumps({k: round(v, 2) for k, v in r['times'].items()})}", file=sys.stderr, flush=True)
-    info["load_after"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
+                say(f"  {r['dofs']:,} DOFs, {r['cells']:,} cells, api {r['api_s']:.2f} s, "
+                    f"process {r['process_s']:.2f} s, RSS sum {gib(sum(r['rss_kib'])):.2f} GiB, "
+                    f"stages {json.dumps({k: round(v, 2) for k, v in r['times'].items()})}")
+    info["load_after"] = loadavg()
     info["bench_s"] = time.perf_counter() - t_bench
     cal = calibrate(runs)
     print(report(runs, info, cal, command))
