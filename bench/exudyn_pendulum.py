@@ -8,11 +8,11 @@ Craig–Bampton modes, same step, same generalized-α spectral radius.
     .venv/bin/python bench/exudyn_pendulum.py --profile                # + cProfile of our step
 
 Exudyn needs numpy 2 and must not go into the project's .venv (Debian numpy 1.24). It lives in a
-venv of its own, outside the repository:
+venv of its own, bench/.exudyn-venv (git ignores it); from the repository root:
 
-    python3 -m venv /work/bench-venv && /work/bench-venv/bin/pip install exudyn numpy scipy
+    python3 -m venv bench/.exudyn-venv && bench/.exudyn-venv/bin/pip install exudyn numpy scipy
 
-and runs as a subprocess of this script (`--exudyn-python`, default /work/bench-venv/bin/python,
+and runs as a subprocess of this script (`--exudyn-python`, default bench/.exudyn-venv/bin/python,
 running this very file with `--worker IN.npz OUT.npz`). The two processes exchange .npz files in
 a temporary directory, read with allow_pickle=False; nothing is pickled.
 
@@ -72,9 +72,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, BusyMeter, command_line, cpu_model, repo_commit, say, wait_for_other_jobs
+
 SCENE = ROOT / "scenes" / "flexible_pendulum.toml"
-DEFAULT_EXUDYN_PYTHON = "/work/bench-venv/bin/python"
+EXUDYN_VENV = Path("bench") / ".exudyn-venv"                 # inside the repository, ignored by git
+DEFAULT_EXUDYN_PYTHON = ROOT / EXUDYN_VENV / "bin" / "python"
 TIP = np.array([0.5, 0.0, 0.0])                   # geometry frame (the scene's "tip" sensor)
 
 
@@ -291,13 +293,7 @@ def check_eom(python, data: dict, tmp: Path, fe, rom, scene):
     from multibody.model import build_model
     from multibody.rotations import G_bar, cross, rotation_matrix
     np.savez(tmp / "eom_in.npz", **data)
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    env.pop("PYTHONPATH", None)
-    p = subprocess.run([python, str(Path(__file__).resolve()), "--worker-eom", str(tmp / "eom_in.npz"), str(tmp / "eom_out.npz")],
-                       capture_output=True, text=True, env=env, cwd=str(tmp))
-    if p.returncode != 0:
-        sys.stderr.write(p.stderr[-3000:])
-        raise SystemExit("bench: the Exudyn EOM worker failed")
+    exudyn_worker(python, "--worker-eom", tmp / "eom_in.npz", tmp / "eom_out.npz")
     z = np.load(tmp / "eom_out.npz", allow_pickle=False)
     M = sp.kron(fe.M_s, sp.identity(3), format="csr")
     T = rom.modes.T @ (M @ z["Phi"])
@@ -333,72 +329,6 @@ def check_eom(python, data: dict, tmp: Path, fe, rom, scene):
 
 
 # ================================================================ driver (project .venv)
-
-def _ancestors_and_self() -> set:
-    pids, pid = set(), os.getpid()
-    while pid > 1:
-        pids.add(pid)
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                pid = int(f.read().rsplit(")", 1)[1].split()[1])
-        except OSError:
-            break
-    return pids
-
-
-def other_bench_jobs() -> list:
-    """`pgrep -fa bench/` minus this process, its ancestors and its children."""
-    try:
-        out = subprocess.run(["pgrep", "-fa", "bench/"], capture_output=True, text=True).stdout
-    except FileNotFoundError:
-        return []
-    mine = _ancestors_and_self()
-    jobs = []
-    for line in out.splitlines():
-        pid = int(line.split()[0])
-        if pid in mine:
-            continue
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-        except OSError:
-            continue
-        if ppid in mine:
-            continue
-        jobs.append(line)
-    return jobs
-
-
-def wait_for_quiet(max_wait: float):
-    t0 = time.monotonic()
-    jobs = other_bench_jobs()
-    while jobs and time.monotonic() - t0 < max_wait:
-        print(f"bench: waiting for other benchmark jobs: {jobs[0][:100]}", file=sys.stderr, flush=True)
-        time.sleep(15)
-        jobs = other_bench_jobs()
-    return jobs
-
-
-def _busy_jiffies() -> int:
-    with open("/proc/stat") as f:
-        v = [int(x) for x in f.readline().split()[1:]]
-    return sum(v) - v[3] - v[4]                                # minus idle and iowait
-
-
-class BusyMeter:
-    """Cores kept busy by the rest of the machine over a span (ours and our children excluded)."""
-
-    def __enter__(self):
-        self.j0, self.o0, self.t0 = _busy_jiffies(), os.times(), time.perf_counter()
-        return self
-
-    def __exit__(self, *exc):
-        hz = os.sysconf("SC_CLK_TCK")
-        o1 = os.times()
-        ours = sum(o1[:4]) - sum(self.o0[:4])
-        wall = time.perf_counter() - self.t0
-        self.others = max(0.0, ((_busy_jiffies() - self.j0) / hz - ours) / max(wall, 1e-9))
-
 
 def scene_for(dt: float, rho_inf: float, tol: float):
     import tomllib
@@ -500,20 +430,24 @@ def run_ours(dt, rho_inf, tol, roms, profile_to=None):
             "energy": h.energy["total"], "residual": float(np.max(h.constraint_residual)), **counts}
 
 
-def run_exudyn(python, inp: Path, out: Path):
+def exudyn_worker(python, mode: str, inp: Path, out: Path):
+    """This file run by the Exudyn venv's python in `mode` (--worker, --worker-eom), single-threaded,
+    without our PYTHONPATH; its failure ends the benchmark."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     env.pop("PYTHONPATH", None)
-    with BusyMeter() as bm:
-        t0 = time.perf_counter()
-        p = subprocess.run([python, str(Path(__file__).resolve()), "--worker", str(inp), str(out)],
-                           capture_output=True, text=True, env=env, cwd=str(inp.parent))
-        wall = time.perf_counter() - t0
+    p = subprocess.run([str(python), str(Path(__file__).resolve()), mode, str(inp), str(out)],
+                       capture_output=True, text=True, env=env, cwd=str(inp.parent))
     if p.returncode != 0:
         sys.stderr.write(p.stdout[-4000:] + p.stderr[-4000:])
-        raise SystemExit(f"bench: the Exudyn worker failed (exit {p.returncode})")
+        raise SystemExit(f"bench: the Exudyn worker ({mode}) failed (exit {p.returncode})")
+
+
+def run_exudyn(python, inp: Path, out: Path):
+    with BusyMeter() as bm:
+        exudyn_worker(python, "--worker", inp, out)
     with np.load(out, allow_pickle=False) as z:
         r = {k: z[k] for k in z.files}
-    r["process_wall"], r["busy"] = wall, bm.others
+    r["process_wall"], r["busy"] = bm.wall_s, bm.others
     return r
 
 
@@ -556,7 +490,8 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="+", default=list(EXUDYN_VARIANTS), choices=list(EXUDYN_VARIANTS))
     ap.add_argument("--reference-dt", type=float, default=1e-5,
                     help="a converged reference: Exudyn with our gravity model at this dt, once (0: none)")
-    ap.add_argument("--exudyn-python", default=DEFAULT_EXUDYN_PYTHON)
+    ap.add_argument("--exudyn-python", default=str(DEFAULT_EXUDYN_PYTHON),
+                    help=f"the python of a venv with Exudyn (default: {EXUDYN_VENV}/bin/python, see the docstring)")
     ap.add_argument("--profile", action="store_true", help="cProfile of multibody.simulate at the first dt")
     ap.add_argument("--max-wait", type=float, default=1800.0, help="s to wait for other bench/ jobs")
     ap.add_argument("--code-label", help="how to name the code under test (default: git state of this checkout)")
@@ -567,6 +502,10 @@ def main(argv=None):
         return worker(*args.worker)
     if args.worker_eom:
         return worker_eom(*args.worker_eom)
+    exudyn_python = os.path.abspath(args.exudyn_python)    # the workers run in a temporary directory
+    if not os.path.isfile(exudyn_python):
+        raise SystemExit(f"bench: no Exudyn python at {exudyn_python}: make it with `python3 -m venv {EXUDYN_VENV} && "
+                         f"{EXUDYN_VENV}/bin/pip install exudyn numpy scipy` or give --exudyn-python")
 
     sys.path.insert(0, str(ROOT))
     from contracts.cache import cache_path
@@ -575,17 +514,12 @@ def main(argv=None):
     from contracts.rom import read_rom
     from preprocess import read_fe_body
 
-    if not Path(args.exudyn_python).is_file():
-        raise SystemExit(f"bench: no Exudyn python at {args.exudyn_python}; see this file's docstring")
     tmp = Path(tempfile.mkdtemp(prefix="ffrf-exudyn-"))
-    log = lambda m: print(f"bench: {m}", file=sys.stderr, flush=True)   # noqa: E731
     rho = args.rho_inf
-    left = wait_for_quiet(args.max_wait)
-    if left:
-        log(f"still running after {args.max_wait} s, going on: {left}")
+    wait_for_other_jobs(args.max_wait)
 
     # -- whole pipeline, once, on a fresh build directory
-    log("whole ffrf pipeline (preprocess, reduce, simulate, results) on a fresh build dir ...")
+    say("whole ffrf pipeline (preprocess, reduce, simulate, results) on a fresh build dir ...")
     scene = scene_for(args.dt[0], rho, our_tol(args.dt[0], args.tol))
     prog = Progress(enabled=False)
     with BusyMeter() as bm:
@@ -599,41 +533,39 @@ def main(argv=None):
     b = scene.body("rod")
     data, lam_min, asym_M, asym_K = export_fe(fe, tmp / "in.npz", b["reduction"]["modes"], scene.data["scene"]["t_end"],
                                               rho, scene.data["scene"]["gravity"], b["position"])
-    log(f"FE model: {len(fe.nodes)} nodes, {3 * len(fe.nodes)} dofs, {len(fe.cells)} P{fe.order} cells, "
+    say(f"FE model: {len(fe.nodes)} nodes, {3 * len(fe.nodes)} dofs, {len(fe.cells)} P{fe.order} cells, "
         f"pin {len(fe.interfaces['pin'].nodes)} nodes; tip cell min barycentric {lam_min:.3g}")
 
-    log("equations of motion, ours against Exudyn's, at random states ...")
-    eom = check_eom(args.exudyn_python, data, tmp, fe, roms["rod"], scene)
-    log(f"  f rel. diff, LoadMassProportional: {max(eom['mass']['f_rel_diff']):.2g}, deformed-COM gravity: "
+    say("equations of motion, ours against Exudyn's, at random states ...")
+    eom = check_eom(exudyn_python, data, tmp, fe, roms["rod"], scene)
+    say(f"  f rel. diff, LoadMassProportional: {max(eom['mass']['f_rel_diff']):.2g}, deformed-COM gravity: "
         f"{max(eom['com']['f_rel_diff']):.2g}")
     ours = {i: [] for i in range(len(args.dt))}
     exu = []
     for r in range(args.rounds):
-        left = wait_for_quiet(args.max_wait)
-        if left:
-            log(f"still running after {args.max_wait} s, going on: {left}")
+        wait_for_other_jobs(args.max_wait)
         for i, dt in enumerate(args.dt):
-            log(f"round {r + 1}/{args.rounds}: ffrf dt = {dt:g} (tol {our_tol(dt, args.tol):g}) ...")
+            say(f"round {r + 1}/{args.rounds}: ffrf dt = {dt:g} (tol {our_tol(dt, args.tol):g}) ...")
             ours[i].append(run_ours(dt, rho, our_tol(dt, args.tol), roms))
-            log(f"  ffrf {ours[i][-1]['wall']:.3f} s, {ours[i][-1]['iterations'] / ours[i][-1]['steps']:.2f} "
+            say(f"  ffrf {ours[i][-1]['wall']:.3f} s, {ours[i][-1]['iterations'] / ours[i][-1]['steps']:.2f} "
                 f"Newton iterations/step, others kept {ours[i][-1]['busy']:.2f} cores busy")
         runs = exudyn_runs(args.dt, args.exudyn_rel_tol, args.exudyn_abs_tol, args.variants,
                            args.reference_dt if r == 0 else None)
         write_runs(data, runs, tmp / "in.npz")
-        log(f"round {r + 1}/{args.rounds}: Exudyn ({len(runs)} runs{', with the reference' if r == 0 and args.reference_dt else ''}) ...")
-        exu.append(run_exudyn(args.exudyn_python, tmp / "in.npz", tmp / f"exu{r}.npz"))
-        log("  Exudyn solve " + ", ".join(f"{q['tag']} {exu[-1][q['tag'] + '_t_solve']:.3f} s" for q in runs)
+        say(f"round {r + 1}/{args.rounds}: Exudyn ({len(runs)} runs{', with the reference' if r == 0 and args.reference_dt else ''}) ...")
+        exu.append(run_exudyn(exudyn_python, tmp / "in.npz", tmp / f"exu{r}.npz"))
+        say("  Exudyn solve " + ", ".join(f"{q['tag']} {exu[-1][q['tag'] + '_t_solve']:.3f} s" for q in runs)
             + f", others kept {exu[-1]['busy']:.2f} cores busy")
 
     extra = []                                    # untimed-for-the-goal accuracy rows: ours at the scene's default tol
     for i, dt in enumerate(args.dt):
         if our_tol(dt, args.tol) != args.tol:
-            log(f"ffrf dt = {dt:g} at the scene's default tol {args.tol:g} (accuracy only) ...")
+            say(f"ffrf dt = {dt:g} at the scene's default tol {args.tol:g} (accuracy only) ...")
             extra.append((i, run_ours(dt, rho, args.tol, roms)))
 
     prof_txt = None
     if args.profile:
-        log(f"cProfile of multibody.simulate at dt = {args.dt[0]:g} ...")
+        say(f"cProfile of multibody.simulate at dt = {args.dt[0]:g} ...")
         po = run_ours(args.dt[0], rho, our_tol(args.dt[0], args.tol), roms, profile_to=str(tmp / "ours.prof"))
         prof_txt = f"profiled wall {po['wall']:.2f} s\n" + profile_summary(str(tmp / "ours.prof"))
 
@@ -681,11 +613,11 @@ def main(argv=None):
                              "rel_deflection": err / row["max_deflection_m"]})
     result = {
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
-        "machine": {"cpu": _cpu_name(), "cores": os.cpu_count(), "platform": platform.platform(),
+        "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
                     "python_ours": platform.python_version(), "numpy_ours": np.__version__},
         "exudyn_version": str(e0["exudyn_version"]), "exudyn_numpy": str(e0["numpy_version"]),
-        "git": args.code_label or _git_state(),
-        "command": " ".join([".venv/bin/python", "bench/exudyn_pendulum.py"] + (argv if argv is not None else sys.argv[1:])),
+        "git": args.code_label or repo_commit(),
+        "command": command_line(__file__, argv),
         "model": {"nodes": int(len(fe.nodes)), "dofs": int(3 * len(fe.nodes)), "cells": int(len(fe.cells)),
                   "order": int(fe.order), "pin_nodes": int(len(fe.interfaces["pin"].nodes)),
                   "modes": int(roms["rod"].n_modes), "M_asymmetry": asym_M, "K_asymmetry": asym_K},
@@ -713,27 +645,7 @@ def main(argv=None):
         import shutil
         shutil.rmtree(tmp, ignore_errors=True)
     else:
-        log(f"kept {tmp}")
-
-
-def _cpu_name():
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
-def _git_state():
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True).stdout.strip()
-        return head + (" (+ uncommitted changes)" if dirty else "")
-    except OSError:
-        return "unknown"
+        say(f"kept {tmp}")
 
 
 def markdown(r: dict) -> str:

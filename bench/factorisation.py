@@ -19,21 +19,16 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import json
-import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, command_line, emit, gib, loadavg, machine, maxrss, md_head, md_row, run_worker, say
+
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
 
-import preprocess_scaling as ps  # noqa: E402
-
-MARK = "BENCH-RESULT "
 BLOCKS = (1, 8, 32)
 
 
@@ -141,9 +136,8 @@ def worker(args):
         X = solve(B)
         per_vector[k] = (time.perf_counter() - t0) / k
         res = max(res, float(np.linalg.norm(A @ X - B) / np.linalg.norm(B)))
-    print(MARK + json.dumps({"package": args.package, "n": n, "nnz_A": int(A.nnz), "factor_s": t, "analysis_s": t_an,
-                             "entries": entries, "per_vector_s": per_vector, "residual": res,
-                             "rss_kib": ps.maxrss()}), flush=True)
+    emit({"package": args.package, "n": n, "nnz_A": int(A.nnz), "factor_s": t, "analysis_s": t_an,
+          "entries": entries, "per_vector_s": per_vector, "residual": res, "rss_kib": maxrss()})
 
 
 def gemm_rate(lib_path=None, n=4000):
@@ -188,34 +182,30 @@ def main(argv=None):
         fe = args.fe or build_fe(args.size, tmp)
         rows = []
         for package in packages:
-            print(f"bench: {package} ...", file=sys.stderr, flush=True)
-            cmd = [sys.executable, __file__, "--worker", "--fe", str(fe), "--package", package] + \
-                (["--mkl", args.mkl] if args.mkl else [])
-            t0 = time.perf_counter()
-            r = subprocess.run(cmd, capture_output=True, text=True)
-            lines = [ln for ln in r.stdout.splitlines() if ln.startswith(MARK)]
-            if r.returncode or not lines:
-                print(f"bench: {package} failed: {r.stderr[-500:]}", file=sys.stderr)
+            say(f"{package} ...")
+            r = run_worker([sys.executable, __file__, "--worker", "--fe", str(fe), "--package", package]
+                           + (["--mkl", args.mkl] if args.mkl else []))
+            if r.get("failed"):
+                say(f"{package} failed: {r['stderr'][-500:]}")
                 continue
-            rows.append({**json.loads(lines[-1][len(MARK):]), "process_s": time.perf_counter() - t0})
+            rows.append(r)
     blas = {"OpenBLAS (numpy)": gemm_rate()}
     if args.mkl:
         blas["MKL"] = gemm_rate(args.mkl)
-    m = ps.machine()
+    m = machine()
     out = ["### Cholesky packages on K − σM", "",
-           f"- machine: {m['nproc']} cores, {m['model']}; load average after: "
-           + " ".join(f"{x:.2f}" for x in os.getloadavg()),
-           f"- command: `{' '.join(['.venv/bin/python', 'bench/factorisation.py', *(argv or sys.argv[1:])])}`",
+           f"- machine: {m['nproc']} cores, {m['model']}; load average after: {loadavg()}",
+           f"- command: `{command_line(__file__, argv)}`",
            "- dgemm (4000², best of 3, 2 threads): " + ", ".join(f"{k} {v:.0f} Gflop/s" for k, v in blas.items()), "",
-           "| package | DOFs | analysis + factorisation s | of which analysis s | factor entries | factor GB | "
-           "1 solve s | per vector, 8 at once s | per vector, 32 at once s | residual | peak RSS GiB |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           *md_head(["package", "DOFs", "analysis + factorisation s", "of which analysis s", "factor entries",
+                     "factor GB", "1 solve s", "per vector, 8 at once s", "per vector, 32 at once s", "residual",
+                     "peak RSS GiB"])]
     for r in rows:
         pv = {int(k): v for k, v in r["per_vector_s"].items()}
         analysis = "" if r["analysis_s"] is None else f"{r['analysis_s']:.1f}"
-        out.append(f"| {r['package']} | {r['n']:,} | **{r['factor_s']:.1f}** | {analysis} | {r['entries']:.3e} | "
-                   f"{r['entries'] * 8 / 1e9:.2f} | {pv[1]:.3f} | {pv[8]:.3f} | {pv[32]:.3f} | {r['residual']:.1e} | "
-                   f"{r['rss_kib'] / 2**20:.2f} |")
+        out.append(md_row([r["package"], f"{r['n']:,}", f"**{r['factor_s']:.1f}**", analysis, f"{r['entries']:.3e}",
+                           f"{r['entries'] * 8 / 1e9:.2f}", f"{pv[1]:.3f}", f"{pv[8]:.3f}", f"{pv[32]:.3f}",
+                           f"{r['residual']:.1e}", f"{gib(r['rss_kib']):.2f}"]))
     print("\n".join(out))
 
 

@@ -38,39 +38,20 @@ import datetime
 import json
 import math
 import os
-import resource
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import (BOX, ROOT, STEEL, box_scene, command_line, emit, gib, loadavg, machine, maxrss, md_head,
+                     md_row, mem_progress, mpi_command, pick_size, run_worker, say, wait_for_quiet)
+
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
 
-import preprocess_scaling as ps  # noqa: E402  (machine info, idle wait, mesh-size pre-pass)
-
-BOX = ps.BOX
-STEEL = ps.STEEL
-MARK = "BENCH-RESULT "
-MPI_ENV = ps.MPI_ENV
+VERSIONS = ("dolfinx", "gmsh", "petsc4py", "mpi4py", "h5py", "meshio")
 TARGET = {"dofs": 1e6, "modes": 20, "seconds": 120.0, "bytes": 12 * 2**30}
 STAGES = ["read", "distribute", "eigensolve", "modes other", "invariants", "output"]
-
-
-def box_scene(size: float, order: int = 2, reduction: dict | None = None) -> dict:
-    """The benchmark body: the steel box along x with one interface, the face x = -L/2
-    (rigid coupling): the Craig-Bampton frame (clamped); free-free ignores it but for its ROM rows."""
-    lx = BOX[0]
-    body = {"name": "box", "type": "flexible", "model": "solid", "geometry": {"box": list(BOX)},
-            "material": dict(STEEL), "mesh": {"size": size, "order": order},
-            "interfaces": {"root": {"center": [-lx / 2, 0.0, 0.0], "coupling": "rigid",
-                                    "select": {"plane": {"point": [-lx / 2, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}}}}}
-    if reduction:
-        body["reduction"] = reduction
-    return {"bodies": [body]}
 
 
 def reduction_of(method: str, modes: int) -> dict:
@@ -88,11 +69,11 @@ def worker_preprocess(args):
     t0 = time.perf_counter()
     s = preprocess_body(scene, "box", args.fe, comm)
     api = time.perf_counter() - t0
-    rss = comm.gather(ps.maxrss())
+    rss = comm.gather(maxrss())
     if comm.rank == 0:
         Path(s["outputs"]["mesh_vtu"]).unlink(missing_ok=True)
-        print(MARK + json.dumps({"dofs": s["dofs"], "nodes": s["nodes"], "cells": s["cells"], "api_s": api,
-                                 "stage_s": s["stage_s"], "rss_kib": rss}), flush=True)
+        emit({"dofs": s["dofs"], "nodes": s["nodes"], "cells": s["cells"], "api_s": api, "stage_s": s["stage_s"],
+              "rss_kib": rss})
 
 
 def worker_reduce(args):
@@ -148,14 +129,14 @@ def worker_reduce(args):
     cls.destroy = destroy_and_record
 
     build = Path(args.build_dir)
-    scene = scene_from_dict(box_scene(args.size, args.order, reduction_of(args.method, args.modes)), base_dir=str(build))
-    progress = ps.MemProgress()
-    rss_start = ps.maxrss()
+    scene = scene_from_dict(box_scene(args.size, args.order, reduction=reduction_of(args.method, args.modes)), base_dir=str(build))
+    progress = mem_progress()
+    rss_start = maxrss()
     comm.Barrier()
     t0 = time.perf_counter()
     s = run.reduce_body(scene, "box", build_dir=build, comm=comm, progress=progress)
     api = time.perf_counter() - t0
-    rss = comm.gather(ps.maxrss())
+    rss = comm.gather(maxrss())
     if comm.rank != 0:
         return
     t = dict(times)
@@ -163,12 +144,12 @@ def worker_reduce(args):
     t["invariants"] = progress.times.get("invariants", 0.0)
     t["output"] = progress.times.get("output", 0.0)
     rom_bytes = os.path.getsize(s["rom"])
-    print(MARK + json.dumps({
+    emit({
         "method": args.method, "modes": args.modes, "rom_modes": s["modes"], "ranks": comm.size, "dofs": s["dofs"],
         "package": extra["solver"][0].get("factor_package") if extra["solver"] else None,
         "times": t, "stage_s": progress.times, "api_s": api, "rss_kib": rss,
         "rss_start_kib": rss_start, "peak_after_stage_kib": progress.peak_after, "rom_bytes": rom_bytes,
-        "frequencies_hz": s["frequencies_hz"], "solver": extra["solver"]}), flush=True)
+        "frequencies_hz": s["frequencies_hz"], "solver": extra["solver"]})
 
 
 def worker_eig(args):
@@ -185,7 +166,7 @@ def worker_eig(args):
     n = K.shape[0]
     sigma = -1e-7 * float(K.diagonal().mean() / M.diagonal().mean())
     k = args.modes + 6
-    rss_before = ps.maxrss()
+    rss_before = maxrss()
     t0 = time.perf_counter()
     if args.solver == "scipy":
         from scipy.sparse.linalg import eigsh
@@ -200,60 +181,26 @@ def worker_eig(args):
         s.destroy()
     wall = time.perf_counter() - t0
     lam = np.sort(np.asarray(lam).real)
-    print(MARK + json.dumps({"solver": args.solver, "dofs": n, "k": k, "sigma": sigma, "wall_s": wall,
-                             "rss_kib": [ps.maxrss()], "rss_before_kib": rss_before, "lambda": lam.tolist(),
-                             "info": info}), flush=True)
+    emit({"solver": args.solver, "dofs": n, "k": k, "sigma": sigma, "wall_s": wall, "rss_kib": [maxrss()],
+          "rss_before_kib": rss_before, "lambda": lam.tolist(), "info": info})
 
 
 # --- parent --------------------------------------------------------------------------------
 
 def launch(kind: str, extra: list[str], ranks: int, args, cwd: Path) -> dict:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, *extra]
-    env = dict(os.environ)
-    if ranks > 1:
-        cmd = ["mpirun", "-n", str(ranks), *args.mpirun_args.split(), *cmd]
-        env.update(MPI_ENV)
-    hz = os.sysconf("SC_CLK_TCK")
-    ru0, busy0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), ps._busy_jiffies(), time.perf_counter()
-    proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=args.timeout)
-    wall = time.perf_counter() - t0
-    ru1, busy1 = resource.getrusage(resource.RUSAGE_CHILDREN), ps._busy_jiffies()
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(MARK)]
-    if proc.returncode != 0 or not lines:
-        return {"failed": True, "cmd": " ".join(cmd), "returncode": proc.returncode, "stderr": proc.stderr[-3000:],
-                "process_s": wall}
-    r = json.loads(lines[-1][len(MARK):])
-    ours = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
-    r.update(process_s=wall, cpu_s=ours, others_busy_cores=max(0.0, ((busy1 - busy0) / hz - ours) / wall))
-    return r
+    cmd, env = mpi_command([sys.executable, str(Path(__file__).resolve()), "--worker", kind, *extra], ranks,
+                           args.mpirun_args)
+    return run_worker(cmd, env=env, cwd=cwd, timeout=args.timeout)
 
 
 def _idle(args):
+    """With --wait-idle: wait for other bench/ jobs to end and for an idle machine."""
     if args.wait_idle > 0:
-        b = ps.wait_idle(args.wait_idle)
-        others = [ln for ln in subprocess.run(["pgrep", "-fa", "bench/"], capture_output=True, text=True).stdout.splitlines()
-                  if str(os.getpid()) not in ln.split()[0] and "reduce_scaling" not in ln]
-        t_end = time.perf_counter() + args.wait_idle
-        while others and time.perf_counter() < t_end:          # another benchmark: wait for it
-            time.sleep(10)
-            others = [ln for ln in subprocess.run(["pgrep", "-fa", "bench/"], capture_output=True, text=True).stdout.splitlines()
-                      if "reduce_scaling" not in ln]
-        if others:
-            print(f"bench: other benchmarks still running: {others}", file=sys.stderr, flush=True)
-        return b
-    return None
-
-
-def say(msg):
-    print(f"bench: {msg}", file=sys.stderr, flush=True)
-
-
-def _gib(kib):
-    return kib * 1024 / 2**30
+        wait_for_quiet(args.wait_idle)
 
 
 def build_fe(target: float, order: int, args, tmp: Path, size: float | None = None) -> dict:
-    size = size or ps.pick_size(target * args.overshoot, order, None)
+    size = size or pick_size(target * args.overshoot, order, None)
     fe = tmp / f"fe-p{order}-{size:.5f}" / "box.fe.h5"
     fe.parent.mkdir(parents=True, exist_ok=True)
     if target >= args.idle_above:
@@ -284,7 +231,7 @@ def run_reduce(fe: dict, method: str, modes: int, ranks: int, args, tmp: Path, p
     if r.get("failed"):
         say(f"  FAILED (exit {r['returncode']}): {r['stderr'][-800:]}")
     else:
-        say(f"  api {r['api_s']:.1f} s, RSS sum {_gib(sum(r['rss_kib'])):.2f} GiB, "
+        say(f"  api {r['api_s']:.1f} s, RSS sum {gib(sum(r['rss_kib'])):.2f} GiB, "
             f"{json.dumps({k: round(v, 1) for k, v in r['times'].items()})}")
     return r
 
@@ -298,19 +245,11 @@ def run_eig(fe: dict, solver: str, modes: int, args, tmp: Path) -> dict:
     if r.get("failed"):
         say(f"  FAILED (exit {r['returncode']}): {r['stderr'][-800:]}")
     else:
-        say(f"  {r['wall_s']:.1f} s, RSS {_gib(r['rss_kib'][0]):.2f} GiB")
+        say(f"  {r['wall_s']:.1f} s, RSS {gib(r['rss_kib'][0]):.2f} GiB")
     return r
 
 
 # --- report ----------------------------------------------------------------------------------
-
-def _row(cells):
-    return "| " + " | ".join(str(c) for c in cells) + " |"
-
-
-def _head(cells):
-    return [_row(cells), "|" + "---|" * len(cells)]
-
 
 def _rel(a, b):
     import numpy as np
@@ -337,29 +276,29 @@ def report(data: dict, command: str) -> str:
            f"{info['bench_s'] / 60:.0f} min", ""]
 
     out += ["### FE models (preprocess, built once per size, serial; not part of the reduce times)", ""]
-    out += _head(["P", "target", "h mm", "DOFs", "cells", "preprocess s", "RSS GiB", "FE file MB"])
+    out += md_head(["P", "target", "h mm", "DOFs", "cells", "preprocess s", "RSS GiB", "FE file MB"])
     for f in fes:
-        out.append(_row([f["order"], f"{f['target']:.0e}" if f["target"] else "(sweep)", f"{f['size'] * 1e3:.2f}", f"{f['dofs']:,}", f"{f['cells']:,}",
-                         f"{f['api_s']:.2f}", f"{_gib(f['rss_kib'][0]):.2f}", f"{f['fe_bytes'] / 1e6:.0f}"]))
+        out.append(md_row([f["order"], f"{f['target']:.0e}" if f["target"] else "(sweep)", f"{f['size'] * 1e3:.2f}", f"{f['dofs']:,}", f"{f['cells']:,}",
+                         f"{f['api_s']:.2f}", f"{gib(f['rss_kib'][0]):.2f}", f"{f['fe_bytes'] / 1e6:.0f}"]))
     out.append("")
 
     main = [r for r in runs if r.get("part") == "main" and not r.get("failed")]
     out += ["### reduce_body: time per stage (s, rank 0) and peak memory", ""]
-    out += _head(["DOFs", "method", "modes", "ranks", "package", *STAGES, "api s", "process s", "cpu / wall",
+    out += md_head(["DOFs", "method", "modes", "ranks", "package", *STAGES, "api s", "process s", "cpu / wall",
                   "RSS r0 GiB", "RSS sum GiB", "factor GB", "factor Tflop", "ncv / restarts", "busy"])
     for r in main:
         t = r["times"]
         sv = r["solver"][0] if r["solver"] else {}
-        out.append(_row([f"{r['dofs']:,}", r["method"], r["modes"], r["ranks"], r.get("package"),
+        out.append(md_row([f"{r['dofs']:,}", r["method"], r["modes"], r["ranks"], r.get("package"),
                          *(f"{t.get(s, 0.0):.2f}" for s in STAGES),
                          f"**{r['api_s']:.1f}**", f"{r['process_s']:.1f}", f"{r['cpu_s'] / r['process_s']:.2f}",
-                         f"{_gib(r['rss_kib'][0]):.2f}", f"**{_gib(sum(r['rss_kib'])):.2f}**",
+                         f"{gib(r['rss_kib'][0]):.2f}", f"**{gib(sum(r['rss_kib'])):.2f}**",
                          f"{sv.get('factor_entries', 0) * 8 / 1e9:.2f}",
                          f"{sv['factor_flops'] / 1e12:.2f}" if "factor_flops" in sv else "–",
                          f"{sv.get('ncv')} / {sv.get('restarts')}", f"{r['others_busy_cores']:.2f}"]))
     for r in runs:
         if r.get("failed") and r.get("part") == "main":
-            out.append(_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], r.get("package"), "FAILED: " +
+            out.append(md_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], r.get("package"), "FAILED: " +
                              r["stderr"].strip().splitlines()[-1][:80] if r["stderr"].strip() else "FAILED",
                              *([""] * 14)]))
     out.append("")
@@ -375,10 +314,10 @@ def report(data: dict, command: str) -> str:
                     duos.append((r, b))
         if not duos:
             return []
-        rows = [f"### {title}", "", *_head(["DOFs", "method", "modes", "eigensolve", "api", rss_head,
+        rows = [f"### {title}", "", *md_head(["DOFs", "method", "modes", "eigensolve", "api", rss_head,
                                               "max rel. freq. difference"])]
         for r, b in duos:
-            rows.append(_row([f"{b['dofs']:,}", b["method"], b["modes"],
+            rows.append(md_row([f"{b['dofs']:,}", b["method"], b["modes"],
                               f"{r['times']['eigensolve'] / b['times']['eigensolve']:.2f}",
                               f"**{r['api_s'] / b['api_s']:.2f}**", f"{rss(r) / rss(b):.2f}",
                               f"{_rel(r['frequencies_hz'], b['frequencies_hz']):.1e}"]))
@@ -399,12 +338,12 @@ def report(data: dict, command: str) -> str:
                 "no deflation, as Exudyn's FEMinterface does it); wall time from the scipy matrices in memory to the "
                 "eigenvalues (PETSc copies and the factorisation included); RSS: peak of the process, and its rise "
                 "over the RSS after reading the FE file.", ""]
-        out += _head(["DOFs", "k", "solver", "wall s", "peak RSS GiB", "RSS rise GiB", "scipy / SLEPc time",
+        out += md_head(["DOFs", "k", "solver", "wall s", "peak RSS GiB", "RSS rise GiB", "scipy / SLEPc time",
                       "scipy / SLEPc RSS rise", "max rel. diff. of the elastic eigenvalues"])
         for tgt in sorted({r["target"] for r in eig}):
             sl = next((r for r in eig if r["target"] == tgt and r["solver"] == "slepc" and not r.get("failed")), None)
             if sl is None:
-                out.append(_row([f"{next(r for r in eig if r['target'] == tgt).get('dofs', 0):,}", args_modes_k(eig),
+                out.append(md_row([f"{next(r for r in eig if r['target'] == tgt).get('dofs', 0):,}", args_modes_k(eig),
                                  "scipy", "skipped", "see the reading", "", "", "", ""]))
                 continue
             sc = next((r for r in eig if r["target"] == tgt and r["solver"] == "scipy"), None)
@@ -412,7 +351,7 @@ def report(data: dict, command: str) -> str:
                 if r is None:
                     continue
                 if r.get("failed") or r.get("skipped"):
-                    out.append(_row([f"{r.get('dofs', 0):,}", r.get("modes", 0) + 6, r["solver"],
+                    out.append(md_row([f"{r.get('dofs', 0):,}", r.get("modes", 0) + 6, r["solver"],
                                      "skipped" if r.get("skipped") else "FAILED", r.get("note", ""), "", "", "", ""]))
                     continue
                 rise = r["rss_kib"][0] - r["rss_before_kib"]
@@ -421,8 +360,8 @@ def report(data: dict, command: str) -> str:
                     ratio_t = f"**{sc['wall_s'] / sl['wall_s']:.1f}**"
                     ratio_m = f"{rise / max(1, sl['rss_kib'][0] - sl['rss_before_kib']):.1f}"
                     diff = f"{_rel(sc['lambda'][6:], sl['lambda'][6:]):.1e}"
-                out.append(_row([f"{r['dofs']:,}", r["k"], r["solver"], f"{r['wall_s']:.2f}", f"{_gib(r['rss_kib'][0]):.2f}",
-                                 f"{_gib(rise):.2f}", ratio_t, ratio_m, diff]))
+                out.append(md_row([f"{r['dofs']:,}", r["k"], r["solver"], f"{r['wall_s']:.2f}", f"{gib(r['rss_kib'][0]):.2f}",
+                                 f"{gib(rise):.2f}", ratio_t, ratio_m, diff]))
         out.append("")
 
     # accuracy
@@ -435,7 +374,7 @@ def report(data: dict, command: str) -> str:
                 f"Reference: the finest P2 model ({ref['dofs']:,} DOFs): f1 = {ref['frequencies_hz'][0]:.6f} Hz "
                 f"(Euler-Bernoulli: {eb_free_free():.2f} Hz; the 3-D solid is lower by shear and rotary inertia). "
                 "Cost = preprocess_body + reduce_body wall time, each a fresh serial process.", ""]
-        out += _head(["P", "h mm", "DOFs", "f1 Hz", "rel. error", "preprocess s", "reduce s", "total s", "reduce RSS GiB"])
+        out += md_head(["P", "h mm", "DOFs", "f1 Hz", "rel. error", "preprocess s", "reduce s", "total s", "reduce RSS GiB"])
         seen = set()
         for r in sorted(acc, key=lambda r: (r["order"], -r["size"])):
             key = (r["order"], round(r["size"], 6))
@@ -443,10 +382,10 @@ def report(data: dict, command: str) -> str:
                 continue
             seen.add(key)
             f1 = r["frequencies_hz"][0]
-            out.append(_row([r["order"], f"{r['size'] * 1e3:.2f}", f"{r['dofs']:,}", f"{f1:.4f}",
+            out.append(md_row([r["order"], f"{r['size'] * 1e3:.2f}", f"{r['dofs']:,}", f"{f1:.4f}",
                              f"{f1 / ref['frequencies_hz'][0] - 1:.2e}" if r is not ref else "(reference)",
                              f"{r['preprocess_s']:.2f}", f"{r['api_s']:.2f}", f"{r['preprocess_s'] + r['api_s']:.2f}",
-                             f"{_gib(r['rss_kib'][0]):.2f}"]))
+                             f"{gib(r['rss_kib'][0]):.2f}"]))
         out.append("")
 
     # target
@@ -523,10 +462,9 @@ def main(argv=None):
         return
     import scipy
     import slepc4py
-    command = " ".join([".venv/bin/python", "bench/reduce_scaling.py", *(argv if argv is not None else sys.argv[1:])])
-    info = {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "machine": ps.machine(),
-            "slepc": slepc4py.__version__, "scipy": scipy.__version__,
-            "load_before": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+    command = command_line(__file__, argv)
+    info = {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "machine": machine(VERSIONS),
+            "slepc": slepc4py.__version__, "scipy": scipy.__version__, "load_before": loadavg()}
     info["command"] = command
     data = {"info": info, "fe": [], "runs": []}
     t_bench = time.perf_counter()
@@ -579,7 +517,7 @@ def main(argv=None):
                     data["runs"].append(r)
                     save()
                     Path(fe["fe"]).unlink(missing_ok=True)
-    info["load_after"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    info["load_after"] = loadavg()
     info["bench_s"] = time.perf_counter() - t_bench
     save()
     print(report(data, command))
