@@ -17,9 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, command_line, machine, write_section
+
 sys.path.insert(0, str(ROOT))
 
 from contracts.files import atomic_path  # noqa: E402
@@ -94,18 +92,6 @@ def run(model: str, t_end: float, tmp: Path, warmup_steps: int, elements: int | 
             "modes_3d": rom.n_modes, "in_plane_hz": in_plane_modes(rom).frequencies_hz.tolist(),
             "rom_nodes": rom.n_nodes, "elements": warm.body("rod").get("elements"), "dt": warm.data["solver"]["dt"],
             "t": s["t"], "deflection": deflection(s), "slider_x": s["slider"][:, 0]}
-
-
-def machine() -> dict:
-    model = "unknown"
-    for line in open("/proc/cpuinfo"):
-        if line.startswith("model name"):
-            model = line.split(":", 1)[1].strip()
-            break
-    commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"], capture_output=True,
-                            text=True).stdout.strip() or "?"
-    return {"nproc": os.cpu_count(), "model": model, "python": platform.python_version(), "commit": commit,
-            "kernel": platform.release(), "load": os.getloadavg()}
 
 
 def plot(path: Path, runs: dict, stats: dict):
@@ -201,20 +187,6 @@ def report(runs: dict, stats: dict, info: dict, command: str, t_end: float, warm
     return "\n".join(lines) + "\n"
 
 
-def write_section(path: Path, text: str):
-    """Replace this benchmark's section of RESULTS.md (or append it); other sections untouched."""
-    old = path.read_text() if path.is_file() else "# Benchmark results\n"
-    if SECTION in old:
-        head, rest = old.split(SECTION, 1)
-        nxt = rest.find("\n## ")
-        tail = rest[nxt + 1:] if nxt >= 0 else ""
-        new = head + text + ("\n" + tail if tail else "")
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    with atomic_path(path) as tmp:
-        tmp.write_text(new)
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--t-end", type=float, default=0.1)
@@ -243,8 +215,7 @@ def main(argv=None):
             sweep[n] = run("beam", args.t_end, Path(tmp), 0, n)
     stats = compare(runs)
     plot(Path(args.png), runs, stats)
-    command = "python " + " ".join([str(Path(sys.argv[0]).relative_to(ROOT)) if Path(sys.argv[0]).is_absolute()
-                                    else sys.argv[0]] + (argv if argv is not None else sys.argv[1:]))
+    command = command_line(__file__, argv)
     text = report(runs, stats, info, command, args.t_end, args.warmup_steps, sweep, args.rounds)
     print(text)
     if not args.no_results:

@@ -3,6 +3,7 @@ linear FFRF with and without geometric stiffening against the planar corotationa
 tests/reference/corotational_beam.py (geometrically nonlinear, shares no code with ffrf).
 
     .venv/bin/python bench/spin_up_beam.py          # writes docs/spin_up/spin_up_omega<Ω>.png
+    .venv/bin/python bench/spin_up_beam.py --out /tmp/spin_up    # the plots elsewhere
 
 The FFRF runs use scenes/spin_up_beam_stiffened.toml (seed's planar beam elements, 20
 elements, 4 modes, dt = 1e-3 s) with only Ω_s and the stiffening knob changed, and the solid
@@ -12,6 +13,7 @@ difference from the reference over 0–20 s relative to its peak) for bench/RESU
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import tempfile
 import time
@@ -19,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, md_head, md_row
+
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -54,12 +57,15 @@ def ffrf_run(scene_file: str, omega: float, stiffening: bool, build: Path):
     return t, w, time.perf_counter() - t0
 
 
-def main():
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=OUT, help="folder of the plots (default: docs/spin_up)")
+    out = p.parse_args(argv).out
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    OUT.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for omega in OMEGAS:
@@ -89,12 +95,12 @@ def main():
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="lower right")
             fig.tight_layout()
-            fig.savefig(OUT / f"spin_up_omega{omega:g}.png", dpi=110)
+            fig.savefig(out / f"spin_up_omega{omega:g}.png", dpi=110)
             plt.close(fig)
-    print("| Ω_s (rad/s) | model | peak tip deflection (m) | max deviation from reference / its peak | wall (s) |")
-    print("|---|---|---|---|---|")
+    print("\n".join(md_head(["Ω_s (rad/s)", "model", "peak tip deflection (m)",
+                              "max deviation from reference / its peak", "wall (s)"])))
     for r in rows:
-        print("| " + " | ".join(str(c) for c in r) + " |")
+        print(md_row(r))
 
 
 if __name__ == "__main__":

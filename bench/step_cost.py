@@ -31,14 +31,14 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, command_line, machine, say, wait_for_other_jobs, write_section
+
 MODES = (1, 2, 4, 8, 16, 32, 64)
 LINKS = (1, 2, 4, 8)
 ALU = {"E": 7.0e10, "nu": 0.33, "rho": 2700.0}
@@ -186,22 +186,8 @@ def compile_worker(args):
 
 # ---------------------------------------------------------------- driver
 
-def others_running() -> list[str]:
-    p = subprocess.run(["pgrep", "-fa", "bench/"], capture_output=True, text=True)
-    return [ln for ln in p.stdout.splitlines() if "step_cost.py" not in ln and "pgrep" not in ln]
-
-
-def wait_for_others(max_s: float):
-    t_end = time.time() + max_s
-    while others_running() and time.time() < t_end:
-        time.sleep(10)
-    return others_running()
-
-
 def launch(mode: str, code: str, args, tmp: Path, rom: str, build: str, extra=(), env=None) -> dict:
-    busy = wait_for_others(args.wait)
-    if busy:
-        print(f"bench: still running: {busy}", file=sys.stderr)
+    wait_for_other_jobs(args.wait)
     out = tmp / f"{mode}-{abs(hash(code))}.json"
     cmd = [sys.executable, str(Path(__file__).resolve()), f"--{mode}", "--code", code, "--rom", rom,
            "--build", build, "--out", str(out), "--rounds", str(args.rounds), *extra]
@@ -269,42 +255,21 @@ def table(after: dict, before: dict | None) -> list[str]:
     return lines
 
 
-def machine() -> str:
-    model = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
-    import numpy
-    try:
-        import numba
-        nb = numba.__version__
-    except ImportError:
-        nb = "not installed"
-    commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"], capture_output=True,
-                            text=True).stdout.strip()
-    return (f"{os.cpu_count()} cores, {model}, Linux {platform.release()}, Python {platform.python_version()}, "
-            f"numpy {numpy.__version__}, numba {nb}; repo at `{commit}`")
-
-
-def write_section(path: Path, lines: list[str]):
-    """Replace (or append) this benchmark's section, leaving the others alone."""
-    text = path.read_text() if path.exists() else "# Benchmark results\n"
-    start = text.find("\n" + SECTION + "\n")
-    block = "\n".join([SECTION, ""] + lines).rstrip() + "\n"
-    if start < 0:
-        text = text.rstrip("\n") + "\n\n" + block
-    else:
-        nxt = text.find("\n## ", start + 1)
-        text = text[:start + 1] + block + ("\n" + text[nxt + 1:] if nxt >= 0 else "")
-    path.write_text(text)
+def machine_line() -> str:
+    m = machine(("numpy", "numba"))
+    return (f"{m['nproc']} cores, {m['model']}, Linux {m['kernel']}, Python {m['python']}, "
+            f"numpy {m['versions']['numpy']}, numba {m['versions']['numba']}; repo at `{m['commit']}`")
 
 
 def run_all(args):
     """The ROM, then the workers: compile times (--compile), this checkout, --before."""
     with tempfile.TemporaryDirectory(prefix="ffrf-step-cost-") as td:
         tmp = Path(td)
-        wait_for_others(args.wait)
+        wait_for_other_jobs(args.wait)
         t0 = time.perf_counter()
         rom = build_rom(tmp)
         build = str(tmp / "scenes")
-        print(f"bench: ROM {rom} in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        say(f"ROM {rom} in {time.perf_counter() - t0:.1f} s")
         comp = None
         if args.compile:
             cache = tmp / "numba-cache"
@@ -350,13 +315,13 @@ def main(argv=None):
         for k, key in (("steps", "steps"), ("before_steps", "before_steps"), ("rounds", "rounds"),
                        ("before", "before_code"), ("before_label", "before_label")):
             setattr(args, k, saved.get(key, getattr(args, k)))
-        machine_line = saved.get("machine", machine())
+        machine_text = saved.get("machine") or machine_line()
     else:
-        cmd = " ".join(["bench/step_cost.py"] + (argv if argv is not None else sys.argv[1:]))
+        cmd = command_line(__file__, argv, python=None)
         date = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-        machine_line = machine()
+        machine_text = machine_line()
         after, before, comp = run_all(args)
-    lines = [f"- date: {date}", f"- machine: {machine_line}", f"- command: `.venv/bin/python {cmd}`",
+    lines = [f"- date: {date}", f"- machine: {machine_text}", f"- command: `.venv/bin/python {cmd}`",
              "- what: the generalized-α time loop alone (µs per step, best of "
              f"{args.rounds} after a warm-up run), dt 1e-3, rho_inf 0.9, tol 1e-12; one Craig–Bampton ROM "
              "of a 1.0 x 0.02 x 0.02 m aluminium bar with 64 modes, truncated to its first m; chains of links "
@@ -381,13 +346,13 @@ def main(argv=None):
     lines += [""] + table(after, before)
     print("\n".join(lines))
     if args.json:
-        Path(args.json).write_text(json.dumps({"date": date, "command": cmd, "machine": machine_line, "after": after,
+        Path(args.json).write_text(json.dumps({"date": date, "command": cmd, "machine": machine_text, "after": after,
                                                "before": before, "compile": comp, "steps": args.steps,
                                                "before_steps": args.before_steps, "rounds": args.rounds,
                                                "before_code": args.before, "before_label": args.before_label},
                                               indent=1))
     if args.results:
-        write_section(Path(args.results), lines)
+        write_section(Path(args.results), "\n".join([SECTION, ""] + lines))
 
 
 if __name__ == "__main__":
