@@ -82,6 +82,18 @@ TIP = np.array([0.5, 0.0, 0.0])                   # geometry frame (the scene's 
 
 # ============================================================== Exudyn worker (bench venv)
 
+def exudyn_fem(d, nodes):
+    """An exudyn.FEM.FEMinterface holding the exported M and K (CSR, dof 3i+k) at these node positions."""
+    import scipy.sparse as sp
+    from exudyn.FEM import FEMinterface
+    ndof = 3 * len(nodes)
+    fem = FEMinterface()
+    fem.nodes = {"Position": nodes}
+    fem.massMatrix = sp.csr_matrix((d["M_data"], d["M_indices"], d["M_indptr"]), shape=(ndof, ndof))
+    fem.stiffnessMatrix = sp.csr_matrix((d["K_data"], d["K_indices"], d["K_indptr"]), shape=(ndof, ndof))
+    return fem
+
+
 def worker(inp: str, out: str):
     """Runs in the bench venv: numpy 2, scipy, exudyn; never imports ffrf.
 
@@ -89,21 +101,16 @@ def worker(inp: str, out: str):
     residual_mode, marker = "super" | "node", jac_per_step, modified_newton)."""
     import exudyn as exu
     import exudyn.itemInterface as eii
-    import scipy.sparse as sp
     from exudyn.FEM import FEMinterface, HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
 
     d = np.load(inp, allow_pickle=False)
     runs = json.loads(str(d["runs"]))
     nodes = d["nodes"]
-    ndof = 3 * len(nodes)
     pin = d["pin_nodes"].astype(int)
     pin_center = d["pin_center"]
     res = {}
     t0 = time.perf_counter()
-    fem = FEMinterface()
-    fem.nodes = {"Position": nodes}
-    fem.massMatrix = sp.csr_matrix((d["M_data"], d["M_indices"], d["M_indptr"]), shape=(ndof, ndof))
-    fem.stiffnessMatrix = sp.csr_matrix((d["K_data"], d["K_indices"], d["K_indptr"]), shape=(ndof, ndof))
+    fem = exudyn_fem(d, nodes)
     t1 = time.perf_counter()
     fem.ComputeHurtyCraigBamptonModes(boundaryNodesList=[pin], nEigenModes=int(d["n_modes"]),
                                       useSparseSolver=True, computationMode=HCBstaticModeSelection.RBE2,
@@ -223,16 +230,11 @@ def worker_eom(inp: str, out: str):
     at the deformed-COM marker ("com"): the equations of motion to compare with ours."""
     import exudyn as exu
     import exudyn.itemInterface as eii
-    import scipy.sparse as sp
-    from exudyn.FEM import FEMinterface, HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
+    from exudyn.FEM import HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
 
     d = np.load(inp, allow_pickle=False)
     nodes, pc = d["nodes"] - d["pin_center"], d["pin_center"]
-    ndof = 3 * len(nodes)
-    fem = FEMinterface()
-    fem.nodes = {"Position": nodes}
-    fem.massMatrix = sp.csr_matrix((d["M_data"], d["M_indices"], d["M_indptr"]), shape=(ndof, ndof))
-    fem.stiffnessMatrix = sp.csr_matrix((d["K_data"], d["K_indices"], d["K_indptr"]), shape=(ndof, ndof))
+    fem = exudyn_fem(d, nodes)
     fem.ComputeHurtyCraigBamptonModes(boundaryNodesList=[d["pin_nodes"].astype(int)], nEigenModes=int(d["n_modes"]),
                                       useSparseSolver=True, computationMode=HCBstaticModeSelection.RBE2)
     cms = ObjectFFRFreducedOrderInterface(fem)

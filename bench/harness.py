@@ -21,28 +21,27 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
 
 # ------------------------------------------------------------------ machine and command
 
-def cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
+def _proc_value(path: str, key: str) -> str | None:
+    """What follows "key:" on the first line of a /proc file that starts with key; None if none."""
     try:
-        with open("/proc/cpuinfo") as f:
+        with open(path) as f:
             for line in f:
-                if line.startswith("model name"):
+                if line.startswith(key):
                     return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    return None
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
+    return _proc_value("/proc/cpuinfo", "model name") or platform.processor() or "unknown"
 
 
 def memory_gib() -> float:
     """Total memory (/proc/meminfo), GiB; 0 where unknown."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemTotal:"):
-                    return int(line.split()[1]) * 1024 / 2**30
-    except OSError:
-        pass
-    return 0.0
+    kib = _proc_value("/proc/meminfo", "MemTotal:")                # "24576000 kB"
+    return int(kib.split()[0]) * 1024 / 2**30 if kib else 0.0
 
 
 def repo_commit() -> str:
