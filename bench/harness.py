@@ -1,6 +1,7 @@
 """The harness the bench/ scripts share: machine, quiet-machine wait, measurements, workers, box scene, RESULTS.md sections."""
 from __future__ import annotations
 
+# The scripts import it as `from harness import ...`: `python bench/NAME.py` puts bench/ first on sys.path.
 # Standard library only at module level: the Exudyn worker imports this module in a venv of its own.
 import contextlib
 import json
