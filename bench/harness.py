@@ -212,6 +212,16 @@ def mem_progress():
 
 # ------------------------------------------------------------------ worker processes
 
+def timed_on_ranks(comm, call):
+    """call() on every rank of comm, from a barrier: (its result, wall seconds, the ranks' peak RSS in
+    KiB, a list on rank 0 and None elsewhere)."""
+    comm.Barrier()
+    t0 = time.perf_counter()
+    result = call()
+    wall = time.perf_counter() - t0
+    return result, wall, comm.gather(maxrss())
+
+
 def emit(result: dict):
     """A worker's result, for run_worker to find on stdout."""
     print(MARK + json.dumps(result), flush=True)

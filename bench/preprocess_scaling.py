@@ -35,7 +35,8 @@ import time
 from pathlib import Path
 
 from harness import (BOX, ROOT, box_scene, command_line, emit, gib, loadavg, machine, maxrss, md_head, md_row,
-                     mem_progress, mpi_command, pick_size, run_worker, say, size_for_dofs, wait_for_quiet)
+                     mem_progress, mpi_command, pick_size, run_worker, say, size_for_dofs, timed_on_ranks,
+                     wait_for_quiet)
 
 sys.path.insert(0, str(ROOT))
 
@@ -63,11 +64,7 @@ def worker(args) -> None:
         pass
     progress = mem_progress()
     rss_start = maxrss()
-    comm.Barrier()
-    t0 = time.perf_counter()
-    summary = preprocess_body(scene, "box", out, comm, progress)
-    api = time.perf_counter() - t0
-    rss = comm.gather(maxrss())
+    summary, api, rss = timed_on_ranks(comm, lambda: preprocess_body(scene, "box", out, comm, progress))
     if comm.rank != 0:
         return
     import h5py

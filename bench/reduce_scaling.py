@@ -45,7 +45,8 @@ import time
 from pathlib import Path
 
 from harness import (BOX, ROOT, STEEL, box_scene, command_line, emit, gib, loadavg, machine, maxrss, md_head,
-                     md_row, mem_progress, mpi_command, pick_size, run_worker, say, wait_for_quiet)
+                     md_row, mem_progress, mpi_command, pick_size, run_worker, say, timed_on_ranks,
+                     wait_for_quiet)
 
 sys.path.insert(0, str(ROOT))
 
@@ -66,10 +67,7 @@ def worker_preprocess(args):
     from preprocess import preprocess_body
     comm = MPI.COMM_WORLD
     scene = scene_from_dict(box_scene(args.size, args.order), base_dir=str(Path(args.fe).parent))
-    t0 = time.perf_counter()
-    s = preprocess_body(scene, "box", args.fe, comm)
-    api = time.perf_counter() - t0
-    rss = comm.gather(maxrss())
+    s, api, rss = timed_on_ranks(comm, lambda: preprocess_body(scene, "box", args.fe, comm))
     if comm.rank == 0:
         Path(s["outputs"]["mesh_vtu"]).unlink(missing_ok=True)
         emit({"dofs": s["dofs"], "nodes": s["nodes"], "cells": s["cells"], "api_s": api, "stage_s": s["stage_s"],
@@ -132,11 +130,7 @@ def worker_reduce(args):
     scene = scene_from_dict(box_scene(args.size, args.order, reduction=reduction_of(args.method, args.modes)), base_dir=str(build))
     progress = mem_progress()
     rss_start = maxrss()
-    comm.Barrier()
-    t0 = time.perf_counter()
-    s = run.reduce_body(scene, "box", build_dir=build, comm=comm, progress=progress)
-    api = time.perf_counter() - t0
-    rss = comm.gather(maxrss())
+    s, api, rss = timed_on_ranks(comm, lambda: run.reduce_body(scene, "box", build_dir=build, comm=comm, progress=progress))
     if comm.rank != 0:
         return
     t = dict(times)
