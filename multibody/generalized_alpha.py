@@ -65,10 +65,9 @@ class GeneralizedAlpha:
         self._Sinv = np.zeros((N, N))                            # inverse iteration matrix (kept between steps)
         self._state = np.zeros(1, dtype=np.int64)                # 0: analytic tangent, 1: finite differences
         self.project = rho_inf > UNDAMPED_RHO_INF                # see kernels.ga_steps
-        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol,
-                              float(self.project)], float)
+        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol], float)
         self._model = system.model
-        self._tag = system.tag
+        system.use_projection(self.project)
 
     def step(self, s: Step) -> Step:
         n, nc = self.sys.n, self.sys.n_constraints
@@ -99,8 +98,9 @@ class GeneralizedAlpha:
         self.iterations = its = np.zeros(k, dtype=np.int64)
         last = np.empty((2, self.sys.n))
         try:
-            done, res = kernels.ga_steps(self._tag, *self._model, drives, rates, s.x, s.xd, s.xdd, s.a, s.lam, self._par,
-                                         self.max_iter, self._KC, self._Sinv, self._state, X, V, L, its, last)
+            done, res = kernels.ga_steps(self.sys.switches, *self._model, drives, rates, s.x, s.xd, s.xdd,
+                                         s.a, s.lam, self._par, self.max_iter, self._KC, self._Sinv, self._state,
+                                         X, V, L, its, last)
         except np.linalg.LinAlgError:
             raise SimulationError(f"the iteration matrix is singular between t = {T[0]:.6g} and {T[k - 1]:.6g} s"
                                   f"{self.hint()}") from None

@@ -18,6 +18,7 @@ joints.py, planar planar.py, loads forces.py, the step generalized_alpha.py.
 """
 from __future__ import annotations
 
+import time
 from collections import namedtuple
 
 import numpy as np
@@ -182,8 +183,57 @@ if COMPILED:
         """y += s x."""
         for i in range(x.size):
             y[i] += s * x[i]
+
+    @jit
+    def _gauss_jordan(A, B):
+        """X of A X = B (A n x n, B n x k) by Gauss–Jordan elimination with partial pivoting
+        (Golub & Van Loan, Matrix Computations, sections 3.1-3.4), as loops: numpy.linalg's
+        compiled implementation is generic LAPACK glue that costs seconds of compile time.
+        Raises LinAlgError, like numpy.linalg, for a non-finite A or an exactly zero pivot."""
+        n, k = A.shape[0], B.shape[1]
+        W, X = A.copy(), B.copy()
+        for i in range(n):
+            for j in range(n):
+                if not abs(W[i, j]) < np.inf:
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+        for c in range(n):
+            p, big = c, abs(W[c, c])
+            for i in range(c + 1, n):
+                if abs(W[i, c]) > big:
+                    p, big = i, abs(W[i, c])
+            if big == 0.0:
+                raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+            if p != c:
+                for j in range(n):
+                    W[c, j], W[p, j] = W[p, j], W[c, j]
+                for j in range(k):
+                    X[c, j], X[p, j] = X[p, j], X[c, j]
+            d = 1.0 / W[c, c]
+            for j in range(c, n):
+                W[c, j] *= d
+            for j in range(k):
+                X[c, j] *= d
+            for i in range(n):
+                e = W[i, c]
+                if i == c or e == 0.0:
+                    continue
+                for j in range(c, n):
+                    W[i, j] -= e * W[c, j]
+                for j in range(k):
+                    X[i, j] -= e * X[c, j]
+        return X
+
+    @jit
+    def _inverse(A):
+        """A⁻¹ (_gauss_jordan on the identity)."""
+        n = A.shape[0]
+        E = np.zeros((n, n))
+        for i in range(n):
+            E[i, i] = 1.0
+        return _gauss_jordan(A, E)
 else:                                     # pragma: no cover
     mv = vm = mm = dot = np.dot
+    _gauss_jordan, _inverse = np.linalg.solve, np.linalg.inv
 
     def put(M, r, c, B, s):
         M[r:r + B.shape[0], c:c + B.shape[1]] = s * B
@@ -759,8 +809,9 @@ def _spring(par, xd, f, b1, c1, r1, J1, b2, c2, r2, J2):
 
 
 @jit
-def _loads3(model, As, Gs, x, xd, f):
-    """Q = (∂r/∂x)ᵀ F of a force, (∂π/∂x)ᵀ T of a torque, and the spring–dampers."""
+def _loads3(loads, model, As, Gs, x, xd, f):
+    """Q = (∂r/∂x)ᵀ F of a force, (∂π/∂x)ᵀ T of a torque, and the spring–dampers (compiled
+    only when `loads` is WITH_SPRINGS)."""
     li = model.li
     for i in range(li.shape[0]):
         kind, k1, k2, o = li[i, 0], li[i, 1], li[i, 2], li[i, 3]
@@ -774,7 +825,7 @@ def _loads3(model, As, Gs, x, xd, f):
                 Jp = _marker3_rotation_jacobian(model, As, Gs, k1, x)
                 c = model.bi[model.mi[k1, 0], 0]
                 axpy(1.0, vm(model.lf[o:o + 3], Jp), f[c:c + Jp.shape[1]])
-        else:
+        elif loads.ndim == 3:
             J1, J2 = _jac(model, k1, 3, 7, True), _jac(model, k2, 3, 7, True)
             b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, J1)
             b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, J2)
@@ -791,18 +842,18 @@ def _body_potential(g, mass, s0, I3, K, R, A, q):
 
 
 @jit
-def _load_potential(kind, par, r1, r2):
+def _load_potential(loads, kind, par, r1, r2):
     """−F·r of a constant force (at r1), ½ k (l − l0)² of a spring; torques: not conservative."""
     if kind == FORCE:
         return -dot(r1, par)                    # planar: F_x, F_y
-    if kind == SPRING:
+    if loads.ndim == 3 and kind == SPRING:
         d = r2 - r1
         return 0.5 * par[0] * (np.sqrt(dot(d, d)) - par[2]) ** 2
     return 0.0
 
 
 @jit
-def _potential3(model, As, Gs, x):
+def _potential3(loads, model, As, Gs, x):
     """(potential, elastic) energy of a 3-D system."""
     V, U = 0.0, 0.0
     for b in range(model.bi.shape[0]):
@@ -810,12 +861,14 @@ def _potential3(model, As, Gs, x):
         mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 3, 3)
         v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + 3], As[b], x[c + 7:c + 7 + m])
         V, U = V + v, U + u
+    if loads.ndim < 2:                       # no loads: compiled without them
+        return V, U
     li = model.li
     for i in range(li.shape[0]):
         none = np.zeros((3, 0))
         r1 = _marker3_point(model, As, Gs, li[i, 1], x, none)[2]
         r2 = _marker3_point(model, As, Gs, li[i, 2], x, none)[2] if li[i, 2] >= 0 else r1
-        V += _load_potential(li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
+        V += _load_potential(loads, li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
     return V, U
 
 
@@ -978,7 +1031,8 @@ def _joints2(model, x, drive, phi, Jc):
 
 
 @jit
-def _loads2(model, x, xd, f):
+def _loads2(loads, model, x, xd, f):
+    """As _loads3, in the plane."""
     li = model.li
     for i in range(li.shape[0]):
         kind, k1, k2, o = li[i, 0], li[i, 1], li[i, 2], li[i, 3]
@@ -993,7 +1047,7 @@ def _loads2(model, x, xd, f):
                 a, Ja = _marker2_angle(model, k1, x)
                 c = model.bi[b, 0]
                 axpy(model.lf[o + 2], Ja, f[c:c + Ja.size])
-        else:
+        elif loads.ndim == 3:
             J1, J2 = _jac(model, k1, 2, 3, True), _jac(model, k2, 2, 3, True)
             b1, c1, r1 = _marker2_point(model, k1, x, J1)
             b2, c2, r2 = _marker2_point(model, k2, x, J2)
@@ -1001,7 +1055,7 @@ def _loads2(model, x, xd, f):
 
 
 @jit
-def _potential2(model, x):
+def _potential2(loads, model, x):
     """(potential, elastic) energy of a planar system."""
     V, U = 0.0, 0.0
     for b in range(model.bi.shape[0]):
@@ -1009,12 +1063,14 @@ def _potential2(model, x):
         mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 2, 1)
         v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + 2], rot2(x[c + 2]), x[c + 3:c + 3 + m])
         V, U = V + v, U + u
+    if loads.ndim < 2:                       # no loads: compiled without them
+        return V, U
     li = model.li
     for i in range(li.shape[0]):
         none = np.zeros((2, 0))
         r1 = _marker2_point(model, li[i, 1], x, none)[2]
         r2 = _marker2_point(model, li[i, 2], x, none)[2] if li[i, 2] >= 0 else r1
-        V += _load_potential(li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
+        V += _load_potential(loads, li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
     return V, U
 
 
@@ -1148,14 +1204,29 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
 
 
 # ---------------------------------------------------------------- the system (system.py, planar.py)
-# The entry points take a tag: PLANAR (an empty 2-D array) or SPATIAL (an empty 1-D array).
-# numba specialises on its type and prunes the branch `tag.ndim == 2` decides at compile time,
-# so a 3-D scene never compiles the planar code, nor a planar scene the 3-D code.
+# The entry points take switches, each an empty array whose number of dimensions selects code:
+# numba specialises on the argument types and prunes a branch `sw.ndim == k` at compile time,
+# so a scene compiles only the code it uses (one cache entry per combination):
+#   tag    SPATIAL (1-D) or PLANAR (2-D): 3-D or planar bodies, markers and joints
+#   stiff  OFF (1-D) or ON (2-D): geometric stiffening (some body has load cases)
+#   loads  OFF (1-D), ON (2-D): forces and torques, WITH_SPRINGS (3-D): and spring–dampers
+#   proj   OFF or ON: velocity projection after each step (ga_steps)
 SPATIAL, PLANAR = np.empty(0), np.empty((0, 0))
+OFF, ON, WITH_SPRINGS = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
+
+
+def switches(planar: bool, stiffened: bool, load_kinds, project: bool = False) -> tuple:
+    """(tag, stiff, loads, proj) of a system: its frame, whether a body has geometric
+    stiffening cases, the kinds of its loads (FORCE, TORQUE, SPRING codes) and whether the
+    integrator projects velocities. Every call of `run` for one system passes the same
+    switches, so that one compiled version serves them all."""
+    kinds = set(load_kinds)
+    loads = WITH_SPRINGS if SPRING in kinds else ON if kinds else OFF
+    return PLANAR if planar else SPATIAL, ON if stiffened else OFF, loads, ON if project else OFF
 
 
 @jit
-def _evaluate(tag, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
+def _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     """M(x), f(x, ẋ) of M ẍ + Φ_xᵀ λ = f, Φ(x, t) and (unless Jc is empty) Φ_x, into the
     buffers; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
     ½ ẋᵀ M ẋ, potential (gravity and loads), elastic."""
@@ -1164,14 +1235,17 @@ def _evaluate(tag, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
         Jc[:] = 0.0
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
-        _loads2(model, x, xd, f)
+        if loads.ndim >= 2:
+            _loads2(loads, model, x, xd, f)
         _joints2(model, x, drive, phi, Jc)
     else:
         As, Gs = _frames3(model, x)
         _bodies3(model, As, Gs, x, xd, M, f)
-        _loads3(model, As, Gs, x, xd, f)
+        if loads.ndim >= 2:
+            _loads3(loads, model, As, Gs, x, xd, f)
         _joints3(model, As, Gs, x, drive, phi, Jc)
-    _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
+    if stiff.ndim == 2:
+        _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
     r = mv(M, xdd)
     for i in range(r.size):
         r[i] -= f[i]
@@ -1181,31 +1255,10 @@ def _evaluate(tag, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     if E.size == 3:
         E[0] = 0.5 * dot(xd, mv(M, xd))
         if tag.ndim == 2:
-            E[1], E[2] = _potential2(model, x)
+            E[1], E[2] = _potential2(loads, model, x)
         else:
-            E[1], E[2] = _potential3(model, As, Gs, x)
+            E[1], E[2] = _potential3(loads, model, As, Gs, x)
     return r
-
-
-@entry
-def evaluate(tag, I, F, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
-    """_evaluate on the packed model (I, F)."""
-    return _evaluate(tag, _model(I, F), x, xd, xdd, lam, drive, M, f, phi, Jc, E)
-
-
-@entry
-def history(tag, I, F, drives, X, V):
-    """Energies (N, 3) and max |Φ| (N,) of N states (rows of X, V; drive angles per row)."""
-    N, n, nc = X.shape[0], X.shape[1], I[2]
-    M, f, phi, none = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((0, 0))
-    zero, lam = np.zeros(n), np.zeros(nc)
-    E = np.empty((N, 3))
-    res = np.zeros(N)
-    model = _model(I, F)
-    for k in range(N):
-        _evaluate(tag, model, X[k], V[k], zero, lam, drives[k], M, f, phi, none, E[k])
-        res[k] = _amax(phi)
-    return E, res
 
 
 @entry
@@ -1286,7 +1339,7 @@ def _velocity_tangent(tag, model, b, x, xd, H, s):
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
+def _block_tangent(tag, stiff, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
@@ -1302,19 +1355,20 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y,
             for j in range(w):
                 H[i, j] = M[c + i, c + j] + KC[c + i, c + j]
         _velocity_tangent(tag, model, b, x, xd, H, s)
-        KG = _cases(tag, model, b)
-        if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
-            KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
-            for i in range(m):
-                for j in range(m):
-                    H[nr + i, nr + j] += KGs[i, j] * ibp
+        if stiff.ndim == 2:
+            KG = _cases(tag, model, b)
+            if KG.shape[0]:                      # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+                KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+                for i in range(m):
+                    for j in range(m):
+                        H[nr + i, nr + j] += KGs[i, j] * ibp
         if tag.ndim != 2:
             rn = nc - nb + b
             wts[b] = 0.25 * (H[3, 3] + H[4, 4] + H[5, 5] + H[6, 6]) / dot(Jc[rn, c + 3:c + 7], Jc[rn, c + 3:c + 7])
             for i in range(4):
                 for j in range(4):
                     H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
-        Hi = np.linalg.inv(H)
+        Hi = _inverse(H)
         put(Hinv, c, 0, Hi, 1.0)
         rows = np.empty(nc, np.int64)            # the constraint rows on this body
         nr_b = 0
@@ -1340,7 +1394,7 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y,
                     acc += Jc[rows[ii], c + j] * Y[c + j, rows[kk]]
                 Sig[rows[ii], rows[kk]] += acc
     if nc:
-        Sc[:] = np.linalg.inv(Sig)
+        Sc[:] = _inverse(Sig)
 
 
 @jit
@@ -1374,10 +1428,14 @@ def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
 
 
 @jit
-def _project_velocity(tag, model, x, xd, drive, rate, M, Jc):
-    """ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
+def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
+    """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
-    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate."""
+    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate. The switch
+    is tested here, not in the caller: numba prunes on it only in the function that takes it
+    as an argument, not in code inlined from elsewhere."""
+    if proj.ndim != 2:
+        return
     n, nc = x.size, Jc.shape[0]
     none = np.empty((0, n))
     pp, pm = np.empty(nc), np.empty(nc)
@@ -1398,17 +1456,29 @@ def _project_velocity(tag, model, x, xd, drive, rate, M, Jc):
     c = mv(Jc, xd)
     for i in range(nc):
         rhs[n + i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
-    d = np.linalg.solve(A, rhs)
+    d = _gauss_jordan(A, rhs.reshape(n + nc, 1))
     for i in range(n):
-        xd[i] += d[i]
+        xd[i] += d[i, 0]
+
+
+EVALUATE, STEPS = 0, 1
 
 
 @entry
-def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC, Sinv, state, X, V, L, its, last):
-    """k = len(drives) steps t -> t + h (Arnold & Brüls) from (x0, ẋ0, ẍ0, a0, λ0): the state
+def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+        Sinv, state, its, last, M, f, phi, Jc, E, res):
+    """The one compiled entry of the solver (the switches: see above); `op` picks the work.
+    One entry instead of one per use: numba compiles every kernel below an entry into the
+    entry's own machine code, so each further entry would compile _evaluate again.
+
+    EVALUATE: N = len(X) states (rows of X, V, A = ẍ, L = λ, drives = θ_d): _evaluate of each
+    into M, f, phi and Jc (unless empty), so they hold the last row's; the energies into E[k]
+    (if E has 3 columns), max |Φ| into res[k]. Returns (N, 0).
+
+    STEPS: k = len(drives) steps t -> t + h (Arnold & Brüls) from (x0, ẋ0, ẍ0, a0, λ0): the state
     after step i into rows i of X, V, L, its residual evaluations into its[i], the last ẍ and a
     into last[0], last[1]. Returns (steps done, max |r| of the failed step or of the last one).
-    With par[8] = 1 (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
+    With proj ON (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
     (_project_velocity; θ̇_d of the drives in `rates`): at ρ∞ = 1 the index-3 step leaves the
     normal velocity alternating ±v (the trapezoidal rule on Φ = 0), which feeds a 2h mode of ẍ
     and λ that grew until Newton failed (rigid pendulum at dt 1e-3: 7.8 s); projected, the
@@ -1420,8 +1490,13 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
     the current iterate takes over (dense, inverted into Sinv) and is kept for the next steps
     (state[0] = 1, modified Newton) until it too becomes slow. A failed step is retried once
     from the predictor with a fresh finite-difference tangent."""
-    h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     model = _model(I, F)
+    if op == EVALUATE:
+        for k in range(X.shape[0]):
+            _evaluate(tag, stiff, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            res[k] = _amax(phi)
+        return X.shape[0], 0.0
+    h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
     M, f, phi, Jc = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
     S = np.empty((n + nc, n + nc))
@@ -1454,7 +1529,7 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
             k0 = 0                                   # the iteration its tangent was formed at
             small = False
             for it in range(max_iter + 1):
-                r = _evaluate(tag, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -1465,7 +1540,7 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
                         break
                 elif not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
-                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
+                        _block_tangent(tag, stiff, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
                         Jt[:] = Jc
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
@@ -1478,18 +1553,18 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi - dx
-                            rm = _evaluate(tag, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
-                        Sinv[:] = np.linalg.inv(S)
+                        Sinv[:] = _inverse(S)
                     have = True
                     k0 = it
                 # Newton update; once converged, the residual at hand still buys one more (the
@@ -1521,8 +1596,7 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
                 break
         if not converged:
             return step, res
-        if par[8] > 0.5:
-            _project_velocity(tag, model, x, xd, drive, rates[step], M, Jc)
+        _project_velocity(proj, tag, model, x, xd, drive, rates[step], M, Jc)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
@@ -1532,3 +1606,57 @@ def ga_steps(tag, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, K
             lamn[i] = lam[i]
             L[step, i] = lam[i]
     return drives.shape[0], res
+
+
+_NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
+
+
+def evaluate_args(sw, I, F, X, V, A, L, drives, M, f, phi, Jc, E, res):
+    """The arguments of run(EVALUATE) with the system's switches sw (`switches`); unused ones empty."""
+    return (*sw, EVALUATE, I, F, drives, _NONE2, X, V, A, L, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1,
+            0, _NONE2, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
+
+
+def evaluate(*args):
+    """run(EVALUATE) (arguments: evaluate_args)."""
+    return run(*evaluate_args(*args))
+
+
+def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC, Sinv, state, X, V, L, its, last):
+    """run(STEPS) with the system's switches sw (`switches`); unused arguments empty."""
+    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+               Sinv, state, its, last, _NONE2, _NONE1, _NONE1, _NONE2, _NONE2, _NONE1)
+
+
+# ---------------------------------------------------------------- compiling once (Python)
+
+def _compiled_or_cached(d, args) -> bool | None:
+    """Whether calling dispatcher d with args needs no compile: already compiled in this
+    process, or in numba's cache (looked up as the dispatcher itself does on a call: the key
+    of the argument types in the cache index); None if that cannot be told."""
+    try:
+        sig = tuple(d.typeof_pyval(a) for a in args)
+        if sig in d.overloads:
+            return True
+        cache = d._cache
+        return cache._index_key(sig, d.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:                     # pragma: no cover - numba internals of another version
+        return None
+
+
+def warm_up(calls, before=None) -> float | None:
+    """Call each (kernel, args) of `calls` (zero-size work: only numba's compile or cache load).
+    `before()` is called first when a kernel is known to be missing from numba's cache.
+    Returns the seconds spent if numba compiled anything (its dispatchers' cache-miss counts
+    tell), else None."""
+    if not COMPILED:
+        return None
+    known = [_compiled_or_cached(d, args) for d, args in calls]
+    if before is not None and False in known:
+        before()
+    misses = sum(sum(d.stats.cache_misses.values()) for d, _ in calls)
+    t0 = time.perf_counter()
+    for d, args in calls:
+        d(*args)
+    dt = time.perf_counter() - t0
+    return dt if sum(sum(d.stats.cache_misses.values()) for d, _ in calls) > misses else None

@@ -84,10 +84,15 @@ class System:
         self._init_constraints()
         self.planar = self.n_rigid == 3
         self.tag = kernels.PLANAR if self.planar else kernels.SPATIAL      # selects the kernels' code
+        self.use_projection(False)
         self.model = pack_model(self.planar, bodies, joints, self.loads, self.g, self.n_rigid,
                                 self.n_normalization)                       # (I, F), see kernels.pack
         self._driven = [(k, j.drive) for k, j in enumerate(joints) if j.drive is not None]
         self._no_drive = np.zeros(len(joints))
+
+    def use_projection(self, project: bool):
+        """Compile the kernels with (or without) the velocity projection of kernels.run's steps."""
+        self.switches = kernels.switches(self.planar, self.stiffened, [ld.code for ld in self.loads], project)
 
     def _init_constraints(self):
         self.n_normalization = len(self.bodies)     # the |p|² − 1 rows, after the joints
@@ -148,12 +153,12 @@ class System:
         n, nc = self.n, self.n_constraints
         M, f, phi = np.empty((n, n)), np.empty(n), np.empty(nc)
         J = np.empty((nc, n)) if jacobian and nc else np.zeros((0, 0))
-        E = np.empty(3 if energies else 0)
-        xdd = np.zeros(n) if xdd is None else _v(xdd)
-        lam = np.zeros(nc) if lam is None else _v(lam)
-        kernels.evaluate(self.tag, *self.model, _v(x), _v(xd), xdd, lam, self.drive_angles(t),
-                         M, f, phi, J, E)
-        return M, f, phi, (np.zeros((0, n)) if J.size == 0 else J) if jacobian else None, E
+        E = np.empty((1, 3 if energies else 0))
+        xdd = np.zeros((1, n)) if xdd is None else _v(xdd).reshape(1, n)
+        lam = np.zeros((1, nc)) if lam is None else _v(lam).reshape(1, nc)
+        kernels.evaluate(self.switches, *self.model, _v(x).reshape(1, n), _v(xd).reshape(1, n), xdd, lam,
+                         _v(self.drive_angles(t)).reshape(1, len(self.joints)), M, f, phi, J, E, np.empty(1))
+        return M, f, phi, (np.zeros((0, n)) if J.size == 0 else J) if jacobian else None, E[0]
 
     def stiffening_factors(self, i, x, xd, xdd, lam, t):
         """The load factors λ_c of body i's geometric stiffening cases (ffrf.rom.case_factor)."""
@@ -200,8 +205,27 @@ class System:
 
     def history(self, t, X, V):
         """Energies (N, 3: kinetic, potential, elastic) and max |Φ| (N,) of N states (rows)."""
-        drives = np.array([self.drive_angles(tk) for tk in t]).reshape(len(t), len(self.joints))
-        return kernels.history(self.tag, *self.model, drives, _v(X), _v(V))
+        drives = np.array([self.drive_angles(tk) for tk in t], float).reshape(len(t), len(self.joints))
+        N, n, nc = len(t), self.n, self.n_constraints
+        E, res = np.empty((N, 3)), np.zeros(N)
+        kernels.evaluate(self.switches, *self.model, _v(X), _v(V), np.zeros((N, n)), np.zeros((N, nc)), drives,
+                         np.empty((n, n)), np.empty(n), np.empty(nc), np.zeros((0, 0)), E, res)
+        return E, res
+
+    def kernel_calls(self, markers=()):
+        """(kernel, arguments) of every compiled kernel a run of this system calls (with the
+        markers' positions), on zero states: for kernels.warm_up."""
+        n, nc, nj = self.n, self.n_constraints, len(self.joints)
+        none = np.zeros((0, n))
+        calls = [(kernels.run, kernels.evaluate_args(
+            self.switches, *self.model, none, none, none, np.zeros((0, nc)), np.zeros((0, nj)), np.empty((n, n)),
+            np.empty(n), np.empty(nc), np.zeros((0, 0)), np.empty((0, 3)), np.zeros(0)))]
+        if self.bodies:
+            calls.append((kernels.frame_history, (self.tag, *self.model, none, 0)))
+        for mk in markers:
+            calls.append((kernels.marker_history, (self.tag, *self.model, none, -1 if mk.body is None else mk.body,
+                                                   mk.x, mk.Phi_t)))
+        return calls
 
     def frame_history(self, X, i):
         """R (N, 3) and A (N, 3, 3) of body i's frame (planar scenes: in the plane z = 0)."""
