@@ -32,7 +32,8 @@ try:                                      # compiled code behind the same API (D
 
     def jit(f):
         """A kernel called only from kernels (no CPython wrapper to compile)."""
-        return _njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True)(f)
+        return _njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
+                     no_cfunc_wrapper=True)(f)
     COMPILED = True
 except ImportError:                       # pragma: no cover - numba is optional
     def entry(f):
