@@ -12,7 +12,7 @@ each step starts from its analytic part (K_t → the modal K; C_t → the modal 
 derivative of the quadratic velocity terms), block-diagonal over the bodies and solved by
 blocks and a Schur complement on the constraint rows; when Newton slows, the finite-difference
 tangent takes over and is reused over steps while it converges fast (modified Newton). Newton
-starts from ẍ_{n+1} = ẍ_n. The steps themselves are kernels.ga_steps (compiled).
+starts from ẍ_{n+1} = ẍ_n. The steps themselves are compiled: kernels.run (through kernels.ga_steps).
 """
 from __future__ import annotations
 
