@@ -1211,7 +1211,7 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
 #   tag    SPATIAL (1-D) or PLANAR (2-D): 3-D or planar bodies, markers and joints
 #   stiff  OFF (1-D) or ON (2-D): geometric stiffening (some body has load cases)
 #   loads  OFF (1-D), ON (2-D): forces and torques, WITH_SPRINGS (3-D): and spring–dampers
-#   proj   OFF or ON: velocity projection after each step (ga_steps)
+#   proj   OFF or ON: velocity projection after each step (run, STEPS)
 SPATIAL, PLANAR = np.empty(0), np.empty((0, 0))
 OFF, ON, WITH_SPRINGS = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
 
