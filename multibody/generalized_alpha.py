@@ -12,7 +12,7 @@ each step starts from its analytic part (K_t → the modal K; C_t → the modal 
 derivative of the quadratic velocity terms), block-diagonal over the bodies and solved by
 blocks and a Schur complement on the constraint rows; when Newton slows, the finite-difference
 tangent takes over and is reused over steps while it converges fast (modified Newton). Newton
-starts from ẍ_{n+1} = ẍ_n. The steps themselves are kernels.ga_steps (compiled).
+starts from ẍ_{n+1} = ẍ_n. The steps themselves are compiled: kernels.run (through kernels.ga_steps).
 """
 from __future__ import annotations
 
@@ -65,10 +65,9 @@ class GeneralizedAlpha:
         self._Sinv = np.zeros((N, N))                            # inverse iteration matrix (kept between steps)
         self._state = np.zeros(1, dtype=np.int64)                # 0: analytic tangent, 1: finite differences
         self.project = rho_inf > UNDAMPED_RHO_INF                # see kernels.ga_steps
-        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol,
-                              float(self.project)], float)
+        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol], float)
         self._model = system.model
-        self._tag = system.tag
+        system.use_projection(self.project)
 
     def step(self, s: Step) -> Step:
         n, nc = self.sys.n, self.sys.n_constraints
@@ -99,8 +98,9 @@ class GeneralizedAlpha:
         self.iterations = its = np.zeros(k, dtype=np.int64)
         last = np.empty((2, self.sys.n))
         try:
-            done, res = kernels.ga_steps(self._tag, *self._model, drives, rates, s.x, s.xd, s.xdd, s.a, s.lam, self._par,
-                                         self.max_iter, self._KC, self._Sinv, self._state, X, V, L, its, last)
+            done, res = kernels.ga_steps(self.sys.switches, *self._model, drives, rates, s.x, s.xd, s.xdd,
+                                         s.a, s.lam, self._par, self.max_iter, self._KC, self._Sinv, self._state,
+                                         X, V, L, its, last)
         except np.linalg.LinAlgError:
             raise SimulationError(f"the iteration matrix is singular between t = {T[0]:.6g} and {T[k - 1]:.6g} s"
                                   f"{self.hint()}") from None
