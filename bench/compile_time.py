@@ -16,15 +16,14 @@ average is printed before and after. compile = cold − warm.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness import ROOT, emit, loadavg, run_worker
+
 SCENES = ("scenes/flexible_pendulum.toml", "scenes/slider_crank.toml")
 
 
@@ -34,7 +33,7 @@ def worker(args):
     t0 = time.perf_counter()
     import multibody
     from ffrf.pipeline import body_roms
-    from ffrf.scene import load_scene
+    from contracts.scene import load_scene
     from multibody.simulate import simulate
     assert Path(multibody.__file__).resolve().parent == (Path(args.code) / "multibody").resolve(), multibody.__file__
     t_import = time.perf_counter() - t0
@@ -43,20 +42,17 @@ def worker(args):
     scene.data["scene"]["t_end"] = args.steps * scene.data["solver"]["dt"]
     t0 = time.perf_counter()
     simulate(scene, roms)
-    print(json.dumps({"simulate": time.perf_counter() - t0, "import": t_import}))
+    emit({"simulate": time.perf_counter() - t0, "import": t_import})
 
 
-def run_worker(code: str, scene: str, steps: int, cache: str) -> dict:
+def first_simulate(code: str, scene: str, steps: int, cache: str) -> dict:
+    """The worker's timings with numba's cache in `cache` (empty: a cold compile)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": code}
-    out = subprocess.run([sys.executable, __file__, "--worker", "--code", code, "--scene", scene,
-                          "--steps", str(steps)], env=env, capture_output=True, text=True, cwd=ROOT)
-    if out.returncode:
-        sys.exit(f"worker failed ({code}, {scene}):\n{out.stderr}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def load() -> str:
-    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    out = run_worker([sys.executable, __file__, "--worker", "--code", code, "--scene", scene, "--steps", str(steps)],
+                     env=env, cwd=ROOT)
+    if out.get("failed"):
+        sys.exit(f"worker failed ({code}, {scene}):\n{out['stderr']}")
+    return out
 
 
 def main():
@@ -76,22 +72,22 @@ def main():
                                                   if args.before else [])
     sys.path.insert(0, str(ROOT))
     from ffrf.pipeline import body_roms
-    from ffrf.scene import load_scene
+    from contracts.scene import load_scene
     for scene in args.scenes:                          # ROMs outside the timing
         body_roms(load_scene(str(ROOT / scene)), build_dir=str(ROOT / "build"))
-    print(f"load average before: {load()}", flush=True)
+    print(f"load average before: {loadavg()}", flush=True)
     rows = []
     for r in range(args.rounds):
         for scene in args.scenes:
             for label, code in versions:
                 with tempfile.TemporaryDirectory() as cache:
-                    cold = run_worker(code, scene, args.steps, cache)
-                    warm = run_worker(code, scene, args.steps, cache)
+                    cold = first_simulate(code, scene, args.steps, cache)
+                    warm = first_simulate(code, scene, args.steps, cache)
                 row = (scene, label, cold["simulate"], warm["simulate"], cold["simulate"] - warm["simulate"])
                 rows.append(row)
                 print(f"round {r + 1}: {scene} [{label}]: first simulate() {row[2]:.1f} s cold, "
-                      f"{row[3]:.2f} s from the cache, compile {row[4]:.1f} s  (load {load()})", flush=True)
-    print(f"load average after: {load()}\n")
+                      f"{row[3]:.2f} s from the cache, compile {row[4]:.1f} s  (load {loadavg()})", flush=True)
+    print(f"load average after: {loadavg()}\n")
     print("| scene | code | simulate() cold s | from the cache s | compile s |\n|---|---|---|---|---|")
     for scene, label, c, w, d in rows:
         print(f"| {Path(scene).stem} | {label} | {c:.1f} | {w:.2f} | {d:.1f} |")
