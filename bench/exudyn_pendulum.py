@@ -411,7 +411,8 @@ def scene_for(dt: float, rho_inf: float, tol: float):
 
 def tip_weights(fe):
     """Nodes and P2 (or P1) shape-function values of the cell holding TIP (geometry frame)."""
-    from multibody.point_location import barycentric, basis
+    from contracts.p2_tetrahedron import basis
+    from multibody.point_location import barycentric
     lam = barycentric(fe.nodes[fe.cells[:, :4]], TIP)
     best = int(np.argmax(lam.min(axis=1)))
     return fe.cells[best].astype(np.int64), basis(lam[best], fe.order), float(lam[best].min())

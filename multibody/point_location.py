@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# P2 edge nodes in dolfinx order: edges (2,3),(1,3),(1,2),(0,3),(0,2),(0,1)
-P2_EDGES = ((2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1))
+from contracts.p2_tetrahedron import basis
 
 
 def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -13,13 +12,6 @@ def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
     T = np.transpose(vertices[:, 1:] - vertices[:, :1], (0, 2, 1))        # (c, 3, 3)
     lam = np.linalg.solve(T, (x - vertices[:, 0])[..., None])[..., 0]
     return np.column_stack([1 - lam.sum(1), lam])
-
-
-def basis(lam: np.ndarray, order: int) -> np.ndarray:
-    if order == 1:
-        return lam
-    edges = [4 * lam[a] * lam[b] for a, b in P2_EDGES]
-    return np.concatenate([lam * (2 * lam - 1), edges])
 
 
 def point_rows(nodes: np.ndarray, cells: np.ndarray, order: int, modes: np.ndarray, x, tol=1e-6):

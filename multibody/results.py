@@ -40,6 +40,7 @@ import h5py
 import numpy as np
 
 from contracts.errors import InputError
+from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .history import ENERGY_KEYS, History, check_history
 from .stress import modal_stress, von_mises
@@ -48,10 +49,6 @@ FORMAT_NAME = "ffrf-results"
 RESULTS_VERSION = 1
 ANIMATION_DIR = "animation"
 
-# dolfinx's P2 tetrahedron numbers its edge nodes (2,3),(1,3),(1,2),(0,3),(0,2),(0,1);
-# VTK's quadratic tetrahedron wants (0,1),(1,2),(0,2),(0,3),(1,3),(2,3).
-# (Same constant as preprocess.fe_file; copied because multibody never imports preprocess.)
-DOLFINX_TO_VTK_TET10 = np.array([0, 1, 2, 3, 9, 6, 8, 7, 5, 4])
 VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
 _FRAME_FILE = re.compile(r".+_\d{4,}\.vtu")
 

@@ -4,14 +4,19 @@
     from preprocess import preprocess_body
     summary = preprocess_body(load_scene("scenes/flexible_pendulum.toml"), "rod")   # -> build/rod-<hash>.fe.h5
 
-`build_body_model` returns the in-memory `FEBody` (M_s, K, nodes, cells, interfaces); the
-shape integrals and mass properties follow from it (`shape_integrals`, `mass_properties`).
+`build_body_model` returns the in-memory `FEBody` (M_s, K, nodes, cells, interfaces, per-cell
+Lamé parameters `cell_lame`); the shape integrals and mass properties follow from it
+(`shape_integrals`, `FEBody.mass_properties`). The FE operators beyond M and K, for the reduce
+stage: `GeometricStiffness` (K_G of a stress state, dolfinx) and `cell_stress_operators`
+(nodal displacements -> nodal stresses per cell, numpy, Voigt order `VOIGT`).
 """
 import importlib
 
 # Lazy (PEP 562): `import preprocess.beam_model` and the pure modules must not load dolfinx.
 _API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body": "fe_file",
-        "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "preprocess_body": "run"}
+        "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "stored_input_hash": "fe_file",
+        "preprocess_body": "run", "GeometricStiffness": "fe_operators",
+        "cell_stress_operators": "stress_operator", "VOIGT": "stress_operator"}
 __all__ = list(_API)
 
 

@@ -7,6 +7,7 @@ to rank 0 (global numbering), which alone receives the `FEBody`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -56,8 +57,15 @@ class FEBody:
     def nodal_masses(self) -> np.ndarray:
         return nodal_masses(self.M_s)
 
-    def mass_properties(self) -> dict:
-        return mass_properties(self.M_s, self.nodes)
+    @cached_property
+    def cell_lame(self) -> np.ndarray:
+        """(ncells, 2): the Lamé parameters (lambda, mu) of each cell, from its region's material."""
+        return fe_assembly.cell_lame(self.cell_regions, self.regions, self.materials)
+
+    def mass_properties(self, origin=None) -> dict:
+        """mass_properties.mass_properties of the body, node coordinates relative to `origin`
+        (default: the geometry origin)."""
+        return mass_properties(self.M_s, self.nodes if origin is None else self.nodes - origin)
 
     def summary(self) -> dict:
         """The keys `ffrf preprocess --json` prints (docs/design.md section 3)."""

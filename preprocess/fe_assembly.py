@@ -1,5 +1,7 @@
-"""dolfinx assembly of the FE body: scalar consistent mass M_s and isotropic linear-elastic
-stiffness K on Lagrange P1/P2 spaces, with per-region materials (DG0 fields on cell tags).
+"""dolfinx assembly of the FE body: scalar consistent mass M_s and isotropic linear-elastic stiffness K, and its materials.
+
+Lagrange P1/P2 spaces, per-region materials (DG0 fields on cell tags; `cell_lame` the same
+Lamé parameters per cell of the gathered model).
 
 The vector mass M = M_s ⊗ I3 is not assembled: it follows from M_s exactly (see
 shape_integrals.py); the tests check it against a direct dolfinx assembly.
@@ -25,6 +27,17 @@ def function_spaces(mesh, order: int):
 def lame(E: float, nu: float):
     """Lamé parameters (lambda, mu) of an isotropic material."""
     return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
+def cell_lame(cell_regions: np.ndarray, regions: dict, materials: dict) -> np.ndarray:
+    """(ncells, 2): the Lamé parameters (lambda, mu) of each cell, from the material of its region
+    (`regions`: name -> cell tag, `materials`: name -> {E, nu, rho})."""
+    out = np.full((len(cell_regions), 2), np.nan)
+    for region, tag in regions.items():
+        out[cell_regions == tag] = lame(materials[region]["E"], materials[region]["nu"])
+    if np.isnan(out).any():
+        raise ValueError(f"cell tag {cell_regions[np.isnan(out[:, 0])][0]} is no region of the body")
+    return out
 
 
 def material_fields(mesh, cell_tags, materials_by_tag: dict):

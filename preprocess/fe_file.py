@@ -14,17 +14,13 @@ import scipy.sparse as sp
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
-
 from contracts.hashing import FE_FORMAT_VERSION
+from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .body_model import FEBody
 from .interfaces import Interface
 
 FORMAT_NAME = "ffrf-fe-body"
-
-# dolfinx's P2 tetrahedron numbers its edge nodes (2,3),(1,3),(1,2),(0,3),(0,2),(0,1);
-# VTK's quadratic tetrahedron wants (0,1),(1,2),(0,2),(0,3),(1,3),(2,3).
-DOLFINX_TO_VTK_TET10 = np.array([0, 1, 2, 3, 9, 6, 8, 7, 5, 4])
 
 
 def _write_csr(group, A: sp.csr_matrix):

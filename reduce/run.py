@@ -20,10 +20,7 @@ from contracts.parallel import on_root, share
 from contracts.progress import Progress
 from contracts.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
 from contracts.scene import Scene
-from preprocess import preprocess_body, read_fe_body
-from preprocess.fe_file import stored_input_hash
-from preprocess.fe_assembly import lame
-from preprocess.mass_properties import mass_properties
+from preprocess import preprocess_body, read_fe_body, stored_input_hash
 
 from .coupling import COMPONENTS, build_transform, interface_dofs, rigid_fit
 from .craig_bampton import craig_bampton
@@ -79,7 +76,7 @@ def _plan(body: dict, fe, where: str) -> Plan:
         check_reference_conditions(fixed, centers, where)
         return Plan({k: fe.interfaces[k] for k in fixed}, fixed, [], np.zeros(3),
                     "reference conditions " + json.dumps(fixed) + " (seed eq. 18), geometry origin and axes")
-    com = mass_properties(fe.M_s, fe.nodes)["center_of_mass"]
+    com = fe.mass_properties()["center_of_mass"]
     return Plan({}, {}, [], com, "mean axes: center of mass, geometry axes (modes M-orthogonal to rigid motions)")
 
 
@@ -187,10 +184,8 @@ def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) 
         rows = rigid_fit(X[itf.nodes], itf.center - origin, w[itf.nodes]) @ Phi[interface_dofs(itf.nodes)]
         interfaces[k] = {"center": itf.center - origin, "coupling": itf.coupling,
                          "Phi_t": rows[:3], "Phi_r": rows[3:]}
-    tag_to_region = {tag: r for r, tag in fe.regions.items()}
-    lm = np.array([lame(fe.materials[tag_to_region[t]]["E"], fe.materials[tag_to_region[t]]["nu"])
-                   for t in fe.cell_regions])
-    mp = mass_properties(fe.M_s, X)
+    lm = fe.cell_lame
+    mp = fe.mass_properties(origin)
     fixed = plan.fixed
     return ROM(
         name=fe.name, input_hash=rom_input_hash(fe.input_hash, red), method=red["method"],

@@ -92,6 +92,10 @@ def test_msh_regions_units_and_group_selection(tmp_path):
     assert mp["center_of_mass"][0] == pytest.approx(xc, rel=1e-12)
     assert set(body.regions) == {"steel", "alu"}
     assert body.materials["alu"] == ALU and body.materials["steel"] == STEEL
+    # The per-cell Lamé parameters are those of each cell's region: steel for x < 1, aluminium beyond.
+    lame = lambda m: (m["E"] * m["nu"] / ((1 + m["nu"]) * (1 - 2 * m["nu"])), m["E"] / (2 * (1 + m["nu"])))  # noqa: E731
+    x_cell = body.nodes[body.cells[:, :4]].mean(axis=1)[:, 0]
+    assert np.allclose(body.cell_lame, np.where((x_cell < 1.0)[:, None], lame(STEEL), lame(ALU)), rtol=1e-15, atol=0)
     # The surface group selects exactly the nodes on the x = 0 face (P2: mid-edge nodes too).
     on_face = set(np.flatnonzero(np.abs(body.nodes[:, 0]) < 1e-12))
     assert set(body.interfaces["end"].nodes) == on_face and len(on_face) > 0

@@ -14,13 +14,13 @@ import pytest
 
 import multibody.results as results
 from contracts.errors import InputError
+from contracts.p2_tetrahedron import EDGES as TET10_EDGES_DOLFINX
 from contracts.rom import ROM, check_rom, rigid_rom
 from multibody.history import BodyTrack, History, check_history
 from multibody.results import frame_indices, write_results
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 OUTPUTS = ("sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png", "animation.pvd")
-TET10_EDGES_DOLFINX = ((2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1))
 TET10_EDGES_VTK = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
 
 

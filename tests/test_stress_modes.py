@@ -1,15 +1,17 @@
 """Nodal stress modes on real P1/P2 meshes: patch test (uniform strain), rigid rotation,
-exact linear strain of a quadratic field on P2, per-cell materials, curved P2 cells; von Mises."""
+exact linear strain of a quadratic field on P2, per-cell materials (also FEBody.cell_lame), curved
+P2 cells; von Mises. The reference element itself: tests/test_p2_tetrahedron.py."""
 import numpy as np
 import pytest
 
 from conftest import scene_dict, solid_body
 from contracts.errors import InputError
+from contracts.p2_tetrahedron import EDGES as TET10_EDGES
 from contracts.scene import scene_from_dict
-from preprocess import build_body_model
+from preprocess import VOIGT, build_body_model
 from preprocess.fe_assembly import lame
 from multibody.stress import von_mises
-from reduce.stress_modes import TET10_EDGES, VOIGT, nodal_stress_modes, reference_gradients, reference_nodes
+from reduce.stress_modes import nodal_stress_modes
 
 E, NU = 2.1e11, 0.3
 LAM, MU = lame(E, NU)
@@ -22,6 +24,7 @@ def build(order, geometry=None, size=0.05):
     for region, tag in body.regions.items():
         mat = body.materials[region]
         lam[body.cell_regions == tag], mu[body.cell_regions == tag] = lame(mat["E"], mat["nu"])
+    assert np.array_equal(body.cell_lame, np.column_stack([lam, mu]))     # what reduce passes
     return body, lam, mu
 
 
@@ -50,14 +53,6 @@ def hooke(eps, lam=LAM, mu=MU):
 def field(X, f):
     """Interleaved dof vector of the displacement u_i = f(x_i)."""
     return np.array([f(x) for x in X]).ravel()
-
-
-def test_reference_element():
-    for order in (1, 2):
-        xi = reference_nodes(order)
-        G = reference_gradients(order, xi)
-        assert np.allclose(G.sum(axis=1), 0.0, atol=1e-14)             # Σ N_j = 1
-        assert np.allclose(np.einsum("pjr,ja->par", G, xi), np.eye(3), atol=1e-14)   # x = Σ N_j x_j
 
 
 def test_patch_uniform_strain(bar):
