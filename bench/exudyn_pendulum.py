@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Side-by-side benchmark against Exudyn (the open peer) on the flexible pendulum of
-scenes/flexible_pendulum.toml: same mesh, same mass and stiffness matrices, same number of
+"""Side-by-side benchmark against Exudyn (the open peer) on the flexible pendulum.
+
+The pendulum of scenes/flexible_pendulum.toml: same mesh, same mass and stiffness matrices, same number of
 Craig–Bampton modes, same step, same generalized-α spectral radius.
 
     .venv/bin/python bench/exudyn_pendulum.py                          # dt 1e-3 and 1e-4, 3 rounds

@@ -1,5 +1,8 @@
-"""Mode rows at an arbitrary point of a meshed body: locate the tetrahedron that holds the point
-and interpolate the nodal mode rows with the element's Lagrange basis (P1 or P2)."""
+"""Mode rows at an arbitrary point of a meshed body, interpolated in the tetrahedron that holds it.
+
+The point's tetrahedron is the one where its smallest barycentric coordinate is largest; the
+nodal mode rows are interpolated with the element's Lagrange basis (P1 or P2,
+contracts.p2_tetrahedron)."""
 from __future__ import annotations
 
 import numpy as np

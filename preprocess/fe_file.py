@@ -26,7 +26,7 @@ FORMAT_NAME = "ffrf-fe-body"
 def _write_csr(group, A: sp.csr_matrix):
     A = A.tocsr()
     group.attrs["shape"] = A.shape
-    # indices as scipy holds them (int32 below 2**31 entries): no widening copy, 25 % smaller file
+    # indices as scipy holds them (int32 below 2**31 entries): no widening copy, a smaller file
     group.create_dataset("indptr", data=A.indptr)
     group.create_dataset("indices", data=A.indices)
     group.create_dataset("data", data=A.data)
@@ -133,5 +133,5 @@ def write_mesh_vtu(path, body: FEBody) -> Path:
     m = meshio.Mesh(body.nodes, [(kind, cells)], point_data=point_data,
                     cell_data={"region": [body.cell_regions.astype(np.int32)]})
     with atomic_path(path) as tmp:
-        meshio.write(tmp, m, file_format="vtu", compression=None)   # zlib: ~1.2 s per 1e6 DOFs
+        meshio.write(tmp, m, file_format="vtu", compression=None)   # uncompressed: zlib is slow on large meshes
     return path
