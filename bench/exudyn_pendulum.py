@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Side-by-side benchmark against Exudyn (the open peer) on the flexible pendulum of
-scenes/flexible_pendulum.toml: same mesh, same mass and stiffness matrices, same number of
+"""Side-by-side benchmark against Exudyn (the open peer) on the flexible pendulum.
+
+The pendulum of scenes/flexible_pendulum.toml: same mesh, same mass and stiffness matrices, same number of
 Craig–Bampton modes, same step, same generalized-α spectral radius.
 
     .venv/bin/python bench/exudyn_pendulum.py                          # dt 1e-3 and 1e-4, 3 rounds
@@ -343,7 +344,8 @@ def scene_for(dt: float, rho_inf: float, tol: float):
 
 def tip_weights(fe):
     """Nodes and P2 (or P1) shape-function values of the cell holding TIP (geometry frame)."""
-    from multibody.point_location import barycentric, basis
+    from contracts.p2_tetrahedron import basis
+    from multibody.point_location import barycentric
     lam = barycentric(fe.nodes[fe.cells[:, :4]], TIP)
     best = int(np.argmax(lam.min(axis=1)))
     return fe.cells[best].astype(np.int64), basis(lam[best], fe.order), float(lam[best].min())

@@ -1,11 +1,13 @@
-"""Mode rows at an arbitrary point of a meshed body: locate the tetrahedron that holds the point
-and interpolate the nodal mode rows with the element's Lagrange basis (P1 or P2)."""
+"""Mode rows at an arbitrary point of a meshed body, interpolated in the tetrahedron that holds it.
+
+The point's tetrahedron is the one where its smallest barycentric coordinate is largest; the
+nodal mode rows are interpolated with the element's Lagrange basis (P1 or P2,
+contracts.p2_tetrahedron)."""
 from __future__ import annotations
 
 import numpy as np
 
-# P2 edge nodes in dolfinx order: edges (2,3),(1,3),(1,2),(0,3),(0,2),(0,1)
-P2_EDGES = ((2, 3), (1, 3), (1, 2), (0, 3), (0, 2), (0, 1))
+from contracts.p2_tetrahedron import basis
 
 
 def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -13,13 +15,6 @@ def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
     T = np.transpose(vertices[:, 1:] - vertices[:, :1], (0, 2, 1))        # (c, 3, 3)
     lam = np.linalg.solve(T, (x - vertices[:, 0])[..., None])[..., 0]
     return np.column_stack([1 - lam.sum(1), lam])
-
-
-def basis(lam: np.ndarray, order: int) -> np.ndarray:
-    if order == 1:
-        return lam
-    edges = [4 * lam[a] * lam[b] for a, b in P2_EDGES]
-    return np.concatenate([lam * (2 * lam - 1), edges])
 
 
 def point_rows(nodes: np.ndarray, cells: np.ndarray, order: int, modes: np.ndarray, x, tol=1e-6):

@@ -14,23 +14,19 @@ import scipy.sparse as sp
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
-
 from contracts.hashing import FE_FORMAT_VERSION
+from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .body_model import FEBody
 from .interfaces import Interface
 
 FORMAT_NAME = "ffrf-fe-body"
 
-# dolfinx's P2 tetrahedron numbers its edge nodes (2,3),(1,3),(1,2),(0,3),(0,2),(0,1);
-# VTK's quadratic tetrahedron wants (0,1),(1,2),(0,2),(0,3),(1,3),(2,3).
-DOLFINX_TO_VTK_TET10 = np.array([0, 1, 2, 3, 9, 6, 8, 7, 5, 4])
-
 
 def _write_csr(group, A: sp.csr_matrix):
     A = A.tocsr()
     group.attrs["shape"] = A.shape
-    # indices as scipy holds them (int32 below 2**31 entries): no widening copy, 25 % smaller file
+    # indices as scipy holds them (int32 below 2**31 entries): no widening copy, a smaller file
     group.create_dataset("indptr", data=A.indptr)
     group.create_dataset("indices", data=A.indices)
     group.create_dataset("data", data=A.data)
@@ -137,5 +133,5 @@ def write_mesh_vtu(path, body: FEBody) -> Path:
     m = meshio.Mesh(body.nodes, [(kind, cells)], point_data=point_data,
                     cell_data={"region": [body.cell_regions.astype(np.int32)]})
     with atomic_path(path) as tmp:
-        meshio.write(tmp, m, file_format="vtu", compression=None)   # zlib: ~1.2 s per 1e6 DOFs
+        meshio.write(tmp, m, file_format="vtu", compression=None)   # uncompressed: zlib is slow on large meshes
     return path
