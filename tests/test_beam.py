@@ -11,14 +11,14 @@ from contracts.errors import InputError
 from ffrf.pipeline import body_roms, simulate_scene
 from contracts.rom import read_rom
 from contracts.scene import load_scene, scene_from_dict
-from preprocess.beam_element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
+from preprocess.beam.element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
                                      element_shape_integrals, element_stiffness, nodal_transform, planar_shape,
                                      planar_shape_from_polynomials, strain_rows)
-from preprocess.beam_model import build_beam_model, connectivity_matrices, undeformed_coordinates
-from preprocess.beam_section import rectangle_torsion_constant, section_properties
-from reduce import beam_reduction
-from reduce.beam_reduction import build_beam_rom, constrained_modes
-from reduce.beam_reference_conditions import fixed_coordinates_matrix, reference_matrix, rigid_modes
+from preprocess.beam.model import build_beam_model, connectivity_matrices, undeformed_coordinates
+from preprocess.beam.section import rectangle_torsion_constant, section_properties
+from reduce.beam import rom as beam_reduction
+from reduce.beam.rom import build_beam_rom, constrained_modes
+from reduce.beam.reference_conditions import fixed_coordinates_matrix, reference_matrix, rigid_modes
 
 E, NU, RHO = 2.1e11, 0.3, 7850.0
 G = E / (2 * (1 + NU))

@@ -28,13 +28,13 @@ from contracts.hashing import beam_input_hash, rom_input_hash
 from contracts.progress import Progress
 from contracts.rom import ROM, load_case_names, write_rom
 from contracts.scene import Scene
-from preprocess.beam_model import BeamBody, build_beam_model
+from preprocess.beam.model import BeamBody, build_beam_model
 
-from . import beam_geometric_stiffness as bgs
-from .beam_invariants import beam_invariants
-from .beam_reference_conditions import (RIGID_MOTIONS, check_conditions, fixed_conditions, named_conditions,
-                                        reference_matrix, rigid_modes)
-from .modal_basis import damping_matrix, rayleigh_ritz
+from . import geometric_stiffness as bgs
+from .invariants import beam_invariants
+from .reference_conditions import (RIGID_MOTIONS, check_conditions, fixed_conditions, named_conditions,
+                                   reference_matrix, rigid_modes)
+from ..modal_basis import damping_matrix, rayleigh_ritz
 
 DENSE_BELOW = 3000               # constrained coordinates: dense eigensolver below, sparse above
 

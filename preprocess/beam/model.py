@@ -17,9 +17,9 @@ import scipy.sparse as sp
 
 from contracts.errors import InputError
 
-from .beam_element import (DOFS_PER_NODE, body_rows, element_frame, element_section_moments,
+from .element import (DOFS_PER_NODE, body_rows, element_frame, element_section_moments,
                            element_shape_integrals, element_stiffness)
-from .beam_section import section_properties
+from .section import section_properties
 
 SUBDIVISION = 4                  # stored ROM nodes per element (animation, mode rows): ξ = 0, ¼, ½, ¾
 

@@ -12,11 +12,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from preprocess.beam_element import GAUSS_W, GAUSS_XI, axial_force, body_rows, element_geometric_stiffness
-from preprocess.beam_model import BeamBody, _scatter
+from preprocess.beam.element import GAUSS_W, GAUSS_XI, axial_force, body_rows, element_geometric_stiffness
+from preprocess.beam.model import BeamBody, _scatter
 
-from .beam_reference_conditions import COMPONENTS, named_conditions, reference_matrix, rigid_modes
-from .load_cases import acceleration_matrices, relieve
+from .reference_conditions import COMPONENTS, named_conditions, reference_matrix, rigid_modes
+from ..load_cases import acceleration_matrices, relieve
 
 
 def inertial_loads(body: BeamBody, origin) -> np.ndarray:

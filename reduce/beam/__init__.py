@@ -1,0 +1,1 @@
+"""The beam route's reduction: beam FE model -> ROM (numpy/scipy, no SLEPc)."""
