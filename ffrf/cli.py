@@ -121,7 +121,7 @@ def _reduce(scene_path, body, out, build_dir, progress):
     from contracts.scene import load_scene
     scene = load_scene(scene_path)
     if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
-        from reduce.beam.rom import reduce_beam
+        from reduce.beam import reduce_beam
         summary, rank = reduce_beam(scene, body, out, build_dir, progress), 0
     else:
         from mpi4py import MPI

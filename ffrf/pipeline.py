@@ -90,7 +90,7 @@ def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bu
     if not build:
         raise _not_built(path)
     if beam:
-        from reduce.beam.rom import reduce_beam
+        from reduce.beam import reduce_beam
         reduce_beam(scene, name, path, build_dir, progress=progress)
     else:
         from reduce import reduce_body

@@ -312,7 +312,7 @@ def _work(spec: dict) -> dict:
         return {"work_s": time.perf_counter() - t0, "dofs": s["dofs"]}
     if kind == "reduce":
         if scene.body(spec["body"])["model"] == "beam":
-            from reduce.beam.rom import reduce_beam
+            from reduce.beam import reduce_beam
             t0 = time.perf_counter()
             s = reduce_beam(scene, spec["body"], spec["out"], spec["build_dir"], progress)
         else:

@@ -9,7 +9,7 @@ shape integrals and mass properties follow from it (`shape_integrals`, `mass_pro
 """
 import importlib
 
-# Lazy (PEP 562): `import preprocess.beam_model` and the pure modules must not load dolfinx.
+# Lazy (PEP 562): `import preprocess.beam` and the pure modules must not load dolfinx.
 _API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body": "fe_file",
         "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "preprocess_body": "run"}
 __all__ = list(_API)

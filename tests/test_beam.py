@@ -14,10 +14,12 @@ from contracts.scene import load_scene, scene_from_dict
 from preprocess.beam.element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
                                      element_shape_integrals, element_stiffness, nodal_transform, planar_shape,
                                      planar_shape_from_polynomials, strain_rows)
-from preprocess.beam.model import build_beam_model, connectivity_matrices, undeformed_coordinates
+from preprocess.beam import build_beam_model
+from preprocess.beam.model import connectivity_matrices, undeformed_coordinates
 from preprocess.beam.section import rectangle_torsion_constant, section_properties
-from reduce.beam import rom as beam_reduction
-from reduce.beam.rom import build_beam_rom, constrained_modes
+from reduce.beam import build_beam_rom
+from reduce.beam import modes as beam_modes
+from reduce.beam.modes import constrained_modes
 from reduce.beam.reference_conditions import fixed_coordinates_matrix, reference_matrix, rigid_modes
 
 E, NU, RHO = 2.1e11, 0.3, 7850.0
@@ -258,7 +260,7 @@ def test_torsion_and_axial_modes_of_the_spatial_element():
 
 def test_sparse_eigensolver_agrees_with_dense(monkeypatch):
     dense = {rc: rom_of(rc=rc, elements=40, modes=6)[0] for rc in ("free", "clamped")}
-    monkeypatch.setattr(beam_reduction, "DENSE_BELOW", 10)
+    monkeypatch.setattr(beam_modes, "DENSE_BELOW", 10)
     for rc, d in dense.items():
         sparse, info = rom_of(rc=rc, elements=40, modes=6)
         assert info["eigensolver"] == "sparse"
@@ -301,10 +303,10 @@ def test_invariants_are_the_volume_integrals_of_the_beam_field(rc):
     # and the section's twist terms take part
     cl = [[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.4, 0.3, 0.0], [0.4, 0.3, 0.2]]
     rom, info = rom_of(rc=rc, elements=9, modes=5, centerline=cl, section={"rectangle": [0.03, 0.02]})
-    body = info["body"]
+    body = info["model"]
     body.section_dims = (0.03, 0.02)
     origin = rom.frame["origin_in_geometry"]
-    ref = _volume_integrals(body, body.q0(origin), info["Phi"])
+    ref = _volume_integrals(body, undeformed_coordinates(body.nodes - origin, body.kind), info["Phi"])
     inv = rom.invariants
     assert np.isclose(inv["mass"], RHO * 0.03 * 0.02 * 0.9, rtol=1e-14)
     m, size = inv["mass"], 0.5
@@ -382,7 +384,7 @@ def test_pinned_sliding_on_an_oblique_chord_is_the_rotated_rod(planar):
     straight, _ = rom_of(planar=planar, rc="pinned-sliding", elements=12, modes=4, section={"circle": 0.02})
     turned, info = rom_of(planar=planar, rc="pinned-sliding", elements=12, modes=4, section={"circle": 0.02},
                           centerline=(cl @ Rz.T).tolist())
-    assert info["B2"].shape[1] == info["body"].n_dofs - (3 if planar else 6)
+    assert info["B2"].shape[1] == info["model"].n_dofs - (3 if planar else 6)
     assert np.allclose(turned.frequencies_hz, straight.frequencies_hz, rtol=1e-10)
     assert np.allclose(turned.invariants["P0"], Rz @ straight.invariants["P0"] @ Rz.T, atol=1e-14)
     tr = lambda inv: np.einsum("kkab->ab", inv["P2"])   # noqa: E731
@@ -470,7 +472,7 @@ def test_beam_rom_is_cached_by_hash_and_round_trips(tmp_path):
 def test_named_points_become_interfaces_attached_to_the_nearest_section():
     pts = {"A": [-L / 2, 0.0, 0.0], "off": [0.1, 0.05, 0.0], "q": [0.1, 0.0, 0.0]}
     rom, info = rom_of(rc="clamped", elements=10, modes=4, points=pts)
-    body = info["body"]
+    body = info["model"]
     j, xi, c = body.nearest(pts["off"])
     T, R = body.rows_at(j, xi)
     Phi = info["Phi"]

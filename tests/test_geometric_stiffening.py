@@ -26,7 +26,7 @@ from multibody.generalized_alpha import SimulationError, consistent_initial_stat
 from multibody.model import build_model
 from multibody.simulate import simulate
 from reduce import reduce_body
-from reduce.beam.rom import build_beam_rom
+from reduce.beam import build_beam_rom
 
 E, NU, RHO, L, B = 2.1e11, 0.3, 7850.0, 1.0, 0.02     # 1:50 square steel bar
 RHOA, EI = RHO * B * B, E * B**4 / 12

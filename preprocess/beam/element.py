@@ -196,7 +196,7 @@ def element_section_moments(kind: str, l: float, sec: dict, rho: float, C: np.nd
     return P0, rho * (C @ W @ C.T)[:, :, None] * T_int
 
 
-# ---------------------------------------------------------------- geometric stiffening (issue 6)
+# ---------------------------------------------------------------- geometric stiffening (docs/beam-route.md)
 
 def axial_force(kind: str, l: float, EA: float, C: np.ndarray, q_e: np.ndarray) -> np.ndarray:
     """N = EA (u_B − u_A)/l (tension > 0, constant over the element) of element nodal

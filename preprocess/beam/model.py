@@ -1,6 +1,7 @@
-"""A beam body of the seed's route: centreline polyline -> elements -> Boolean connectivity
-(eq. 12–13) -> assembled stiffness, mass and inertia shape integrals (S̄, S_kl, S_ff) in the
-body frame. numpy/scipy only (no gmsh, no dolfinx).
+"""Centreline + section -> the beam FE model: elements, Boolean connectivity (seed eq. 12–13),
+assembled stiffness, mass and inertia shape integrals (S̄, S_kl, S_ff), and everything the
+reduction reads off them (interface rows, stored nodes, load integrals, geometric stiffness
+per unit axial force), in the body frame. numpy/scipy only (no gmsh, no dolfinx).
 
 Nodal coordinates q_n of the body (eq. 13): per node, in the body frame (= geometry frame),
   "planar":  u_x, u_y, θ_z           (scene.planar = true; the centreline lies in a plane z = const)
@@ -10,31 +11,44 @@ a crank web). Undeformed coordinates q_0 (eq. 17): node positions, zero rotation
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from contracts.errors import InputError
 
-from .element import (DOFS_PER_NODE, body_rows, element_frame, element_section_moments,
-                           element_shape_integrals, element_stiffness)
+from .element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, axial_force, body_rows, element_frame,
+                      element_geometric_stiffness, element_section_moments, element_shape_integrals,
+                      element_stiffness)
 from .section import section_properties
 
 SUBDIVISION = 4                  # stored ROM nodes per element (animation, mode rows): ξ = 0, ¼, ½, ¾
 
 
+@dataclass
+class BeamInterface:
+    """A point of the beam a joint, force or sensor attaches to: rigidly to the section at it."""
+    center: np.ndarray            # (3,) geometry frame
+    T: np.ndarray                 # (3, N) its translation rows: u(p) = u(c) + θ × (p − c) on q_n
+    R: np.ndarray                 # (3, N) its rotation rows (the section's small rotation)
+
+
 @dataclass(eq=False)
-class BeamBody:
+class BeamModel:
+    """A beam body's FE model: what the reduce stage needs, all in SI units, body frame
+    (= geometry frame, origin of the geometry)."""
     name: str
     kind: str                     # "planar" | "spatial"
-    nodes: np.ndarray             # (n, 3) element-end nodes, geometry frame
+    nodes: np.ndarray             # (n, 3) element-end nodes
     elements: np.ndarray          # (ne, 2) node indices
     lengths: np.ndarray           # (ne,)
     frames: np.ndarray            # (ne, 3, 3) C of each element (columns: element axes)
     vertex_nodes: np.ndarray      # node index of each centreline point
     section: dict                 # A, Iy, Iz, J, Ip
     material: dict                # E, nu, rho
+    dofs_per_node: int            # 3 planar, 6 spatial
+    n_dofs: int                   # N = dofs_per_node · n
     dofs: np.ndarray              # (ne, nd) B1 of eq. 12 as index arrays: q_n^ij = q_n[dofs[j]]
     K: sp.csr_matrix              # (N, N) stiffness
     M: sp.csr_matrix              # (N, N) mass = S_ff
@@ -42,35 +56,17 @@ class BeamBody:
     S_kl: list                    # 3 x 3 csr (N, N): S_kl = ∫ρ N_kᵀ N_l dV
     P0_section: np.ndarray        # (3, 3) the section's own second moments
     P1_section: np.ndarray        # (3, 3, N) spin–torsion rows (zero for "planar")
-
-    @property
-    def dofs_per_node(self) -> int:
-        return DOFS_PER_NODE[self.kind]
-
-    @property
-    def n_dofs(self) -> int:
-        return self.dofs_per_node * len(self.nodes)
-
-    @property
-    def length(self) -> float:
-        return float(self.lengths.sum())
-
-    @property
-    def mass(self) -> float:
-        return float(self.material["rho"] * self.section["A"] * self.length)
-
-    def q0(self, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
-        return undeformed_coordinates(self.nodes - np.asarray(origin, float), self.kind)
-
-    def mass_properties(self, origin=(0.0, 0.0, 0.0)) -> dict:
-        """mass, center_of_mass (relative to origin) and the inertia about it (geometry axes), from
-        P0 = q0ᵀ S_kl q0 + P0_section, exact for straight prismatic segments."""
-        q0 = self.q0(origin)
-        m = self.mass
-        c = self.S_bar @ q0 / m
-        P = np.array([[q0 @ (self.S_kl[k][l] @ q0) for l in range(3)] for k in range(3)]) + self.P0_section
-        Pc = 0.5 * (P + P.T) - m * np.outer(c, c)
-        return {"mass": m, "center_of_mass": c, "inertia": np.trace(Pc) * np.eye(3) - Pc}
+    q0: np.ndarray                # (N,) undeformed nodal coordinates (eq. 17)
+    length: float                 # of the centreline
+    mass: float                   # ρ A length
+    center_of_mass: np.ndarray    # (3,) S̄ q0 / m
+    # read off the above by build_beam_model, for the ROM and its load cases:
+    interfaces: dict = field(default_factory=dict)       # name -> BeamInterface
+    sample_nodes: np.ndarray = None                      # (ns, 3) stored ROM nodes along the centreline
+    sample_rows: sp.csr_matrix = None                    # (3 ns, N) their translation rows, row 3 i + k
+    acceleration_loads: np.ndarray = None                # (N, 3, 4) consistent loads of affine fields
+    axial_force_rows: np.ndarray = None                  # (ne, nd) N_e = row · q_n[dofs[e]]
+    geometric_stiffness_blocks: np.ndarray = None        # (ne, nd, nd) K_G,e of N_e = 1
 
     def rows_at(self, element: int, xi: float):
         """(3, N) translation and rotation rows of the section at ξ of `element` (eq. 14–16:
@@ -79,6 +75,11 @@ class BeamBody:
         Tn, Rn = np.zeros((3, self.n_dofs)), np.zeros((3, self.n_dofs))
         Tn[:, self.dofs[element]], Rn[:, self.dofs[element]] = T, R
         return Tn, Rn
+
+    def point_at(self, element: int, xi: float) -> np.ndarray:
+        """The centreline point at ξ of `element`."""
+        a, b = self.elements[element]
+        return self.nodes[a] * (1 - xi) + self.nodes[b] * xi
 
     def locate_arc(self, s: float):
         """(element, ξ) at arc length s from the start."""
@@ -96,12 +97,6 @@ class BeamBody:
         c = a + xi[:, None] * d
         j = int(np.argmin(np.linalg.norm(c - p, axis=1)))
         return j, float(xi[j]), c[j]
-
-    def sample_points(self):
-        """Stored ROM nodes along the centreline: (element, ξ) of SUBDIVISION points per element
-        plus the last end, in centreline order."""
-        out = [(j, k / SUBDIVISION) for j in range(len(self.elements)) for k in range(SUBDIVISION)]
-        return out + [(len(self.elements) - 1, 1.0)]
 
 
 # ---------------------------------------------------------------- seed eq. 12–13, 17
@@ -196,13 +191,77 @@ def assemble(kind: str, nodes, elements, sec: dict, material: dict):
     return lengths, frames, dofs, K, 0.5 * (M + M.T), Sb, S_kl, 0.5 * (P0 + P0.T), P1
 
 
+def acceleration_loads(kind: str, nodes, elements, lengths, frames, dofs, rhoA: float) -> np.ndarray:
+    """L[:, k, m] = ∫ρA N_kᵀ φ_m dx with φ = (x̄_x, x̄_y, x̄_z, 1), x̄ the centreline point (geometry
+    frame): the consistent nodal load of the field a_k = φ_m, so that an affine acceleration field
+    a(x̄) = A x̄ + b has the consistent load Σ_km L[:, k, m] [A | b]_km. Centreline mass only (ρA;
+    the section's rotary inertia is left out, as in the seed's element); the fields are linear in
+    x̄, so the 4 Gauss points integrate them exactly; (N, 3, 4)."""
+    L = np.zeros((DOFS_PER_NODE[kind] * len(nodes), 3, 4))
+    for j, (a, b) in enumerate(elements):
+        Ng, _ = body_rows(kind, GAUSS_XI, lengths[j], frames[j])                  # (g, 3, nd)
+        phi = np.column_stack([nodes[a][None] + GAUSS_XI[:, None] * (nodes[b] - nodes[a])[None],
+                               np.ones(len(GAUSS_XI))])                           # (g, 4)
+        np.add.at(L, dofs[j], rhoA * lengths[j] * np.einsum("g,gka,gm->akm", GAUSS_W, Ng, phi))
+    return L
+
+
+def geometric_stiffness_data(kind: str, lengths, frames, EA: float):
+    """Per element: the row of N = EA (u_B − u_A)/l on its nodal coordinates (ne, nd), and its
+    geometric stiffness C̄ᵀ K_G,e C̄ of a unit axial force (ne, nd, nd) (preprocess/beam/element.py)."""
+    eye = np.eye(2 * DOFS_PER_NODE[kind])
+    rows = np.array([axial_force(kind, l, EA, C, eye) for l, C in zip(lengths, frames)])
+    blocks = np.array([element_geometric_stiffness(kind, l, 1.0, C) for l, C in zip(lengths, frames)])
+    return rows, blocks
+
+
+def interface_sites(model: BeamModel, points: dict) -> dict:
+    """name -> BeamInterface: "start", "end", "mid" (arc-length midpoint), "vertex<i>" at the
+    interior centreline points, and every named `points` entry, attached to the nearest section
+    and rigidly offset from it (u(p) = u(c) + θ × (p − c))."""
+    ne = len(model.elements)
+    out = {}
+    for name, (j, xi) in {"start": (0, 0.0), "end": (ne - 1, 1.0), "mid": model.locate_arc(0.5 * model.length)}.items():
+        out[name] = BeamInterface(model.point_at(j, xi), *model.rows_at(j, xi))
+    for i, node in enumerate(model.vertex_nodes[1:-1], start=1):
+        j = int(np.flatnonzero(model.elements[:, 1] == node)[0])
+        out[f"vertex{i}"] = BeamInterface(model.nodes[node], *model.rows_at(j, 1.0))
+    for name, p in (points or {}).items():
+        j, xi, c = model.nearest(p)
+        T, R = model.rows_at(j, xi)
+        out[name] = BeamInterface(np.asarray(p, float), T - _skew(np.asarray(p, float) - c) @ R, R)
+    return out
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def sample_points(model: BeamModel):
+    """The stored ROM nodes along the centreline, SUBDIVISION per element plus the last end in
+    centreline order: their positions (ns, 3) and translation rows (3 ns, N) on q_n."""
+    samples = [(j, k / SUBDIVISION) for j in range(len(model.elements)) for k in range(SUBDIVISION)]
+    samples.append((len(model.elements) - 1, 1.0))
+    X = np.array([model.point_at(j, xi) for j, xi in samples])
+    nd = model.dofs.shape[1]
+    rows, cols, vals = [], [], []
+    for i, (j, xi) in enumerate(samples):
+        T, _ = body_rows(model.kind, xi, model.lengths[j], model.frames[j])      # (3, nd)
+        rows.append(np.repeat(3 * i + np.arange(3), nd))
+        cols.append(np.tile(model.dofs[j], 3))
+        vals.append(T.ravel())
+    T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * len(samples), model.n_dofs))
+    return X, T
+
+
 def beam_kind(scene) -> str:
     """The element of a beam body: "planar" in a planar scene, "spatial" otherwise."""
     return "planar" if scene.data["scene"]["planar"] else "spatial"
 
 
-def build_beam_model(scene, name: str) -> BeamBody:
-    """The BeamBody of scene body `name` (model = "beam")."""
+def build_beam_model(scene, name: str) -> BeamModel:
+    """The BeamModel of scene body `name` (model = "beam"), with everything the reduction needs."""
     b = scene.body(name)
     where = f"bodies.{name}"
     for key in ("centerline", "section", "elements", "material"):
@@ -214,8 +273,21 @@ def build_beam_model(scene, name: str) -> BeamBody:
         raise InputError(f"{where}.centerline", b["centerline"],
                          "a planar scene needs the centreline in a plane z = const (all z equal)")
     sec = section_properties(b["section"], f"{where}.section", need_torsion=kind == "spatial")
+    material = dict(b["material"])
     nodes, elements, vertex_nodes = discretise_centerline(P, b["elements"], f"{where}.centerline")
-    lengths, frames, dofs, K, M, Sb, S_kl, P0, P1 = assemble(kind, nodes, elements, sec, b["material"])
-    return BeamBody(name=name, kind=kind, nodes=nodes, elements=elements, lengths=lengths, frames=frames,
-                    vertex_nodes=vertex_nodes, section=sec, material=dict(b["material"]), dofs=dofs,
-                    K=K, M=M, S_bar=Sb, S_kl=S_kl, P0_section=P0, P1_section=P1)
+    lengths, frames, dofs, K, M, Sb, S_kl, P0, P1 = assemble(kind, nodes, elements, sec, material)
+    q0 = undeformed_coordinates(nodes, kind)
+    length = float(lengths.sum())
+    mass = float(material["rho"] * sec["A"] * length)
+    model = BeamModel(name=name, kind=kind, nodes=nodes, elements=elements, lengths=lengths, frames=frames,
+                      vertex_nodes=vertex_nodes, section=sec, material=material,
+                      dofs_per_node=DOFS_PER_NODE[kind], n_dofs=DOFS_PER_NODE[kind] * len(nodes), dofs=dofs,
+                      K=K, M=M, S_bar=Sb, S_kl=S_kl, P0_section=P0, P1_section=P1, q0=q0, length=length,
+                      mass=mass, center_of_mass=Sb @ q0 / mass)
+    model.interfaces = interface_sites(model, b.get("points"))
+    model.sample_nodes, model.sample_rows = sample_points(model)
+    model.acceleration_loads = acceleration_loads(kind, nodes, elements, lengths, frames, dofs,
+                                                  material["rho"] * sec["A"])
+    model.axial_force_rows, model.geometric_stiffness_blocks = geometric_stiffness_data(
+        kind, lengths, frames, material["E"] * sec["A"])
+    return model

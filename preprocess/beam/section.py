@@ -1,7 +1,7 @@
 """Cross-section properties of the seed's beam route (scene key `section`), SI units.
 
 Section axes: y and z of the element frame (eq. 10). For an element in the x–y plane of the
-body, y lies in that plane and z is the body's z axis (preprocess/beam_element.element_frame),
+body, y lies in that plane and z is the body's z axis (preprocess/beam/element.element_frame),
 so `rectangle = [b, h]` is a box whose edge b lies in the x–y plane and h along z.
 
   A  = ∫ dA                Iz = ∫ y² dA  (bending in the x–y plane, curvature v'')

@@ -1,4 +1,4 @@
-"""Reduced inertia invariants of a beam body by direct projection of its shape integrals.
+"""Reduced inertia invariants of a beam model by direct projection of its shape integrals.
 
 Beam elements are not isoparametric (slopes and rotations are nodal coordinates), so the
 shortcut of reduce/invariants.py (everything from one scalar M_s) does not hold; instead, with
@@ -11,7 +11,7 @@ modal basis V) and the assembled S̄, S_kl (lecture 6, "tehetetlenségi alak-int
   P1[k,l] = q0ᵀ S_kl Φ + P1_sec Φ  (3, 3, m)                  I4, I5, I8
   P2[k,l] = Φᵀ S_kl Φ              (3, 3, m, m)               I6 = Σ_k P2[k,k] = Φᵀ S_ff Φ, I9
 the same schema as the solid route; P0_sec, P1_sec are the section's own second moments and
-its spin–torsion coupling (preprocess/beam_element.element_section_moments).
+its spin–torsion coupling (preprocess/beam/element.element_section_moments).
 """
 from __future__ import annotations
 

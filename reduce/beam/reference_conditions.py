@@ -1,4 +1,4 @@
-"""Reference conditions of a beam body (seed eq. 17–19): q̄_f = B2 q_f.
+"""Reference conditions of a beam model (seed eq. 17–19): q̄_f = B2 q_f, and its rigid motions.
 
 Each condition holds one combination of one node's nodal coordinates at zero, e.g. the axial
 and transverse displacement at A and the transverse displacement at B of the seed's
@@ -82,6 +82,13 @@ def rigid_modes(kind: str, nodes, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
         R[:, :3, 3 + j] = np.cross(e, X)
         R[:, 3 + j, 3 + j] = 1.0
     return R.reshape(6 * n, 6)
+
+
+def translated(q, kind: str, nodes, shift) -> np.ndarray:
+    """Nodal coordinates q moved rigidly by `shift` (planar: its x, y), e.g. q0 about a new origin
+    o = q0 translated by −o."""
+    n = 2 if kind == "planar" else 3
+    return np.asarray(q, float) + rigid_modes(kind, nodes)[:, :n] @ np.asarray(shift, float)[:n]
 
 
 def _transverse(d):
@@ -182,3 +189,31 @@ def check_conditions(kind: str, conditions: list, R: np.ndarray, dofs_per_node: 
     if len(conditions) > nr:
         raise InputError(where, shown, f"over-fixes: {len(conditions)} conditions where {nr} remove the rigid "
                          "motions; the extra ones would constrain the deformation itself")
+
+
+def scene_conditions(b: dict, model, where: str):
+    """(free, conditions, components, description) of scene body `b`: its named
+    `reference_conditions` or its `reduction.fix` on `model` (a preprocess.beam.BeamModel),
+    checked to remove exactly the rigid motions."""
+    red = b["reduction"]
+    rc, fix = b.get("reference_conditions"), red.get("fix")
+    if red["method"] == "free-free":
+        if rc not in (None, "free") or fix:
+            raise InputError(f"{where}.reduction.method", "free-free",
+                             "a free-free beam has no reference conditions; drop reference_conditions / fix")
+        rc = "free"
+    if rc is not None and fix:
+        raise InputError(f"{where}.reduction.fix", fix, f"give either reference_conditions = '{rc}' or "
+                         "reduction.fix, not both")
+    if rc is None and not fix:
+        raise InputError(f"{where}.reference_conditions", None, "a beam needs reference conditions: 'clamped', "
+                         "'pinned-sliding', 'free', or reduction.fix = { start = [...], end = [...] }")
+    if fix:
+        conds, comps, text = fixed_conditions(model.kind, model.vertex_nodes, len(model.nodes), fix,
+                                              f"{where}.reduction.fix")
+        shown, field = fix, f"{where}.reduction.fix"
+    else:
+        conds, comps, text = named_conditions(model.kind, model.nodes, model.vertex_nodes, rc)
+        shown, field = rc, f"{where}.reference_conditions"
+    check_conditions(model.kind, conds, rigid_modes(model.kind, model.nodes), model.dofs_per_node, field, shown)
+    return rc == "free", conds, comps, text
