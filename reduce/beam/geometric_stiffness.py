@@ -14,11 +14,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from preprocess.beam import BeamModel
+
 from ..load_cases import acceleration_matrices, relieve
 from .reference_conditions import COMPONENTS, named_conditions, reference_matrix, rigid_modes
 
 
-def inertial_loads(model, origin) -> np.ndarray:
+def inertial_loads(model: BeamModel, origin) -> np.ndarray:
     """Consistent nodal loads −∫ρA Nᵀ a_c(x̄ − origin) dx of the 12 inertial cases; (N, 12).
     a_c(x̄ − o) = A_c x̄ + (b_c − A_c o), on the model's loads of the affine fields."""
     T = acceleration_matrices().copy()                                    # (12, 3, 4): [A_c | b_c]
@@ -33,7 +35,7 @@ def interface_loads(rows: dict, n_dofs: int) -> np.ndarray:
     return np.hstack(out) if out else np.zeros((n_dofs, 0))
 
 
-def static_solution(model, F: np.ndarray, B2, free: bool, origin) -> np.ndarray:
+def static_solution(model: BeamModel, F: np.ndarray, B2, free: bool, origin) -> np.ndarray:
     """u of K u = F with the reference conditions (u = B2 ũ); a free beam: the relieved loads
     (self-equilibrated) on a beam clamped at its start, whose reactions are then zero."""
     if free:
@@ -45,7 +47,7 @@ def static_solution(model, F: np.ndarray, B2, free: bool, origin) -> np.ndarray:
     return B2 @ np.asarray(spla.splu(Kc).solve(np.asarray(B2.T @ F)))
 
 
-def reduced_geometric_stiffness(model, U: np.ndarray, Phi: np.ndarray) -> np.ndarray:
+def reduced_geometric_stiffness(model: BeamModel, U: np.ndarray, Phi: np.ndarray) -> np.ndarray:
     """K̂_G (k, m, m) of the static displacements U (N, k): Σ_e N_e,c Φ_eᵀ K_G,e(N = 1) Φ_e with
     Φ_e = Φ[dofs[e]] = B1^e Φ, the same as Φᵀ (Σ_e N_e,c B1ᵀ K_G,e B1) Φ."""
     N = np.einsum("ea,eac->ec", model.axial_force_rows, U[model.dofs])   # (ne, k) axial forces

@@ -25,6 +25,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 
 from contracts.errors import InputError
+from preprocess.beam import BeamModel
 
 COMPONENTS = {"planar": ("x", "y", "rz"), "spatial": ("x", "y", "z", "rx", "ry", "rz")}
 RIGID_MOTIONS = {"planar": 3, "spatial": 6}
@@ -191,9 +192,9 @@ def check_conditions(kind: str, conditions: list, R: np.ndarray, dofs_per_node: 
                          "motions; the extra ones would constrain the deformation itself")
 
 
-def scene_conditions(b: dict, model, where: str):
+def scene_conditions(b: dict, model: BeamModel, where: str):
     """(free, conditions, components, description) of scene body `b`: its named
-    `reference_conditions` or its `reduction.fix` on `model` (a preprocess.beam.BeamModel),
+    `reference_conditions` or its `reduction.fix` on `model`,
     checked to remove exactly the rigid motions."""
     red = b["reduction"]
     rc, fix = b.get("reference_conditions"), red.get("fix")
