@@ -1,5 +1,7 @@
-"""The seed's beam elements (lecture 6, eq. 1–4 and 8–11): shape functions in the element frame,
-the intermediate element frame, and one element's stiffness and inertia shape integrals.
+"""One beam element of the seed (lecture 6, eq. 1–4 and 8–11): its shape functions and matrices.
+
+Shape functions in the element frame, the intermediate element frame, and one element's
+stiffness, inertia shape integrals and geometric stiffness.
 
 Two kinds, both Euler–Bernoulli (axial linear, transverse cubic Hermite), ξ = x/l:
   "planar"   per node (u_x, u_y, θ_z): the seed's e1…e6 = (axial, transverse, slope) at A and B

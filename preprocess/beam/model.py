@@ -1,7 +1,9 @@
-"""Centreline + section -> the beam FE model: elements, Boolean connectivity (seed eq. 12–13),
-assembled stiffness, mass and inertia shape integrals (S̄, S_kl, S_ff), and everything the
-reduction reads off them (interface rows, stored nodes, load integrals, geometric stiffness
-per unit axial force), in the body frame. numpy/scipy only (no gmsh, no dolfinx).
+"""Centreline + section -> the beam FE model (BeamModel), the one thing reduce/beam reads.
+
+Elements, Boolean connectivity (seed eq. 12–13), assembled stiffness, mass and inertia shape
+integrals (S̄, S_kl, S_ff), and everything the reduction reads off them (interface rows, stored
+nodes, loads of affine acceleration fields, axial-force rows and geometric stiffness per unit
+axial force), in the body frame. numpy/scipy only (no gmsh, no dolfinx).
 
 Nodal coordinates q_n of the body (eq. 13): per node, in the body frame (= geometry frame),
   "planar":  u_x, u_y, θ_z           (scene.planar = true; the centreline lies in a plane z = const)

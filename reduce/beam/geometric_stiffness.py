@@ -1,7 +1,9 @@
-"""Geometric stiffening of a beam model (the beam twin of reduce/geometric_stiffness.py):
-the unit load cases (reduce/load_cases.py) as consistent nodal loads, their static solution
-with the body's reference conditions (inertia relief for a free beam), the element axial
-force N of each case, and K̂_G,c = Φᵀ (Σ_e N_e,c ∫ S'ᵀ S' dx) Φ.
+"""Geometric stiffening of a beam model: the reduced K̂_G of each unit load case.
+
+The beam twin of reduce/geometric_stiffness.py: the unit load cases (reduce/load_cases.py) as
+consistent nodal loads, their static solution with the body's reference conditions (inertia
+relief for a free beam), the element axial force N of each case, and
+K̂_G,c = Φᵀ (Σ_e N_e,c ∫ S'ᵀ S' dx) Φ.
 
 Everything per element comes with the model (preprocess/beam/model.py): the consistent loads of
 affine acceleration fields on the centreline (ρA; the section's rotary inertia is left out, as

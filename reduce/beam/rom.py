@@ -1,5 +1,6 @@
-"""The beam route's reduction: beam model (preprocess.beam) -> reference conditions -> modes ->
-invariants -> ROM (same schema as the solid route, so multibody is unchanged). numpy/scipy only.
+"""A beam model's ROM: reference conditions -> modes -> invariants -> ROM file and summary.
+
+Same ROM schema as the solid route, so multibody is unchanged. numpy/scipy only.
 
 The one call into preprocess is build_beam_model; the rest works on the BeamModel it returns.
 ROM contents: nodes = the model's sample points along the centreline (body frame) with their
