@@ -12,7 +12,7 @@ stage: `GeometricStiffness` (K_G of a stress state, dolfinx) and `cell_stress_op
 """
 import importlib
 
-# Lazy (PEP 562): `import preprocess.beam_model` and the pure modules must not load dolfinx.
+# Lazy (PEP 562): `import preprocess.beam` and the pure modules must not load dolfinx.
 _API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body": "fe_file",
         "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "stored_input_hash": "fe_file",
         "preprocess_body": "run", "GeometricStiffness": "fe_operators",

@@ -1,5 +1,7 @@
-"""The seed's beam elements (lecture 6, eq. 1–4 and 8–11): shape functions in the element frame,
-the intermediate element frame, and one element's stiffness and inertia shape integrals.
+"""One beam element of the seed (lecture 6, eq. 1–4 and 8–11): its shape functions and matrices.
+
+Shape functions in the element frame, the intermediate element frame, and one element's
+stiffness, inertia shape integrals and geometric stiffness.
 
 Two kinds, both Euler–Bernoulli (axial linear, transverse cubic Hermite), ξ = x/l:
   "planar"   per node (u_x, u_y, θ_z): the seed's e1…e6 = (axial, transverse, slope) at A and B
@@ -196,7 +198,7 @@ def element_section_moments(kind: str, l: float, sec: dict, rho: float, C: np.nd
     return P0, rho * (C @ W @ C.T)[:, :, None] * T_int
 
 
-# ---------------------------------------------------------------- geometric stiffening (issue 6)
+# ---------------------------------------------------------------- geometric stiffening (docs/beam-route.md)
 
 def axial_force(kind: str, l: float, EA: float, C: np.ndarray, q_e: np.ndarray) -> np.ndarray:
     """N = EA (u_B − u_A)/l (tension > 0, constant over the element) of element nodal
