@@ -45,21 +45,22 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(d)
 
-    pp = sub.add_parser("preprocess", help="mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)")
-    pp.add_argument("scene", help="scene file (TOML)")
-    pp.add_argument("--body", required=True, help="name of the body in the scene")
-    pp.add_argument("-o", "--out", help="FE body file to write (default: the build cache, "
-                                        "build/<body>-<hash>.fe.h5, then bounded as after every build)")
-    common(pp)
+    def one_body(name, what, out_help):
+        """A command on one body of a scene, writing one file."""
+        sp = sub.add_parser(name, help=what)
+        sp.add_argument("scene", help="scene file (TOML)")
+        sp.add_argument("--body", required=True, help="name of the body in the scene")
+        sp.add_argument("-o", "--out", help=out_help)
+        common(sp)
+        return sp
 
-    rd = sub.add_parser("reduce", help="modal reduction of one body into a ROM file (SLEPc; runs under mpirun)")
-    rd.add_argument("scene", help="scene file (TOML)")
-    rd.add_argument("--body", required=True, help="name of the body in the scene")
-    rd.add_argument("-o", "--out", help="ROM file to write (default: the build cache, "
-                                        "<build-dir>/<body>-<hash>.rom.h5)")
+    one_body("preprocess", "mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)",
+             "FE body file to write (default: the build cache, build/<body>-<hash>.fe.h5, then bounded as "
+             "after every build)")
+    rd = one_body("reduce", "modal reduction of one body into a ROM file (SLEPc; runs under mpirun)",
+                  "ROM file to write (default: the build cache, <build-dir>/<body>-<hash>.rom.h5)")
     rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
                                                          "bounded after a build (default build)")
-    common(rd)
 
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
     sm.add_argument("scene", help="scene file (TOML)")
