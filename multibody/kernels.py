@@ -35,7 +35,7 @@ try:                                      # compiled code behind the same API (d
         return _njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
                      no_cfunc_wrapper=True)(f)
     COMPILED = True
-except ImportError:                       # pragma: no cover - numba is optional
+except ImportError:                       # numba is optional (tests/test_numba_free.py runs this path)
     def entry(f):
         return f
     jit = entry
@@ -232,7 +232,7 @@ if COMPILED:
         for i in range(n):
             E[i, i] = 1.0
         return _gauss_jordan(A, E)
-else:                                     # pragma: no cover
+else:                                     # numpy for the modal-size products
     mv = vm = mm = dot = np.dot
     _gauss_jordan, _inverse = np.linalg.solve, np.linalg.inv
 
