@@ -1482,8 +1482,8 @@ def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, x
     With proj ON (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
     (_project_velocity; θ̇_d of the drives in `rates`): at ρ∞ = 1 the index-3 step leaves the
     normal velocity alternating ±v (the trapezoidal rule on Φ = 0), which feeds a 2h mode of ẍ
-    and λ that grew until Newton failed (rigid pendulum at dt 1e-3: 7.8 s); projected, the
-    same run keeps its energy error at the O(h²) level of the first period for 100 s.
+    and λ that grows until Newton fails; projected, the energy error stays at the O(h²) level
+    of the first period (README, "What happens at the extremes").
 
     Tangent policy (state[0] = 0): the analytic S = [[M + KC + (γ'/β') ∂(−f)/∂ẋ, Φ_xᵀ], [Φ_x, 0]]
     at the first iterate, KC = (γ'/β') D + K/β' of the modal blocks, factorised by bodies

@@ -43,8 +43,8 @@ def _check_explicit_step(system, x, dt: float):
     """RK4 is stable for h ω ≤ 2√2 on the imaginary axis: refuse a step beyond it for the highest
     frequency of the motion linearised at the initial state (the run would blow up within a few
     steps). That frequency is above the ROMs' own highest (the joints couple rigid and modal
-    motion): 1337 Hz against 561 Hz for the flexible pendulum with 8 modes, whose runs blew up
-    at 0.6 and ran at 0.4 × the step the ROM's 561 Hz allows."""
+    motion), so the ROM's frequencies alone would allow steps that diverge (README, "What
+    happens at the extremes")."""
     w = highest_frequency(system, x, 0.0)
     if dt * w > 2 * np.sqrt(2):
         raise InputError("solver.dt", dt, f"must be <= {2 * np.sqrt(2) / w:.3g} s for the explicit method (RK4's "

@@ -8,9 +8,8 @@ with the time and the knob to turn instead of returning a wrong answer.
 - Index-3 generalised-α leaves a step-to-step (period 2h) oscillation of the constraint
   velocities, accelerations and multipliers undamped when ρ∞ = 1 (the trapezoidal limit; Cardona
   & Géradin 1989 show the undamped index-3 Newmark scheme unstable): without the velocity
-  projection of kernels.ga_steps the rigid pendulum's multipliers grew until Newton failed at
-  7.8 s (dt = 1e-3, ρ∞ = 1 and 0.999). The projection keeps it at round-off; this check is the
-  guard behind it.
+  projection of kernels.ga_steps the multipliers grow until Newton fails. The projection keeps
+  it at round-off; this check is the guard behind it.
 """
 from __future__ import annotations
 
