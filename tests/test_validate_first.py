@@ -120,7 +120,7 @@ def test_bare_command_prints_usage_and_version():
 
 
 def interrupt_when(args, cue, tmp_path):
-    """Run ffrf, send SIGINT once `cue` appears in its progress; (exit code, stderr after the cue)."""
+    """Run ffrf, send SIGINT once `cue` appears in its progress; (exit code, last stderr line)."""
     # SIGINT at its default action in the child, as in a terminal: a test runner started in the
     # background of a shell ignores it, and Python leaves an inherited "ignore" alone
     proc = subprocess.Popen(FFRF + [str(a) for a in args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -133,7 +133,9 @@ def interrupt_when(args, cue, tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, rest = proc.communicate(timeout=120)
     assert "Traceback" not in seen + rest and stdout == ""
-    return proc.returncode, rest
+    lines = rest.splitlines()                 # progress printed after the cue, then the one line
+    assert lines and all(ln.startswith("ffrf: ") and ": error" not in ln for ln in lines[:-1]), rest
+    return proc.returncode, lines[-1]
 
 
 def test_ctrl_c_in_the_time_integration(tmp_path):
@@ -141,8 +143,8 @@ def test_ctrl_c_in_the_time_integration(tmp_path):
     scene = tmp_path / "pendulum.toml"
     scene.write_text((ROOT / "scenes" / "rigid_pendulum.toml").read_text().replace("t_end = ", "t_end = 1e2 #"))
     out = tmp_path / "out"
-    code, rest = interrupt_when(["simulate", scene, "--out", out, "--build-dir", tmp_path / "b"], "step ", tmp_path)
-    assert code == 130 and rest.splitlines() == [MESSAGE], rest
+    code, last = interrupt_when(["simulate", scene, "--out", out, "--build-dir", tmp_path / "b"], "step ", tmp_path)
+    assert code == 130 and last == MESSAGE, last
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
@@ -151,6 +153,6 @@ def test_ctrl_c_while_gmsh_meshes(tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE.replace("size = 0.02, order = 1", "size = 0.002, order = 1"))
     out = tmp_path / "rod.fe.h5"
-    code, rest = interrupt_when(["preprocess", scene, "--body", "rod", "-o", out], "meshing rod ...", tmp_path)
-    assert code == 130 and rest.splitlines() == [MESSAGE], rest
+    code, last = interrupt_when(["preprocess", scene, "--body", "rod", "-o", out], "meshing rod ...", tmp_path)
+    assert code == 130 and last == MESSAGE, last
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
