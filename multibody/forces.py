@@ -13,34 +13,31 @@ import numpy as np
 from . import kernels
 
 
-class PointForce:
+class _ConstantLoad:
+    """A constant world-frame vector load at a marker; `code` says which (kernels' load kinds)."""
+
+    code = None
+
+    def __init__(self, marker, value):
+        self.marker, self.value = marker, np.asarray(value, float)
+
+    def markers(self):
+        return [self.marker]
+
+    def record(self):
+        return self.value.copy()
+
+
+class PointForce(_ConstantLoad):
     """A constant world-frame force at a marker (planar scenes use its x, y components)."""
 
     code = kernels.FORCE
 
-    def __init__(self, marker, force):
-        self.marker, self.F = marker, np.asarray(force, float)
 
-    def markers(self):
-        return [self.marker]
-
-    def record(self):
-        return self.F.copy()
-
-
-class Torque:
+class Torque(_ConstantLoad):
     """A constant world-frame torque at a marker (planar scenes use its z component)."""
 
     code = kernels.TORQUE
-
-    def __init__(self, marker, torque):
-        self.marker, self.T = marker, np.asarray(torque, float)
-
-    def markers(self):
-        return [self.marker]
-
-    def record(self):
-        return self.T.copy()
 
 
 class SpringDamper:
