@@ -41,6 +41,11 @@ except ImportError:                       # numba is optional (tests/test_numba_
     jit = entry
     COMPILED = False
 
+# Dense inverses and solves go to LAPACK through numpy.linalg in both paths: its glue costs a few
+# seconds of compile once, hand-written loops cost far more per step on large blocks
+# (bench/RESULTS.md, "Multibody step cost").
+_inverse, _solve = np.linalg.inv, np.linalg.solve
+
 # The packed model: I = [planar, n, nc, nb, nk, nj, nl, sizes of g, bf, mf, jf, lf, then the
 # tables bi, mi, ji, li row by row], F = [g, bf, mf, jf, lf]. Inside the kernels, _model(I, F)
 # gives the Model of views:
@@ -184,57 +189,8 @@ if COMPILED:
         """y += s x."""
         for i in range(x.size):
             y[i] += s * x[i]
-
-    @jit
-    def _gauss_jordan(A, B):
-        """X of A X = B (A n x n, B n x k) by Gauss–Jordan elimination with partial pivoting
-        (Golub & Van Loan, Matrix Computations, sections 3.1-3.4), as loops: numpy.linalg's
-        compiled implementation is generic LAPACK glue that costs seconds of compile time.
-        Raises LinAlgError, like numpy.linalg, for a non-finite A or an exactly zero pivot."""
-        n, k = A.shape[0], B.shape[1]
-        W, X = A.copy(), B.copy()
-        for i in range(n):
-            for j in range(n):
-                if not abs(W[i, j]) < np.inf:
-                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-        for c in range(n):
-            p, big = c, abs(W[c, c])
-            for i in range(c + 1, n):
-                if abs(W[i, c]) > big:
-                    p, big = i, abs(W[i, c])
-            if big == 0.0:
-                raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-            if p != c:
-                for j in range(n):
-                    W[c, j], W[p, j] = W[p, j], W[c, j]
-                for j in range(k):
-                    X[c, j], X[p, j] = X[p, j], X[c, j]
-            d = 1.0 / W[c, c]
-            for j in range(c, n):
-                W[c, j] *= d
-            for j in range(k):
-                X[c, j] *= d
-            for i in range(n):
-                e = W[i, c]
-                if i == c or e == 0.0:
-                    continue
-                for j in range(c, n):
-                    W[i, j] -= e * W[c, j]
-                for j in range(k):
-                    X[i, j] -= e * X[c, j]
-        return X
-
-    @jit
-    def _inverse(A):
-        """A⁻¹ (_gauss_jordan on the identity)."""
-        n = A.shape[0]
-        E = np.zeros((n, n))
-        for i in range(n):
-            E[i, i] = 1.0
-        return _gauss_jordan(A, E)
 else:                                     # numpy for the modal-size products
     mv = vm = mm = dot = np.dot
-    _gauss_jordan, _inverse = np.linalg.solve, np.linalg.inv
 
     def put(M, r, c, B, s):
         M[r:r + B.shape[0], c:c + B.shape[1]] = s * B
@@ -1457,7 +1413,7 @@ def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
     c = mv(Jc, xd)
     for i in range(nc):
         rhs[n + i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
-    d = _gauss_jordan(A, rhs.reshape(n + nc, 1))
+    d = _solve(A, rhs.reshape(n + nc, 1))
     for i in range(n):
         xd[i] += d[i, 0]
 

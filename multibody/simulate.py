@@ -19,7 +19,7 @@ from .validity import DeflectionGuard, MultiplierGuard
 
 
 CHECK_EVERY = 1000                           # steps between the validity checks
-COMPILE_SECONDS = {"3-D": 40, "planar": 30}  # the kernels' first compile, quiet 2-core machine (bench/RESULTS.md)
+COMPILE_SECONDS = {"3-D": 45, "planar": 35}  # the kernels' first compile, quiet 2-core machine (bench/RESULTS.md)
 
 
 def _check_time(scene: Scene):
