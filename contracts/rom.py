@@ -19,7 +19,7 @@ from .errors import InputError
 from .files import atomic_path
 
 FORMAT_NAME = "ffrf-rom"
-ROM_VERSION = 2                   # 2: geometric stiffening load cases
+ROM_VERSION = 3                   # 2: geometric stiffening load cases; 3: residual flexibility
 METHODS = ("craig-bampton", "free-free", "modes", "rigid")
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 AXES = ("geometry",)
@@ -55,6 +55,12 @@ def case_factor(name: str):
             f"component {load[1]}", "N" if load[0] == "f" else "N m")
 
 
+def load_cases(rom) -> list:
+    """A body's unit load cases: those of its geometric stiffening and of its residual
+    flexibility (the same list when it has both, check_rom)."""
+    return rom.geometric_stiffness.get("cases") or rom.residual_flexibility.get("cases") or []
+
+
 def stiffening_interfaces(cases) -> list:
     """The interfaces that carry load cases, in case order."""
     return [c.rpartition(".")[0] for c in cases[len(INERTIAL_CASES)::len(INTERFACE_LOADS)]]
@@ -82,6 +88,11 @@ class ROM:
     # geometric stiffening (optional, {} when not built): cases (list of names, load_case_names)
     # and K_G (ncases, m, m), N/m · [Φ]² per unit factor (case_factor)
     geometric_stiffness: dict = field(default_factory=dict)
+    # residual flexibility (optional, {} when not built): the static displacement per unit case
+    # factor that the modes miss, U_c − Φ Λ⁻¹ Φᵀ K U_c (the mode-truncation error estimate):
+    # cases (load_case_names), U (3n, ncases) m per unit factor, interfaces {name: (3, ncases)}
+    # its interface-centre translation (the rigid fit of the interface's Phi_t rows)
+    residual_flexibility: dict = field(default_factory=dict)
     units: str = "SI"
 
     @property
@@ -233,14 +244,31 @@ def check_rom(rom: ROM) -> ROM:
         raise InputError("ROM mass_properties.mass", mp["mass"], "allowed: > 0")
     stress = None if rom.stress_modes is None else _array(rom.stress_modes, "stress_modes", (m, n, 6))
     gs = _check_geometric_stiffness(_dict(rom.geometric_stiffness, "geometric_stiffness"), interfaces, m)
+    rf = _check_residual(_dict(rom.residual_flexibility, "residual_flexibility"), interfaces, n)
+    if gs and rf and gs["cases"] != rf["cases"]:
+        raise InputError("ROM residual_flexibility.cases", ",".join(rf["cases"])[:80],
+                         "allowed: the cases of geometric_stiffness")
     return replace(
         rom, name=_string(rom.name, "name"), input_hash=_string(rom.input_hash, "input_hash"),
         method=_string(rom.method, "method", METHODS), frame=frame, order=order, nodes=nodes, cells=cells,
         modes=modes, frequencies_hz=_array(rom.frequencies_hz, "frequencies_hz", (m,)),
         K=_array(rom.K, "K", (m, m)), M=_array(rom.M, "M", (m, m)), D=_array(rom.D, "D", (m, m)),
         invariants=inv, interfaces=interfaces, stress_modes=stress, mass_properties=mp,
-        geometric_stiffness=gs,
+        geometric_stiffness=gs, residual_flexibility=rf,
         units=_string(rom.units, "units", UNITS))
+
+
+def _check_cases(cases, interfaces: dict, what: str) -> list:
+    """The 12 inertial cases, then 6 per interface of the ROM."""
+    if not isinstance(cases, (list, tuple)) or not all(isinstance(c, str) for c in cases):
+        raise InputError(f"ROM {what}.cases", _one_line(cases), "allowed: a list of case names")
+    cases = list(cases)
+    itfs = stiffening_interfaces(cases)
+    if cases != load_case_names(itfs) or not set(itfs) <= set(interfaces):
+        raise InputError(f"ROM {what}.cases", ",".join(cases)[:80],
+                         "allowed: " + ", ".join(INERTIAL_CASES) + ", then <interface>." + "/".join(INTERFACE_LOADS)
+                         + " for interfaces of the ROM")
+    return cases
 
 
 def _check_geometric_stiffness(gs: dict, interfaces: dict, m: int) -> dict:
@@ -249,20 +277,28 @@ def _check_geometric_stiffness(gs: dict, interfaces: dict, m: int) -> dict:
         return {}
     if set(gs) != {"cases", "K_G"}:
         raise InputError("ROM geometric_stiffness", sorted(map(str, gs)), "allowed keys: cases, K_G")
-    cases = gs["cases"]
-    if not isinstance(cases, (list, tuple)) or not all(isinstance(c, str) for c in cases):
-        raise InputError("ROM geometric_stiffness.cases", _one_line(cases), "allowed: a list of case names")
-    cases = list(cases)
-    itfs = stiffening_interfaces(cases)
-    if cases != load_case_names(itfs) or not set(itfs) <= set(interfaces):
-        raise InputError("ROM geometric_stiffness.cases", ",".join(cases)[:80],
-                         "allowed: " + ", ".join(INERTIAL_CASES) + ", then <interface>." + "/".join(INTERFACE_LOADS)
-                         + " for interfaces of the ROM")
+    cases = _check_cases(gs["cases"], interfaces, "geometric_stiffness")
     K_G = _array(gs["K_G"], "geometric_stiffness.K_G", (len(cases), m, m))
     asym = np.abs(K_G - K_G.transpose(0, 2, 1)).max(initial=0.0)
     if asym > 1e-9 * max(np.abs(K_G).max(initial=0.0), 1e-300):
         raise InputError("ROM geometric_stiffness.K_G", f"asymmetry {asym:.3g}", "allowed: symmetric matrices")
     return {"cases": cases, "K_G": K_G}
+
+
+def _check_residual(rf: dict, interfaces: dict, n: int) -> dict:
+    """{} or {cases, U (3n, ncases), interfaces {every interface: (3, ncases)}}."""
+    if not rf:
+        return {}
+    if set(rf) != {"cases", "U", "interfaces"}:
+        raise InputError("ROM residual_flexibility", sorted(map(str, rf)), "allowed keys: cases, U, interfaces")
+    cases = _check_cases(rf["cases"], interfaces, "residual_flexibility")
+    rows = _dict(rf["interfaces"], "residual_flexibility.interfaces")
+    if set(rows) != set(interfaces):
+        raise InputError("ROM residual_flexibility.interfaces", sorted(map(str, rows)),
+                         "allowed: one entry per interface: " + ", ".join(interfaces))
+    return {"cases": cases, "U": _array(rf["U"], "residual_flexibility.U", (3 * n, len(cases))),
+            "interfaces": {k: _array(v, f"residual_flexibility.interfaces.{k}", (3, len(cases)))
+                           for k, v in rows.items()}}
 
 
 # ---------------------------------------------------------------- writing
@@ -311,6 +347,16 @@ def _write_arrays(f, rom: ROM):
     g.attrs["factors"] = json.dumps([dict(zip(("meaning", "unit"), case_factor(c))) for c in cases])
     if cases:
         g.create_dataset("K_G", data=rom.geometric_stiffness["K_G"])
+    rf = rom.residual_flexibility
+    if rf:
+        g = f.create_group("residual_flexibility")
+        g.attrs["cases"] = json.dumps(rf["cases"])
+        g.attrs["factors"] = json.dumps([dict(zip(("meaning", "unit"), case_factor(c))) for c in rf["cases"]])
+        g.attrs["unit"] = "m per unit case factor"
+        g.create_dataset("U", data=rf["U"])
+        gi = g.create_group("interfaces", track_order=True)
+        for name, rows in rf["interfaces"].items():
+            gi.create_dataset(name, data=rows)
 
 
 def _write_interfaces(f, rom: ROM):
@@ -384,6 +430,7 @@ def _read(f) -> ROM:
                mass_properties={"mass": float(gm["mass"][()]), "center_of_mass": gm["center_of_mass"][()],
                                 "inertia": gm["inertia"][()]},
                geometric_stiffness=_read_geometric_stiffness(f["geometric_stiffness"]),
+               residual_flexibility=_read_residual(f["residual_flexibility"]) if "residual_flexibility" in f else {},
                units=_attr_str(f.attrs, "units"))
 
 
@@ -394,3 +441,8 @@ def _read_geometric_stiffness(g) -> dict:
         return {}
     cases = json.loads(_attr_str(g.attrs, "cases"))
     return {"cases": cases, "K_G": g["K_G"][()]} if cases else {}
+
+
+def _read_residual(g) -> dict:
+    return {"cases": json.loads(_attr_str(g.attrs, "cases")), "U": g["U"][()],
+            "interfaces": {name: d[()] for name, d in g["interfaces"].items()}}

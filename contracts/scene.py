@@ -211,6 +211,10 @@ SCENE = Table({
         # stop when an elastic deflection exceeds this fraction of its body's size
         "max_deflection": Field("float", 0.1, positive),
     }), {}),
+    # error estimates of each run's elastic deflections (multibody/accuracy.py)
+    "accuracy": Field(Table({
+        "estimate": Field("bool", True),
+    }), {}),
     "bodies": Field(ListOf(BODY), REQUIRED),
     "joints": Field(ListOf(JOINT), []),
     "forces": Field(ListOf(FORCE), []),

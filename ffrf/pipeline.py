@@ -7,6 +7,7 @@ code, and a ROM whose input hash matches the scene is reused from the build cach
 """
 from __future__ import annotations
 
+import copy
 import time
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from contracts.errors import InputError
 from contracts.hashing import beam_input_hash, body_input_hash, rom_input_hash
 from contracts.progress import Progress
 from contracts.rom import read_rom, rigid_rom
-from contracts.scene import Scene
+from contracts.scene import Scene, scene_from_dict
 
 
 def _cached_rom(path: Path, want: str):
@@ -119,9 +120,36 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
                      interfaces={k: v.center for k, v in fe.interfaces.items()})
 
 
+MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
+
+
+def more_modes(scene: Scene) -> Scene | None:
+    """The scene with MODES_FACTOR x the normal modes of every flexible body it reduces, or None
+    when it reduces none (ROM files given, rigid bodies only)."""
+    data = copy.deepcopy(scene.data)
+    bodies = [b for b in data["bodies"] if b["type"] == "flexible" and "rom" not in b and "reduction" in b]
+    for b in bodies:
+        b["reduction"]["modes"] *= MODES_FACTOR
+    return scene_from_dict(data, scene.base_dir, scene.source) if bodies else None
+
+
+def _richer(scene: Scene, build_dir, progress: Progress):
+    """(scene, ROMs) with more modes for the modes estimate, built or from the cache; None when
+    the scene reduces no body or a body cannot have that many modes (said as a warning)."""
+    richer = more_modes(scene)
+    if richer is None:
+        return None
+    try:
+        return richer, body_roms(richer, build_dir, progress)
+    except InputError as e:
+        progress.warn(f"the modes estimate runs without more modes: {e}")
+        return None
+
+
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
     """Build what is missing, integrate, write DIR/sensors.csv, results.h5, plots and the
     ParaView animation; return the summary of docs/design.md section 3."""
+    from multibody.accuracy import estimate_errors
     from multibody.results import write_results
     from multibody.simulate import simulate
 
@@ -131,10 +159,15 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
     with progress.stage("simulate", "time integration"):
         history = simulate(scene, roms, progress)
     t_sim = time.perf_counter() - t0
+    estimates = {}
+    if scene.data["accuracy"]["estimate"] and history.deflections:
+        with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
+            estimates = estimate_errors(scene, roms, history, progress, _richer(scene, build_dir, progress))
     with progress.stage("results", f"writing results to {out_dir}"):
-        outputs = write_results(Path(out_dir), history)
+        outputs = write_results(Path(out_dir), history, estimates=estimates)
     E = history.energy["total"]
     return {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": t_sim,
             "energy": {"initial": float(E[0]), "final": float(E[-1])},
             "max_constraint_violation": float(np.max(history.constraint_residual)),
+            "accuracy": {name: e.summary() for name, e in estimates.items()},
             "outputs": {k: str(v) for k, v in outputs.items()}}

@@ -8,7 +8,7 @@ naming the field. numpy only.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -37,6 +37,8 @@ class History:
     constraint_residual: np.ndarray   # (N,) max |Φ| on positions
     sensors: dict                     # sensor name -> (N, 3) world position
     bodies: list                      # BodyTrack per body
+    deflections: dict = field(default_factory=dict)   # sensor name -> (N, 3) elastic deflection, body
+                                                      # axes (sensors on flexible bodies)
 
 
 # ---------------------------------------------------------------- checks
@@ -114,7 +116,17 @@ def check_history(h: History) -> History:
         constraint_residual=_array(h.constraint_residual, "history.constraint_residual", (N,)),
         sensors={_name(k, "history.sensors name"): _array(v, f"history.sensors.{k}", (N, 3))
                  for k, v in sensors.items()},
+        deflections=_deflections(h.deflections, sensors, N),
         bodies=bodies)
+
+
+def _deflections(deflections, sensors: dict, N: int) -> dict:
+    if not isinstance(deflections, dict):
+        raise InputError("history.deflections", f"<{type(deflections).__name__}>", "allowed: a dict")
+    for k in deflections:
+        if k not in sensors:
+            raise InputError("history.deflections name", k, "allowed: a sensor of history.sensors")
+    return {k: _array(v, f"history.deflections.{k}", (N, 3)) for k, v in deflections.items()}
 
 
 def _body(b, N: int, i: int) -> BodyTrack:

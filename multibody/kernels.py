@@ -1140,10 +1140,10 @@ def _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc):
 
 
 @entry
-def stiffening_factors(tag, I, F, b, x, xd, xdd, lam, Jc):
-    """λ_c of body b's load cases at (x, ẋ, ẍ, λ) with the constraint Jacobian Jc."""
-    model = _model(I, F)
-    return _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, _cases(tag, model, b).shape[0])
+def load_factors(tag, I, F, b, x, xd, xdd, lam, Jc, nc):
+    """λ_c of body b's first nc load cases (12 inertial, then 6 per loaded interface) at
+    (x, ẋ, ẍ, λ) with the constraint Jacobian Jc."""
+    return _stiffening_factors(tag, _model(I, F), b, x, xd, xdd, lam, Jc, nc)
 
 
 @jit

@@ -34,3 +34,10 @@ class Marker:
 
     def record(self) -> np.ndarray:
         return kernels.pack_marker(self.x, self.Phi_t, self.Phi_r)
+
+
+def elastic_deflection(marker, Q: np.ndarray) -> np.ndarray:
+    """The marker's elastic deflection Φ_t q (N, 3) in body axes, m, for the body's modal
+    coordinates Q (N, m): its displacement relative to the floating frame (planar markers: z = 0)."""
+    d = np.asarray(Q, float) @ marker.Phi_t.T
+    return np.hstack([d, np.zeros((len(d), 3 - d.shape[1]))])

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contracts.errors import InputError
-from contracts.rom import ROM, stiffening_interfaces
+from contracts.rom import ROM, load_cases, stiffening_interfaces
 from contracts.scene import Scene
 
 from .drives import make_drive
@@ -27,6 +27,7 @@ class Model:
     system: object                   # System or PlanarSystem
     roms: list                       # ROM per body, in system order (in-plane modes for planar scenes)
     sensors: dict                    # name -> Marker | PlanarMarker
+    sensor_residuals: dict           # name -> (3, ncases) residual flexibility at the sensor, or None
     x0: np.ndarray
     xd0: np.ndarray
     coordinate_names: list
@@ -39,7 +40,8 @@ class _Site:
     x: np.ndarray
     Phi_t: np.ndarray
     Phi_r: np.ndarray
-    group: int = -1                  # its interface's index among the body's stiffening load cases
+    group: int = -1                  # its interface's index among the body's load cases
+    residual: np.ndarray | None = None   # (3, ncases) residual flexibility rows (contracts.rom), if any
 
 
 def _site(ref: str, scene: Scene, index: dict, roms: list, where: str) -> _Site:
@@ -50,13 +52,15 @@ def _site(ref: str, scene: Scene, index: dict, roms: list, where: str) -> _Site:
     i = index[name]
     rom, body = roms[i], scene.bodies[i]
     m = rom.n_modes
+    rf = rom.residual_flexibility
     if not sub:
-        return _Site(i, np.zeros(3), np.zeros((3, m)), np.zeros((3, m)))
+        return _Site(i, np.zeros(3), np.zeros((3, m)), np.zeros((3, m)),
+                     residual=np.zeros((3, len(rf["cases"]))) if rf else None)
     if sub in rom.interfaces:
         itf = rom.interfaces[sub]
-        loaded = stiffening_interfaces(rom.geometric_stiffness["cases"]) if rom.geometric_stiffness else []
+        loaded = stiffening_interfaces(load_cases(rom))
         return _Site(i, np.asarray(itf["center"], float), np.asarray(itf["Phi_t"]), np.asarray(itf["Phi_r"]),
-                     loaded.index(sub) if sub in loaded else -1)
+                     loaded.index(sub) if sub in loaded else -1, rf["interfaces"][sub] if rf else None)
     points = body.get("points", {})
     if sub in points:
         return _point_site(i, rom, points[sub], where)
@@ -75,7 +79,9 @@ def _point_site(i: int, rom: ROM, p_geometry, where: str) -> _Site:
     rows = point_rows(rom.nodes, rom.cells, rom.order, rom.modes, x)
     if rows is None:
         raise InputError(where, list(p_geometry), f"lies outside the mesh of body '{rom.name}'")
-    return _Site(i, x, rows, np.zeros((3, m)))
+    rf = rom.residual_flexibility
+    return _Site(i, x, rows, np.zeros((3, m)),
+                 residual=point_rows(rom.nodes, rom.cells, rom.order, rf["U"], x) if rf else None)
 
 
 def _placement(b: dict, rom: ROM, planar: bool):
@@ -156,18 +162,19 @@ def build_model(scene: Scene, roms_by_name: dict) -> Model:
         else:
             A = [np.eye(3) if mk.body is None else placements[mk.body] for mk in markers]
             joints.append(make_joint(j, name, markers[0], markers[1], A[0], A[1], drive))
-    sensors = {}
+    sensors, residuals = {}, {}
     for s in data["sensors"]:
         where = f"sensors.{s['name']}"
         pt = s["point"]
         site = _site(f"{s['body']}.{pt}", scene, index, roms, f"{where}.point") if isinstance(pt, str) \
             else _point_site(index[s["body"]], roms[index[s["body"]]], pt, f"{where}.point")
         sensors[s["name"]] = make_marker(site)
+        residuals[s["name"]] = site.residual
     system = (PlanarSystem if planar else System)(system.bodies, joints, data["scene"]["gravity"], names)
     loads = _loads(data["forces"], scene, index, roms, make_marker, st)
     if loads:
         system = ForcedSystem(system, loads)
-    return Model(system, roms, sensors, x0, xd0, coord_names)
+    return Model(system, roms, sensors, residuals, x0, xd0, coord_names)
 
 
 def _loads(specs: list, scene: Scene, index: dict, roms: list, make_marker, st) -> list:

@@ -1,8 +1,11 @@
 """Write a simulation `History` as the results folder of `ffrf simulate` (docs/design.md section 3):
 
-  sensors.csv        t,<sensor>.x,<sensor>.y,<sensor>.z,… one row per step, %.17g (round-trips)
-  results.h5         format "ffrf-results", version 1: every array of the History (schema below)
+  sensors.csv        t, then per sensor <s>.x,<s>.y,<s>.z (world position, m) and, on a flexible
+                     body, <s>.dx,<s>.dy,<s>.dz (elastic deflection, body axes, m); one row per
+                     step, %.17g (round-trips)
+  results.h5         format "ffrf-results", version 2: every array of the History (schema below)
   sensors.png        x, y, z of each sensor against t
+  deflection.png     each flexible sensor's elastic deflection, with its error estimate as a band
   energy.png         kinetic, potential, elastic, total; relative drift of the total
   constraints.png    max |Φ| against t, log axis (exact zeros drawn at a floor and marked)
   animation.pvd      ParaView collection (one part per body with a mesh, timestep = t) of
@@ -21,6 +24,8 @@ results.h5 layout:
   t (N,), coordinates (N, n), coordinate_names (n,) strings, velocities (N, n),
   multipliers (N, nc), constraint_residual (N,), animation_frames (F,) step indices,
   energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
+  deflections/<name> (N, 3) (body axes), estimates/<name>/band (N,) (m) with attrs signal_m,
+  total_m, <source>_m (NaN where not estimated) and <source>_note (multibody/accuracy.py),
   bodies/<name>/{R (N, 3), A (N, 3, 3), q (N, m)} with attrs rom, rom_input_hash, animated.
 
 VTU files are written with meshio when it can be imported, else with a small built-in ASCII
@@ -46,7 +51,7 @@ from .history import ENERGY_KEYS, History, check_history
 from .stress import modal_stress, von_mises
 
 FORMAT_NAME = "ffrf-results"
-RESULTS_VERSION = 1
+RESULTS_VERSION = 2                # 2: deflections, estimates
 ANIMATION_DIR = "animation"
 
 VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
@@ -55,10 +60,11 @@ _FRAME_FILE = re.compile(r".+_\d{4,}\.vtu")
 
 # ---------------------------------------------------------------- the entry point
 
-def write_results(out_dir, history: History, max_frames: int = 200) -> dict:
-    """Write the results of `history` into `out_dir` (created if missing), all or nothing.
-    Returns {output name: Path}: "sensors.csv", "results.h5", "sensors.png", "energy.png",
-    "constraints.png", and "animation.pvd" + "animation" (the frame folder) when a body has a mesh."""
+def write_results(out_dir, history: History, max_frames: int = 200, estimates: dict | None = None) -> dict:
+    """Write the results of `history` (and the error `estimates` of multibody.accuracy) into
+    `out_dir` (created if missing), all or nothing. Returns {output name: Path}: "sensors.csv",
+    "results.h5", "sensors.png", "energy.png", "constraints.png", "deflection.png" when a sensor
+    is on a flexible body, and "animation.pvd" + "animation" (the frame folder) when a body has a mesh."""
     h = check_history(history)
     if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
         raise InputError("max_frames", max_frames, "allowed: an integer >= 2 (first and last step are kept)")
@@ -71,28 +77,31 @@ def write_results(out_dir, history: History, max_frames: int = 200) -> dict:
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     try:
-        files = _write_all(tmp, h, meshes, frames)
+        files = _write_all(tmp, h, meshes, frames, estimates or {})
         _commit(tmp, out_dir, files)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     out = {name: out_dir / name for name in ("sensors.csv", "results.h5", "sensors.png", "energy.png",
-                                             "constraints.png")}
+                                             "constraints.png") + (("deflection.png",) if h.deflections else ())}
     if meshes:
         out["animation.pvd"] = out_dir / "animation.pvd"
         out[ANIMATION_DIR] = out_dir / ANIMATION_DIR
     return out
 
 
-def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray) -> list:
+def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estimates: dict) -> list:
     """Every output into `folder`; returns their paths relative to it (frames first)."""
     files = []
     if meshes:
         (folder / ANIMATION_DIR).mkdir()
         files += write_animation(folder, h, meshes, frames)
         files.append("animation.pvd")
-    write_sensors_csv(folder / "sensors.csv", h.t, h.sensors)
-    write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes)
+    write_sensors_csv(folder / "sensors.csv", h.t, h.sensors, h.deflections)
+    write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes, estimates)
     plot_sensors(folder / "sensors.png", h.t, h.sensors)
+    if h.deflections:
+        plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates)
+        files.append("deflection.png")
     plot_energy(folder / "energy.png", h.t, h.energy)
     plot_constraints(folder / "constraints.png", h.t, h.constraint_residual)
     return files + ["sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png"]
@@ -277,27 +286,50 @@ def write_pvd(path: Path, entries: list):
 
 # ---------------------------------------------------------------- tables
 
-def write_sensors_csv(path: Path, t, sensors: dict):
-    """t and each sensor's world x, y, z, one row per step, %.17g (exact float round trip)."""
-    header = ",".join(["t"] + [f"{s}.{c}" for s in sensors for c in "xyz"])
-    data = np.column_stack([np.asarray(t, dtype=float)] + [np.asarray(v, dtype=float) for v in sensors.values()])
-    np.savetxt(path, data, fmt="%.17g", delimiter=",", header=header, comments="")
+POSITION, DEFLECTION = ("x", "y", "z"), ("dx", "dy", "dz")
 
 
-def read_sensors_csv(path, field: str = "sensors.csv") -> tuple[np.ndarray, dict]:
-    """The times (N,) and {sensor: (N, 3) world positions} of a sensors.csv (the format above);
-    errors name `field` (the option or file the user gave)."""
+def write_sensors_csv(path: Path, t, sensors: dict, deflections: dict | None = None):
+    """t, then each sensor's world x, y, z and (where given) its elastic deflection dx, dy, dz,
+    one row per step, %.17g (exact float round trip)."""
+    deflections = deflections or {}
+    header, cols = ["t"], [np.asarray(t, dtype=float)]
+    for s, v in sensors.items():
+        header += [f"{s}.{c}" for c in POSITION]
+        cols.append(np.asarray(v, dtype=float))
+        if s in deflections:
+            header += [f"{s}.{c}" for c in DEFLECTION]
+            cols.append(np.asarray(deflections[s], dtype=float))
+    np.savetxt(path, np.column_stack(cols), fmt="%.17g", delimiter=",", header=",".join(header), comments="")
+
+
+def _sensor_columns(cols: list) -> dict | None:
+    """{sensor: (first column, has deflection)} of a sensors.csv header, or None if it is not one."""
+    out, i = {}, 1
+    while i < len(cols):
+        name = cols[i].rpartition(".")[0]
+        if not name or name in out or cols[i:i + 3] != [f"{name}.{c}" for c in POSITION]:
+            return None
+        defl = cols[i + 3:i + 6] == [f"{name}.{c}" for c in DEFLECTION]
+        out[name] = (i, defl)
+        i += 6 if defl else 3
+    return out
+
+
+def read_sensors_csv(path, field: str = "sensors.csv") -> tuple[np.ndarray, dict, dict]:
+    """The times (N,), {sensor: (N, 3) world positions} and {sensor: (N, 3) elastic deflections}
+    (sensors on flexible bodies) of a sensors.csv (the format above); errors name `field` (the
+    option or file the user gave)."""
     path = Path(path)
     try:
         header = path.read_text().splitlines()[0] if path.stat().st_size else ""
     except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
         raise InputError(field, str(path), f"cannot be read ({e.strerror.lower()})") from None
     cols = header.split(",")
-    names = [c[:-2] for c in cols[1::3]]
-    if not cols or cols[0] != "t" or len(cols) % 3 != 1 or \
-            cols[1:] != [f"{n}.{c}" for n in names for c in "xyz"]:
-        raise InputError(field, str(path), "is not a sensors.csv: the header must be t,<sensor>.x,<sensor>.y,"
-                                           "<sensor>.z,...")
+    layout = _sensor_columns(cols) if cols[0] == "t" else None
+    if layout is None:
+        raise InputError(field, str(path), "is not a sensors.csv: the header must be t, then per sensor "
+                                           "<sensor>.x,<sensor>.y,<sensor>.z[,<sensor>.dx,<sensor>.dy,<sensor>.dz]")
     try:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as e:
@@ -307,10 +339,11 @@ def read_sensors_csv(path, field: str = "sensors.csv") -> tuple[np.ndarray, dict
     t = data[:, 0]
     if np.any(np.diff(t) <= 0):
         raise InputError(field, str(path), "times must increase from row to row")
-    return t, {n: data[:, 1 + 3 * i:4 + 3 * i] for i, n in enumerate(names)}
+    return (t, {n: data[:, i:i + 3] for n, (i, _) in layout.items()},
+            {n: data[:, i + 3:i + 6] for n, (i, d) in layout.items() if d})
 
 
-def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict):
+def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, estimates: dict):
     with h5py.File(path, "w", track_order=True) as f:
         f.attrs.update({"format": FORMAT_NAME, "version": RESULTS_VERSION,
                         "units": "SI (m, kg, s, N, J, rad); multipliers in the units of their constraint forces",
@@ -333,6 +366,19 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict):
         g.attrs["frame"] = "world"
         for k, v in h.sensors.items():
             g.create_dataset(k, data=v)
+        g = f.create_group("deflections", track_order=True)
+        g.attrs["frame"] = "body axes: displacement relative to the floating frame"
+        for k, v in h.deflections.items():
+            g.create_dataset(k, data=v)
+        g = f.create_group("estimates", track_order=True)
+        for k, e in estimates.items():
+            ge = g.create_group(k)
+            ge.attrs.update({"signal_m": e.signal_m, "total_m": e.total_m})
+            for src, v in e.sources.items():
+                ge.attrs[f"{src}_m"] = np.nan if v is None else v
+                if src in e.notes:
+                    ge.attrs[f"{src}_note"] = e.notes[src]
+            ge.create_dataset("band", data=e.band).attrs["definition"] = "|e(t)| summed over the sources, m"
         gb = f.create_group("bodies", track_order=True)
         for i, b in enumerate(h.bodies):
             g = gb.create_group(b.name)
@@ -370,6 +416,38 @@ def plot_sensors(path: Path, t, sensors: dict):
         axes[0].legend(loc="best", fontsize="small")
     else:
         axes[0].text(0.5, 0.5, "no sensors in the scene", transform=axes[0].transAxes, ha="center")
+    axes[-1].set_xlabel("t (s)")
+    _save_figure(fig, path)
+
+
+def plot_deflections(path: Path, t, deflections: dict, estimates: dict):
+    """Per flexible sensor, its elastic deflection's components (body axes), with the error
+    estimate as a band ± |e(t)| around each; the estimate by source in the title."""
+    names = list(deflections)
+    fig, axes = _figure(len(names), 2.0 + 2.6 * len(names))
+    for ax, name in zip(axes, names):
+        d = np.asarray(deflections[name])
+        scale, unit = (1e3, "mm") if np.abs(d).max(initial=0.0) < 0.1 else (1.0, "m")
+        e = estimates.get(name)
+        for c, comp in enumerate("xyz"):
+            if np.abs(d[:, c]).max(initial=0.0) <= 1e-6 * max(np.abs(d).max(initial=0.0), 1e-300):
+                continue                                 # a component that is round-off (planar z)
+            ax.plot(t, scale * d[:, c], color=f"C{c}", lw=1.0, label=f"d{comp}")
+            if e is not None:
+                ax.fill_between(t, scale * (d[:, c] - e.band), scale * (d[:, c] + e.band), color=f"C{c}",
+                                alpha=0.25, lw=0)
+        ax.set_ylabel(f"deflection ({unit})")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+        title = f"{name}: elastic deflection (body axes), max |d| = {scale * (e.signal_m if e else 0):.4g} {unit}"
+        if e is not None:
+            parts = [f"{s.replace('_', ' ')} {e.relative(v):.2g}" for s, v in e.sources.items() if v is not None]
+            missing = [s.replace("_", " ") for s, v in e.sources.items() if v is None]
+            title += (f"\nestimated error (band) / max |d|: total {e.relative(e.total_m):.2g} = "
+                      + " + ".join(parts) + (f"; not estimated: {', '.join(missing)}" if missing else ""))
+        elif name:
+            title += " (no error estimate)"
+        ax.set_title(title, fontsize="small")
     axes[-1].set_xlabel("t (s)")
     _save_figure(fig, path)
 

@@ -14,6 +14,7 @@ from .explicit import RungeKutta4, highest_frequency
 from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, SimulationError, consistent_initial_state
 from .history import BodyTrack, History
 from .initial_state import project_rigid
+from .markers import elastic_deflection
 from .model import Model, build_model
 from .validity import DeflectionGuard, MultiplierGuard
 
@@ -52,11 +53,13 @@ def _check_explicit_step(system, x, dt: float):
                          f"or use solver.method = \"generalized-alpha\" or fewer modes")
 
 
-def simulate(scene: Scene, roms: dict, progress: Progress | None = None) -> History:
-    """Integrate `scene` with `roms` (body name -> contracts.rom.ROM). Raises InputError on bad input
-    and SimulationError when the run cannot go on (the time, the residual and a likely cause)."""
+def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: float | None = None) -> History:
+    """Integrate `scene` with `roms` (body name -> contracts.rom.ROM), at the scene's step or `dt`.
+    Raises InputError on bad input and SimulationError when the run cannot go on (the time, the
+    residual and a likely cause)."""
     progress = progress or Progress(enabled=False)
-    dt, t_end = _check_time(scene)
+    dt_scene, t_end = _check_time(scene)
+    dt = dt_scene if dt is None else dt
     solver = scene.data["solver"]
     model = build_model(scene, roms)
     sys_ = model.system
@@ -124,6 +127,8 @@ class _Recorder:
         t, X, V, L = self.t, self.X, self.V, self.L
         energies, residual = sys_.history(t, X, V)
         sensors = {name: sys_.marker_history(mk, X) for name, mk in model.sensors.items()}
+        deflections = {name: elastic_deflection(mk, X[:, sys_.modal_slice(mk.body)])
+                       for name, mk in model.sensors.items() if mk.body is not None and mk.Phi_t.shape[1]}
         tracks = []
         for i, (b, rom) in enumerate(zip(sys_.bodies, model.roms)):
             R, A = sys_.frame_history(X, i)
@@ -131,4 +136,4 @@ class _Recorder:
         return History(t=t, coordinates=X, velocities=V, multipliers=L, coordinate_names=model.coordinate_names,
                        energy={"kinetic": energies[:, 0], "potential": energies[:, 1], "elastic": energies[:, 2],
                                "total": energies.sum(axis=1)},
-                       constraint_residual=residual, sensors=sensors, bodies=tracks)
+                       constraint_residual=residual, sensors=sensors, bodies=tracks, deflections=deflections)

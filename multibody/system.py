@@ -160,11 +160,12 @@ class System:
                          _v(self.drive_angles(t)).reshape(1, len(self.joints)), M, f, phi, J, E, np.empty(1))
         return M, f, phi, (np.zeros((0, n)) if J.size == 0 else J) if jacobian else None, E[0]
 
-    def stiffening_factors(self, i, x, xd, xdd, lam, t):
-        """The load factors λ_c of body i's geometric stiffening cases (contracts.rom.case_factor)."""
+    def load_factors(self, i, x, xd, xdd, lam, t, n_cases: int):
+        """The factors λ_c (contracts.rom.case_factor) of body i's first n_cases unit load cases
+        (contracts.rom.load_cases: geometric stiffening, residual flexibility) at a state."""
         _, J = self.constraints(x, t)
         J = J if J.size else np.zeros((0, 0))
-        return kernels.stiffening_factors(self.tag, *self.model, i, _v(x), _v(xd), _v(xdd), _v(lam), _v(J))
+        return kernels.load_factors(self.tag, *self.model, i, _v(x), _v(xd), _v(xdd), _v(lam), _v(J), n_cases)
 
     def mass_and_forces(self, x, xd, t, xdd=None, lam=None):
         """Mass matrix Lᵀ M L and the right-hand side Lᵀ(Q_ext − Q_v) − [0, 0, Kq + Dq̇]; with

@@ -95,5 +95,5 @@ def _relieved_static(K, M, R, loads, solver, comm, n, progress):
         if root:
             rz, rz_old = np.einsum("ij,ij->j", r, z), rz
             p = z + np.where(rz_old != 0, rz / np.where(rz_old != 0, rz_old, 1.0), 0.0) * p
-    raise InputError("reduction.geometric_stiffening", True, f"the relieved static solves did not converge "
+    raise InputError("reduction.method", "free-free", f"the relieved static load cases did not converge "
                      f"(residual {err:.2g}); the body may have more rigid motions than six")

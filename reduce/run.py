@@ -97,17 +97,17 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     plan = on_root(comm, lambda: _plan(body, fe, where))
     K, M = (fe.K, fe.M) if root else (None, None)
     stiffen = bool(red.get("geometric_stiffening", False))
-    cases = on_root(comm, lambda: _stiffening_interfaces(body, fe)) if stiffen else None
-    with progress.stage("modes", f"{red['method']} modes of {name}"):
+    cases = on_root(comm, lambda: _loaded_interfaces(body, fe))     # static load cases: always (residual
+    with progress.stage("modes", f"{red['method']} modes of {name}"):   # flexibility), K_G when stiffened
         if red["method"] == "free-free":
-            loads = _nodal_loads(fe, plan, cases) if root and stiffen else None
+            loads = _nodal_loads(fe, plan, cases) if root else None
             lam, Phi, U = free_free_modes(K, M, fe.nodes if root else None, plan.origin if root else None,
                                           red["modes"], comm, progress, where + ".reduction", loads)
         else:
             tr = on_root(comm, lambda: build_transform(fe.nodes, plan.condensed, fe.nodal_masses, plan.fixed))
             boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
                 if root else None
-            loads = _condensed_loads(fe, plan, tr, cases) if root and stiffen else None
+            loads = _condensed_loads(fe, plan, tr, cases) if root else None
             held = "frame" if red["method"] == "craig-bampton" else "fix"     # what holds the body
             lam, Phi, U = craig_bampton(K, M, tr.T if root else None, boundary, red["modes"], comm, progress,
                                         where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
@@ -119,6 +119,7 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     if root:
         with progress.stage("invariants", "invariants, interface rows, stress modes"):
             rom = _assemble_rom(fe, body, plan, lam, Phi)
+            rom.residual_flexibility = _residual_flexibility(fe, plan, lam, Phi, U, load_case_names(cases))
             if stiffen:
                 rom.geometric_stiffness = {"cases": load_case_names(cases), "K_G": K_G}
         out = Path(out) if out else cache_path(build_dir, name, rom.input_hash, "rom")
@@ -133,11 +134,24 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     return share(comm, summary)
 
 
-def _stiffening_interfaces(body: dict, fe) -> list:
+def _loaded_interfaces(body: dict, fe) -> list:
     """The interfaces that get unit load cases: all but a Craig–Bampton frame (its reactions
     balance the body's loads)."""
     frame = body["reduction"].get("frame") if body["reduction"]["method"] == "craig-bampton" else None
     return [k for k in fe.interfaces if k != frame]
+
+
+def _residual_flexibility(fe, plan: Plan, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray, cases: list) -> dict:
+    """What the modes miss of each unit load case's static displacement: U_c − Φ Λ⁻¹ Φᵀ K U_c,
+    the K-orthogonal complement of U_c to the modes (Φᵀ K Φ = Λ, and Φᵀ K U_c = Φᵀ f_c on the
+    body's free coordinates: relieved for a free body, held at its frame for Craig–Bampton):
+    the static part of mode truncation (residual flexibility, MacNeal 1971). At each interface
+    centre: the rigid fit of its nodes, as for its Phi_t rows."""
+    Rc = U - Phi @ ((Phi.T @ (fe.K @ U)) / lam[:, None])
+    X = fe.nodes - plan.origin
+    rows = {k: rigid_fit(X[itf.nodes], itf.center - plan.origin, fe.nodal_masses[itf.nodes])[:3]
+            @ Rc[interface_dofs(itf.nodes)] for k, itf in fe.interfaces.items()}
+    return {"cases": cases, "U": Rc, "interfaces": rows}
 
 
 def _interface_distribution(fe, plan: Plan, name: str) -> np.ndarray:

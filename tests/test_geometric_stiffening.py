@@ -197,8 +197,8 @@ def test_load_factors_are_gravity_and_the_joint_reaction(tmp_path, planar):
     model = build_model(scene, body_roms(scene, tmp_path))
     sys_ = model.system
     s = consistent_initial_state(sys_, model.x0, model.xd0, 0.0)
-    lc = sys_.stiffening_factors(0, s.x, s.xd, s.xdd, s.lam, 0.0)
     cases = model.roms[0].geometric_stiffness["cases"]
+    lc = sys_.load_factors(0, s.x, s.xd, s.xdd, s.lam, 0.0, len(cases))
     want = np.zeros(len(cases))
     want[cases.index("acc_y")] = 9.81                                    # Aᵀ(R̈ − g), R̈ = 0
     want[cases.index("end.fy")] = -5.0 * 9.81 - 7.0                      # the mass and the force pull down

@@ -1,0 +1,219 @@
+"""Error estimates of a run's elastic deflections at its sensors, by source (docs/theory.md §7).
+
+Each sensor on a flexible body gets, per source, max over t of |e(t)| in metres, and the same
+relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes):
+
+  time step  Richardson extrapolation from the same run at 2·dt and 4·dt, with the order
+             observed: D1 = max|d_h − d_2h|, D2 = max|d_2h − d_4h|, ρ = D2/D1 (= 2^p when
+             e ∝ h^p); e = D1 / (min(ρ, 2^p) − 1) with p = 2 for generalised-α (Chung & Hulbert
+             1993), 4 for RK4. Where ρ < 2 the step does not resolve the motion (the phase
+             error of a vibration has grown past a radian, and differences saturate): e = D1.
+             Without the 4·dt run (it failed): e = D1 / (2^p − 1).
+  modes      max|d_m − d_M| against the same run with M = 2m modes per flexible body (its ROM
+             built by the application layer, from the cache when it exists), plus what the M
+             modes still miss quasi-statically: e(t) = Σ_c λ_c(t) r_c, with r_c the residual
+             flexibility of unit load case c at the sensor (contracts.rom) and λ_c(t) the run's
+             case factors (kernels._stiffening_factors: frame acceleration minus gravity,
+             angular acceleration, ω_iω_j, interface loads). That part is exact for loads slower
+             than the first truncated mode; its note gives the share of e(t)'s power at or above
+             half the highest kept frequency, where that stops holding. Without the M-mode run,
+             the quasi-static part of this model alone.
+
+The total is the sum of the sources estimated (a bound when they add in phase). Mesh and
+model-form errors are not estimated here: they are listed as such, never counted as zero.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from contracts.errors import InputError
+from contracts.scene import Scene
+
+from .generalized_alpha import SimulationError
+from .history import History
+from .model import Model, build_model
+
+SOURCES = ("time_step", "modes", "mesh", "model_form")
+NOT_ESTIMATED = {"mesh": "not estimated yet (the ROM holds no coarser-mesh solution)",
+                 "model_form": "not estimated yet (what linear FFRF leaves out, e.g. stiffening by axial stress)"}
+MAX_SAMPLES = 20000          # load-factor samples of the mode-truncation estimate (evenly spaced steps)
+CUTOFF_SHARE = 0.5           # "above cutoff": at or above this fraction of the highest kept frequency
+
+
+@dataclass
+class SensorEstimate:
+    """The error estimate of one sensor's elastic deflection (m)."""
+    signal_m: float                               # max_t |d(t)| of the run
+    sources: dict                                 # source -> max_t |e(t)| (m); None where not estimated
+    notes: dict = field(default_factory=dict)     # source -> what limits or replaces its estimate
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))      # times of the band
+    band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # |e(t)| summed over the sources (m)
+
+    @property
+    def total_m(self) -> float:
+        return float(sum(v for v in self.sources.values() if v is not None))
+
+    def relative(self, value: float | None) -> float | None:
+        return None if value is None or self.signal_m == 0 else value / self.signal_m
+
+    def summary(self) -> dict:
+        """The JSON summary's entry: per source and total, in m and relative to the signal."""
+        out = {"signal_m": self.signal_m, "total_m": self.total_m, "total_rel": self.relative(self.total_m),
+               "complete": all(self.sources.get(s) is not None for s in SOURCES)}
+        for s in SOURCES:
+            v = self.sources.get(s)
+            out[s] = {"m": v, "rel": self.relative(v), **({"note": self.notes[s]} if s in self.notes else {})}
+        return out
+
+
+def deflection_signal(d: np.ndarray) -> float:
+    """max over t of |d(t)| (m)."""
+    return float(np.max(np.linalg.norm(d, axis=1))) if len(d) else 0.0
+
+
+def difference(t: np.ndarray, d: np.ndarray, t2: np.ndarray, d2: np.ndarray) -> tuple:
+    """(times, d − d2 (M, 3)) on t2's times within t's span (d interpolated linearly)."""
+    t2 = t2[t2 <= t[-1] * (1 + 1e-12)]
+    dh = np.column_stack([np.interp(t2, t, d[:, c]) for c in range(3)])
+    return t2, dh - d2[:len(t2)]
+
+
+def richardson_factor(D1: float, D2: float | None, order: int) -> float:
+    """e / D1 of the time-step estimate (module docstring) from D1 = max|d_h − d_2h| and
+    D2 = max|d_2h − d_4h| (None: not known, the order is assumed)."""
+    full = 2.0 ** order
+    if D2 is None or D1 == 0:
+        return 1.0 / (full - 1.0)
+    rho = D2 / D1
+    return 1.0 / (min(rho, full) - 1.0) if rho >= 2.0 else 1.0
+
+
+def residual_deflection(residual: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """e(t) = Σ_c λ_c(t) r_c (S, 3) from the residual flexibility rows r (3, ncases) and the case
+    factors λ (S, ncases)."""
+    return factors @ residual.T
+
+
+def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
+    """The share of the power of `signals` (S, k; means removed) at frequencies >= f_cut, from
+    their periodograms on the (uniform) sample times t; 0 when the sampling cannot resolve f_cut."""
+    if len(t) < 4 or f_cut <= 0:
+        return 0.0
+    x = signals - signals.mean(axis=0)
+    P = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    f = np.fft.rfftfreq(len(t), d=(t[-1] - t[0]) / (len(t) - 1))
+    total = P.sum()
+    return float(P[f >= f_cut].sum() / total) if total > 0 else 0.0
+
+
+# ---------------------------------------------------------------- a run's estimate
+
+def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, richer: tuple | None = None) -> dict:
+    """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
+    `richer`: (scene, roms) of the same scene with more modes per flexible body (the modes
+    estimate compares with it), or None (the quasi-static part alone)."""
+    if not history.deflections:
+        return {}
+    out = {name: SensorEstimate(deflection_signal(d), {s: None for s in SOURCES}, dict(NOT_ESTIMATED))
+           for name, d in history.deflections.items()}
+    bands = {name: [] for name in out}
+    _time_step(scene, roms, history, out, bands, progress)
+    _modes(scene, roms, history, richer, out, bands, progress)
+    for name, est in out.items():
+        est.t = history.t
+        est.band = sum((np.interp(history.t, ts, e) for ts, e in bands[name]), np.zeros(len(history.t)))
+    return out
+
+
+def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
+    """Richardson from the runs at 2·dt and 4·dt (module docstring)."""
+    from .simulate import simulate
+
+    solver = scene.data["solver"]
+    dt = float(history.t[1] - history.t[0]) if len(history.t) > 1 else solver["dt"]
+    order = 4 if solver["method"] == "explicit" else 2
+    if progress is not None:
+        progress.say(f"  time step: the run again at 2·dt and 4·dt = {2 * dt:g}, {4 * dt:g} s")
+    runs, why = [], ""
+    for k in (2, 4):
+        try:
+            runs.append(simulate(scene, roms, None, dt=k * dt))
+        except (SimulationError, InputError) as e:
+            why = f"the run at {k}·dt = {k * dt:g} s failed ({e})"
+            break
+    for name, est in out.items():
+        if not runs:
+            est.notes["time_step"] = f"{why}: dt is too large to estimate"
+            continue
+        t2, e = difference(history.t, history.deflections[name], runs[0].t, runs[0].deflections[name])
+        D1 = float(np.max(np.linalg.norm(e, axis=1)))
+        D2 = None
+        if len(runs) == 2:
+            D2 = float(np.max(np.linalg.norm(difference(runs[0].t, runs[0].deflections[name], runs[1].t,
+                                                        runs[1].deflections[name])[1], axis=1)))
+        f = richardson_factor(D1, D2, order)
+        est.sources["time_step"] = f * D1
+        est.notes["time_step"] = (f"max|d_h − d_2h| = {D1:.3g} m" + (f", max|d_2h − d_4h| = {D2:.3g} m" if D2
+                                  is not None else f" ({why}; order {order} assumed)") +
+                                  ("; the step does not resolve the motion" if f == 1.0 else ""))
+        bands[name].append((t2, f * np.linalg.norm(e, axis=1)))
+
+
+def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress):
+    """The difference to the run with more modes (`richer`), plus the quasi-static part that the
+    richer model still misses; without it, the quasi-static part of this model alone."""
+    from .simulate import simulate
+
+    base = (scene, roms, history)
+    if richer is not None:
+        if progress is not None:
+            progress.say("  modes: the run again with more modes")
+        try:
+            base = (richer[0], richer[1], simulate(richer[0], richer[1], None,
+                                                   dt=float(history.t[1] - history.t[0])))
+        except (SimulationError, InputError) as e:
+            for est in out.values():
+                est.notes["modes"] = f"the run with more modes failed ({e}); quasi-static part only"
+            richer = None
+    model = build_model(base[0], base[1])
+    factors = {}
+    for name, est in out.items():
+        parts = []
+        if richer is not None:
+            t2, e = difference(history.t, history.deflections[name], base[2].t, base[2].deflections[name])
+            parts.append((t2, np.linalg.norm(e, axis=1)))
+            m_run = model.roms[model.sensors[name].body].n_modes
+            note = f"against the run with {m_run} modes"
+        else:
+            note = est.notes.get("modes", "no run with more modes")
+        mk, r = model.sensors[name], model.sensor_residuals.get(name)
+        if r is not None:
+            if mk.body not in factors:
+                factors[mk.body] = _factor_history(model, base[2], mk.body, r.shape[1])
+            ts, lc = factors[mk.body]
+            e = residual_deflection(r, lc)
+            parts.append((ts, np.linalg.norm(e, axis=1)))
+            f_top = float(model.roms[mk.body].frequencies_hz.max(initial=0.0))
+            share = power_above(ts, e, CUTOFF_SHARE * f_top)
+            note += (f"; residual flexibility (quasi-static) {np.linalg.norm(e, axis=1).max():.3g} m, "
+                     f"{100 * share:.2g} % of its power at or above {CUTOFF_SHARE:g} x the highest "
+                     f"kept frequency ({f_top:.4g} Hz)")
+        elif richer is None:
+            note += "; the ROM holds no residual flexibility (a beam or an imported ROM)"
+        est.notes["modes"] = note
+        if parts:
+            est.sources["modes"] = float(sum(np.max(p) for _, p in parts))
+            bands[name].extend(parts)
+
+
+def _factor_history(model: Model, history: History, body: int, n_cases: int) -> tuple:
+    """(times (S,), λ (S, n_cases)) of body's load cases on at most MAX_SAMPLES evenly spaced steps;
+    ẍ from the recorded velocities (central differences)."""
+    sys_ = model.system
+    t, X, V, L = history.t, history.coordinates, history.velocities, history.multipliers
+    A = np.gradient(V, t, axis=0) if len(t) > 1 else np.zeros_like(V)
+    idx = np.unique(np.linspace(0, len(t) - 1, min(len(t), MAX_SAMPLES)).round().astype(int))
+    lc = np.array([sys_.load_factors(body, X[k], V[k], A[k], L[k], t[k], n_cases) for k in idx])
+    return t[idx], lc
