@@ -68,6 +68,25 @@ def check_references(data: dict, resolve):
             raise _unknown(f"{where}.body", s["body"], "body", bodies)
         if isinstance(s["point"], str) and s["point"] not in sites[s["body"]]:
             raise _unknown(f"{where}.point", s["point"], f"interface or point of '{s['body']}'", sites[s["body"]])
+    _check_accuracy(data, bodies)
+
+
+def _check_accuracy(data: dict, bodies: dict):
+    """The sensors an accuracy target names exist and sit on flexible bodies (a rigid body has
+    no elastic deflection to estimate)."""
+    acc = data["accuracy"]
+    sensors = {s["name"]: s for s in data["sensors"]}
+    flexible = [n for n, s in sensors.items() if bodies[s["body"]]["type"] == "flexible"]
+    for name in acc.get("sensors", []):
+        if name not in sensors:
+            raise _unknown("accuracy.sensors", name, "sensor", sensors)
+        if name not in flexible:
+            raise InputError("accuracy.sensors", name, f"is on the rigid body '{sensors[name]['body']}', which has "
+                             f"no elastic deflection; allowed: sensors on flexible bodies: "
+                             f"{', '.join(flexible) or 'none'}")
+    if "target" in acc and not flexible:
+        raise InputError("accuracy.target", acc["target"], "needs a [[sensors]] entry on a flexible body (the "
+                         "target is on its elastic deflection)")
 
 
 def _check_reduction(b: dict):

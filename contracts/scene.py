@@ -211,9 +211,16 @@ SCENE = Table({
         # stop when an elastic deflection exceeds this fraction of its body's size
         "max_deflection": Field("float", 0.1, positive),
     }), {}),
-    # error estimates of each run's elastic deflections (multibody/accuracy.py)
+    # error estimates of each run's elastic deflections (multibody/accuracy.py), and a target the
+    # run refines its model to meet (ffrf/accuracy_target.py): the estimated error of every named
+    # sensor's deflection at most target x its deflection signal, or at most floor_m metres
     "accuracy": Field(Table({
         "estimate": Field("bool", True),
+        "target": Field("float", None, lambda v: None if 0 < v < 1 else "must be > 0 and < 1 (a fraction of "
+                                                                      "the deflection signal, e.g. 0.02)"),
+        "sensors": Field("strlist"),                # default: every sensor on a flexible body
+        "floor_m": Field("float", 0.0, non_negative),
+        "max_models": Field("int", 8, lambda v: None if v >= 1 else "must be >= 1"),
     }), {}),
     "bodies": Field(ListOf(BODY), REQUIRED),
     "joints": Field(ListOf(JOINT), []),

@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("scene", help="scene file (TOML)")
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
     sm.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
+    sm.add_argument("--accuracy", type=float, metavar="X",
+                    help="refine dt, modes and stiffening until the estimated error of every flexible sensor's "
+                         "deflection is at most X (0 < X < 1) of its deflection signal ([accuracy] target)")
     common(sm)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
@@ -143,16 +146,39 @@ def _human_reduce(s: dict) -> str:
     return "\n".join(lines)
 
 
-def _simulate(scene_path, out, build_dir, progress):
+def _simulate(scene_path, out, build_dir, progress, accuracy=None):
     from .pipeline import simulate_scene
     from contracts.scene import load_scene
-    return simulate_scene(load_scene(scene_path), out, build_dir, progress), 0
+    scene = load_scene(scene_path)
+    if accuracy is not None:
+        if not 0 < accuracy < 1:
+            raise InputError("--accuracy", accuracy, "must be > 0 and < 1 (a fraction of the deflection signal, "
+                             "e.g. 0.02)")
+        from contracts.references import check_references
+        scene.data["accuracy"]["target"] = accuracy
+        check_references(scene.data, scene.resolve)          # a target needs a sensor on a flexible body
+    return simulate_scene(scene, out, build_dir, progress), 0
 
 
 def _human_simulate(s: dict) -> str:
     lines = [f"{s['steps']} steps in {s['wall_s']:.2f} s (time integration {s['simulate_s']:.2f} s)",
              f"  energy {s['energy']['initial']:.6g} J -> {s['energy']['final']:.6g} J, "
              f"max constraint violation {s['max_constraint_violation']:.2e} m"]
+    tgt = s.get("accuracy_target")
+    if tgt is not None:
+        lines.append(f"  accuracy target {tgt['target']:g} met for the sources estimated "
+                     f"({', '.join(x.replace('_', ' ') for x in tgt['estimated'])}) after {len(tgt['models'])} "
+                     f"model(s), {tgt['cost_s']:.3g} s:")
+        lines += [f"    {i + 1}. dt {m['dt']:.3g} s, modes {m['modes']}"
+                  + (", stiffened" if any(m["geometric_stiffening"].values()) else "")
+                  + f": estimated {100 * m['total_rel']:.3g} %, dominant {m['dominant'].replace('_', ' ')}, "
+                  f"{m['simulate_s'] + m['estimate_s']:.3g} s" for i, m in enumerate(tgt["models"])]
+    for name, a in s.get("accuracy", {}).items():
+        pct = lambda v: "not estimated" if v is None else f"{100 * v:.2g} %"  # noqa: E731
+        lines.append(f"  sensor {name}: max deflection {a['signal_m']:.3g} m, estimated error "
+                     f"{pct(a['total_rel'])} of it{'' if a['complete'] else ' (a lower bound)'}: "
+                     + ", ".join(f"{k.replace('_', ' ')} {pct(a[k]['rel'])}" for k in
+                                 ("time_step", "modes", "mesh", "model_form")))
     lines += [f"  wrote {v}" for v in s["outputs"].values()]
     return "\n".join(lines)
 
@@ -171,9 +197,13 @@ def _human_study(s: dict) -> str:
         knobs = ", ".join(f"{k}={v}" for k, v in r["settings"].items())
         if r["status"] != "ok":
             lines.append(f"  run {r['run']:3d} {knobs}: {r['diagnosis']}")
+        elif r.get("max_defl_err_rel") is not None:
+            lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, deflection error "
+                         f"{r['max_defl_err_rel']:.3g} of the deflection signal, {r['max_err_m']:.3g} m in "
+                         f"position{'  (Pareto)' if r['pareto'] else ''}")
         elif r.get("max_err_rel") is not None:
-            lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, max error {r['max_err_rel']:.3g} "
-                         f"of the excursion{'  (Pareto)' if r['pareto'] else ''}")
+            lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, max error {r['max_err_m']:.3g} m, "
+                         f"{r['max_err_rel']:.3g} of the excursion{'  (Pareto)' if r['pareto'] else ''}")
         else:
             lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, {r['diagnosis']}")
     lines += [f"  wrote {v}" for v in s["outputs"].values()]
@@ -258,7 +288,7 @@ def main(argv=None) -> int:
             summary, rank = _cache(args, progress)
             text = _human_cache
         elif args.command == "simulate":
-            summary, rank = _simulate(args.scene, args.out, args.build_dir, progress)
+            summary, rank = _simulate(args.scene, args.out, args.build_dir, progress, args.accuracy)
             text = _human_simulate
         else:  # demo: the main job on the bundled default scene
             summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress)

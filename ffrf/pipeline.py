@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -123,34 +124,56 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
 MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
 
 
-def more_modes(scene: Scene) -> Scene | None:
-    """The scene with MODES_FACTOR x the normal modes of every flexible body it reduces, or None
-    when it reduces none (ROM files given, rigid bodies only)."""
+def _variant(scene: Scene, change) -> Scene | None:
+    """The scene with `change(reduction)` applied to every flexible body it reduces, or None when
+    it reduces none (ROM files given, rigid bodies only) or `change` changes nothing."""
     data = copy.deepcopy(scene.data)
     bodies = [b for b in data["bodies"] if b["type"] == "flexible" and "rom" not in b and "reduction" in b]
-    for b in bodies:
-        b["reduction"]["modes"] *= MODES_FACTOR
-    return scene_from_dict(data, scene.base_dir, scene.source) if bodies else None
+    changed = [change(b["reduction"]) for b in bodies]
+    return scene_from_dict(data, scene.base_dir, scene.source) if any(changed) else None
 
 
-def _richer(scene: Scene, build_dir, progress: Progress):
-    """(scene, ROMs) with more modes for the modes estimate, built or from the cache; None when
-    the scene reduces no body or a body cannot have that many modes (said as a warning)."""
-    richer = more_modes(scene)
-    if richer is None:
-        return None
-    try:
-        return richer, body_roms(richer, build_dir, progress)
-    except InputError as e:
-        progress.warn(f"the modes estimate runs without more modes: {e}")
-        return None
+def more_modes(reduction: dict) -> bool:
+    reduction["modes"] *= MODES_FACTOR
+    return True
 
 
-def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
-    """Build what is missing, integrate, write DIR/sensors.csv, results.h5, plots and the
-    ParaView animation; return the summary of docs/design.md section 3."""
+def stiffened(reduction: dict) -> bool:
+    was = reduction.get("geometric_stiffening", False)
+    reduction["geometric_stiffening"] = True
+    return not was
+
+
+def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dict:
+    """The models the error estimate compares with (multibody.accuracy.estimate_errors), as
+    (scene, ROMs) built or from the cache: "modes" with MODES_FACTOR x the modes, "model_form"
+    with geometric stiffening. None where the scene has no such variant or a body cannot have
+    it (said as a warning)."""
+    progress = progress or Progress(enabled=False)
+    out = {}
+    for source, change in (("modes", more_modes), ("model_form", stiffened)):
+        variant = _variant(scene, change)
+        try:
+            out[source] = variant and (variant, body_roms(variant, build_dir, progress))
+        except InputError as e:
+            progress.warn(f"the {source.replace('_', ' ')} estimate has no model to compare with: {e}")
+            out[source] = None
+    return out
+
+
+@dataclass
+class Run:
+    """One model of a scene run: its motion, its error estimates and what it cost."""
+    scene: Scene
+    history: "History"
+    estimates: dict                   # sensor -> multibody.accuracy.SensorEstimate ({} when off)
+    simulate_s: float                 # building what was missing and integrating
+    estimate_s: float                 # the error estimate's runs (and its models, built once)
+
+
+def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None) -> Run:
+    """Build what is missing, integrate, and estimate the errors of the sensors' deflections."""
     from multibody.accuracy import estimate_errors
-    from multibody.results import write_results
     from multibody.simulate import simulate
 
     progress = progress or Progress(enabled=False)
@@ -162,12 +185,33 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
     estimates = {}
     if scene.data["accuracy"]["estimate"] and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
-            estimates = estimate_errors(scene, roms, history, progress, _richer(scene, build_dir, progress))
+            estimates = estimate_errors(scene, roms, history, progress, companions(scene, build_dir, progress))
+    return Run(scene, history, estimates, t_sim, time.perf_counter() - t0 - t_sim)
+
+
+def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
+    """Build what is missing, integrate (with `[accuracy] target`: refine the model until its
+    estimate meets the target, ffrf/accuracy_target.py), write DIR/sensors.csv, results.h5, plots
+    and the ParaView animation; return the summary of docs/design.md section 3."""
+    from multibody.results import write_results
+
+    progress = progress or Progress(enabled=False)
+    t0 = time.perf_counter()
+    target = None
+    if scene.data["accuracy"].get("target") is not None:
+        from .accuracy_target import meet_target
+        run, target = meet_target(scene, build_dir, progress)
+    else:
+        run = run_scene(scene, build_dir, progress)
+    history = run.history
     with progress.stage("results", f"writing results to {out_dir}"):
-        outputs = write_results(Path(out_dir), history, estimates=estimates)
+        outputs = write_results(Path(out_dir), history, estimates=run.estimates)
     E = history.energy["total"]
-    return {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": t_sim,
-            "energy": {"initial": float(E[0]), "final": float(E[-1])},
-            "max_constraint_violation": float(np.max(history.constraint_residual)),
-            "accuracy": {name: e.summary() for name, e in estimates.items()},
-            "outputs": {k: str(v) for k, v in outputs.items()}}
+    out = {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": run.simulate_s,
+           "estimate_s": run.estimate_s, "energy": {"initial": float(E[0]), "final": float(E[-1])},
+           "max_constraint_violation": float(np.max(history.constraint_residual)),
+           "accuracy": {name: e.summary() for name, e in run.estimates.items()},
+           "outputs": {k: str(v) for k, v in outputs.items()}}
+    if target is not None:
+        out["accuracy_target"] = target
+    return out

@@ -168,12 +168,15 @@ def finest_index(points: list, knobs: list) -> int:
 
 # ---------------------------------------------------------------- errors
 
-def sensor_error(t_ref, x_ref, t, x) -> dict:
+def sensor_error(t_ref, x_ref, t, x, d_ref=None, d=None) -> dict:
     """Error of a sensor track x(t) (N, 3) against a reference x_ref(t_ref), on common times: the
     samples of the coarser of the two tracks within their common time span, the finer one
     interpolated linearly onto them (no interpolation where the grids coincide). |·| is the
     Euclidean distance (m). max and rms over time, final: at the last common time; each also
-    relative to the reference's excursion max_t |x_ref(t) − x_ref(t_0)|."""
+    relative to the reference's excursion max_t |x_ref(t) − x_ref(t_0)|. With the elastic
+    deflections d_ref and d (sensors on a flexible body): max_defl_err_m of d − d_ref, and
+    max_defl_err_rel relative to the reference's deflection signal max_t |d_ref(t)| (the
+    headline: the excursion is the rigid motion, which hides the elastic part)."""
     t_ref, x_ref, t, x = (np.asarray(a, dtype=float) for a in (t_ref, x_ref, t, x))
     lo, hi = max(t_ref[0], t[0]), min(t_ref[-1], t[-1])
     eps = 1e-9 * max(abs(hi), 1e-300)
@@ -187,7 +190,20 @@ def sensor_error(t_ref, x_ref, t, x) -> dict:
     for k in list(out):
         out[k.removesuffix("_m") + "_rel"] = out[k] / excursion if excursion > 0 else math.nan
     out["excursion_m"] = excursion
+    if d_ref is not None and d is not None:
+        d_ref, d = np.asarray(d_ref, dtype=float), np.asarray(d, dtype=float)
+        signal = float(np.max(np.linalg.norm(d_ref, axis=1)))
+        out["max_defl_err_m"] = float(np.linalg.norm(on(t, d) - on(t_ref, d_ref), axis=1).max())
+        out["max_defl_err_rel"] = out["max_defl_err_m"] / signal if signal > 0 else math.nan
+        out["deflection_signal_m"] = signal
     return out
+
+
+def headline(rows: list) -> str:
+    """The error the study ranks by: the deflection error relative to the deflection signal
+    when the sensor is on a flexible body, else the world error relative to the excursion."""
+    return "max_defl_err_rel" if any(np.isfinite(r.get("max_defl_err_rel", math.nan)) for r in rows) \
+        else "max_err_rel"
 
 
 def pareto_mask(cost, err) -> np.ndarray:
@@ -232,8 +248,8 @@ def knob_lines(rows: list, knobs: list, err_key: str = "max_err_rel", cost_key: 
 # ---------------------------------------------------------------- tables and plot
 
 COLUMNS = ("run", "status", "preprocess_s", "reduce_s", "simulate_s", "total_s", "peak_rss_mb",
-           "steps", "max_err_m", "rms_err_m", "final_err_m", "max_err_rel", "rms_err_rel", "final_err_rel",
-           "pareto", "diagnosis")
+           "steps", "max_defl_err_rel", "max_defl_err_m", "max_err_m", "rms_err_m", "final_err_m", "max_err_rel",
+           "rms_err_rel", "final_err_rel", "pareto", "diagnosis")
 
 
 def table_rows(rows: list, knobs: list) -> tuple[list, list]:
@@ -265,7 +281,7 @@ def write_csv(path, rows: list, knobs: list):
 def markdown(rows: list, knobs: list, meta: dict, alone: list) -> str:
     """The study as Markdown: what was run and how it was counted, the table, each knob on its own."""
     show = ["run"] + [k.key for k in knobs] + ["status", "preprocess_s", "reduce_s", "simulate_s", "total_s",
-                                             "peak_rss_mb", "max_err_rel", "rms_err_rel", "final_err_rel", "pareto"]
+                                             "peak_rss_mb", "max_defl_err_rel", "max_err_m", "max_err_rel", "pareto"]
     header, cells = table_rows(rows, knobs)
     cols = [header.index(c) for c in show]
     lines = [f"# Study of `{meta['scene']}`", ""]
@@ -278,7 +294,7 @@ def markdown(rows: list, knobs: list, meta: dict, alone: list) -> str:
         lines += ["", "Failed runs:", ""] + [f"- run {r['run']}: {r['diagnosis']}" for r in failed]
     if alone:
         g = lambda v: "" if not np.isfinite(v) else f"{v:.3g}"  # noqa: E731
-        lines += ["", "Each knob on its own (the other knobs at their finest values; error = max_err_rel; "
+        lines += ["", f"Each knob on its own (the other knobs at their finest values; error = {headline(rows)}; "
                   "decades/s: log10 of the error ratio to the next coarser value per added second):", "",
                   "| knob | value | run | total_s | error | decades/s |", "|---|---|---|---|---|---|"]
         lines += [f"| {t['knob']} | {_fmt(t['value'])} | {t['run']} | {g(t['total_s'])} | {g(t['error'])} | "
@@ -323,7 +339,8 @@ def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_e
     ax.set_title(title + (f"  ({n_failed} failed run{'s' * (n_failed > 1)} not shown)" if n_failed else "")
                  + "\npoints labelled " + " / ".join(k.label for k in knobs), fontsize="medium")
     ax.set_xlabel("wall time: preprocess + reduce + simulate (s)")
-    ax.set_ylabel({"max_err_rel": "max sensor error / sensor excursion",
+    ax.set_ylabel({"max_defl_err_rel": "max deflection error / max deflection of the reference",
+                   "max_err_rel": "max sensor error / sensor excursion",
                    "rms_err_rel": "RMS sensor error / sensor excursion",
                    "final_err_rel": "final sensor error / sensor excursion"}[err_key])
     ax.grid(True, which="both", alpha=0.3)

@@ -37,7 +37,7 @@ from contracts.cache import cache_path
 from contracts.errors import InputError
 from contracts.files import atomic_path
 from contracts.progress import Progress
-from .study import (expand_grid, finest_index, knob_lines, markdown, pareto_mask, plot_pareto,
+from .study import (expand_grid, finest_index, headline, knob_lines, markdown, pareto_mask, plot_pareto,
                     sensor_error, write_csv)
 
 STAGES = ("preprocess", "reduce", "simulate")
@@ -207,7 +207,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         ref_index, ref_track = finest_index(points, knobs), None
     else:
         ref_index = None
-        t_ref, tracks = read_sensors_csv(reference, "--reference")
+        t_ref, tracks, defl = read_sensors_csv(reference, "--reference")
         if sensor not in tracks:
             raise InputError("--reference", reference,
                              f"has no sensor '{sensor}'; it has: {', '.join(tracks) or 'none'}")
@@ -215,7 +215,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         if t_ref[0] > 1e-9 * t_end or t_ref[-1] < t_end * (1 - 1e-9):
             raise InputError("--reference", reference,
                              f"covers t = {t_ref[0]:g}..{t_ref[-1]:g} s; the runs need 0..{t_end:g} s")
-        ref_track = (t_ref, tracks[sensor])
+        ref_track = (t_ref, tracks[sensor], defl.get(sensor))
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
     if out_dir.exists() and not out_dir.is_dir():
@@ -231,29 +231,34 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
     if ref_track is None:
         ref = rows[ref_index]
         if ref["status"] == "ok":
-            t_ref, tracks = read_sensors_csv(ref["sensors_csv"])
-            ref_track = (t_ref, tracks[sensor])
+            t_ref, tracks, defl = read_sensors_csv(ref["sensors_csv"])
+            ref_track = (t_ref, tracks[sensor], defl.get(sensor))
     for r in rows:
         if r["status"] != "ok":
             continue
         if ref_track is None:
             r["diagnosis"] = f"no error: the reference run {ref_index} failed"
             continue
-        t, tracks = read_sensors_csv(r["sensors_csv"])
-        r.update(sensor_error(*ref_track, t, tracks[sensor]))
-    mask = pareto_mask([r["total_s"] for r in rows], [r.get("max_err_rel", math.nan) for r in rows])
+        t, tracks, defl = read_sensors_csv(r["sensors_csv"])
+        r.update(sensor_error(ref_track[0], ref_track[1], t, tracks[sensor], ref_track[2], defl.get(sensor)))
+    err_key = headline(rows)
+    mask = pareto_mask([r["total_s"] for r in rows], [r.get(err_key, math.nan) for r in rows])
     for r, m in zip(rows, mask):
         r["pareto"] = bool(m)
-    alone = knob_lines(rows, knobs)
+    alone = knob_lines(rows, knobs, err_key)
     wall = time.perf_counter() - t_start
     ref_text = (f"finest grid point: run {ref_index} ({points[ref_index].label(knobs)})" if ref_index is not None
                 else f"file {reference}")
     excursion = next((r["excursion_m"] for r in rows if "excursion_m" in r), math.nan)
+    signal = next((r["deflection_signal_m"] for r in rows if "deflection_signal_m" in r), math.nan)
     meta = {"scene": str(scene_path), "about": {
         "grid": " x ".join(f"{k.key} ({', '.join(map(str, k.values))})" for k in knobs) + f" = {len(rows)} runs",
         "reference": ref_text,
-        "error": f"sensor `{sensor}`, distance to the reference on common times (max, RMS over time, "
-                 f"final), relative to the reference's excursion max|x(t) − x(0)| = {excursion:.6g} m",
+        "error": (f"sensor `{sensor}` on common times: max_defl_err_rel, the elastic deflection's max distance to "
+                  f"the reference's relative to its deflection signal max|d(t)| = {signal:.6g} m (the headline); "
+                  if math.isfinite(signal) else f"sensor `{sensor}` on common times: ")
+                 + f"max_err_m, the world position's distance to the reference (max, RMS over time, final), "
+                 f"and *_err_rel, the same relative to the reference's excursion max|x(t) − x(0)| = {excursion:.6g} m",
         "cost": "each distinct FE model and ROM built once in its own process and charged in full to every run "
                 "that uses it (the cost of the run alone from an empty cache); stage times inside the process, "
                 "start-up and imports excluded; simulate after a 2-step warm-up (no JIT compilation counted)",
@@ -268,7 +273,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
     with atomic_path(outputs["study.md"]) as tmp:
         tmp.write_text(markdown(rows, knobs, meta, alone))
     with atomic_path(outputs["pareto.png"]) as tmp:
-        plot_pareto(tmp, rows, knobs, f"{scene_path.name}: sensor {sensor}, reference {ref_text}")
+        plot_pareto(tmp, rows, knobs, f"{scene_path.name}: sensor {sensor}, reference {ref_text}", err_key)
     progress.say(f"study: {len(rows)} runs in {wall:.1f} s; wrote {', '.join(str(p) for p in outputs.values())}")
     clean = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v  # noqa: E731
     return {"runs": len(rows), "failed": sum(r["status"] != "ok" for r in rows), "jobs": jobs, "sensor": sensor,
@@ -333,7 +338,7 @@ def _work(spec: dict) -> dict:
     history = simulate(scene, roms, progress)
     sim_s = time.perf_counter() - t0
     with atomic_path(spec["out"]) as tmp:
-        write_sensors_csv(tmp, history.t, history.sensors)
+        write_sensors_csv(tmp, history.t, history.sensors, history.deflections)
     return {"work_s": load_s + sim_s, "steps": int(len(history.t) - 1)}
 
 

@@ -1,4 +1,4 @@
-"""Error estimates of a run's elastic deflections at its sensors, by source (docs/theory.md §7).
+"""Error estimates of a run's elastic deflections at its sensors, by source (docs/theory.md §10).
 
 Each sensor on a flexible body gets, per source, max over t of |e(t)| in metres, and the same
 relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes):
@@ -19,8 +19,12 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              half the highest kept frequency, where that stops holding. Without the M-mode run,
              the quasi-static part of this model alone.
 
-The total is the sum of the sources estimated (a bound when they add in phase). Mesh and
-model-form errors are not estimated here: they are listed as such, never counted as zero.
+  model form the difference to the same run with geometric stiffening (docs/theory.md §6): the
+             first-order effect of the axial stress that linear FFRF leaves out. A stiffened
+             model's own remainder is not estimated.
+
+The total is the sum of the sources estimated (a bound when they add in phase). The mesh error
+is not estimated yet: it is listed as such, never counted as zero.
 """
 from __future__ import annotations
 
@@ -34,10 +38,11 @@ from contracts.scene import Scene
 from .generalized_alpha import SimulationError
 from .history import History
 from .model import Model, build_model
+from .simulate import simulate
 
 SOURCES = ("time_step", "modes", "mesh", "model_form")
 NOT_ESTIMATED = {"mesh": "not estimated yet (the ROM holds no coarser-mesh solution)",
-                 "model_form": "not estimated yet (what linear FFRF leaves out, e.g. stiffening by axial stress)"}
+                 "model_form": "not estimated (no model with geometric stiffening to compare with)"}
 MAX_SAMPLES = 20000          # load-factor samples of the mode-truncation estimate (evenly spaced steps)
 CUTOFF_SHARE = 0.5           # "above cutoff": at or above this fraction of the highest kept frequency
 
@@ -49,7 +54,7 @@ class SensorEstimate:
     sources: dict                                 # source -> max_t |e(t)| (m); None where not estimated
     notes: dict = field(default_factory=dict)     # source -> what limits or replaces its estimate
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))      # times of the band
-    band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # |e(t)| summed over the sources (m)
+    band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # Σ_sources max_{s<=t} |e(s)| (m)
 
     @property
     def total_m(self) -> float:
@@ -110,27 +115,59 @@ def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
 
 # ---------------------------------------------------------------- a run's estimate
 
-def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, richer: tuple | None = None) -> dict:
+def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
-    `richer`: (scene, roms) of the same scene with more modes per flexible body (the modes
-    estimate compares with it), or None (the quasi-static part alone)."""
+    `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
+    (scene, roms) with geometric stiffening}, each None where there is none (the application
+    layer builds them: ffrf.pipeline.companions)."""
     if not history.deflections:
         return {}
+    companions = companions or {}
     out = {name: SensorEstimate(deflection_signal(d), {s: None for s in SOURCES}, dict(NOT_ESTIMATED))
            for name, d in history.deflections.items()}
     bands = {name: [] for name in out}
     _time_step(scene, roms, history, out, bands, progress)
-    _modes(scene, roms, history, richer, out, bands, progress)
+    _modes(scene, roms, history, companions.get("modes"), out, bands, progress)
+    _model_form(scene, history, companions.get("model_form"), out, bands, progress)
     for name, est in out.items():
         est.t = history.t
-        est.band = sum((np.interp(history.t, ts, e) for ts, e in bands[name]), np.zeros(len(history.t)))
+        est.band = sum((np.maximum.accumulate(np.interp(history.t, ts, e)) for ts, e in bands[name]),
+                       np.zeros(len(history.t)))
     return out
+
+
+def _same_step(companion: tuple, history: History, what: str, progress):
+    """The companion (scene, roms) run at the run's step."""
+    if progress is not None:
+        progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}")
+    return simulate(companion[0], companion[1], None, dt=float(history.t[1] - history.t[0]))
+
+
+def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress):
+    """First order in the axial stress: the difference to the same run with geometric stiffening."""
+    if stiffened is None:
+        if all(b.get("reduction", {}).get("geometric_stiffening", False) for b in scene.bodies
+               if b["type"] == "flexible"):
+            for est in out.values():
+                est.notes["model_form"] = ("not estimated: the model is stiffened (what it still leaves out, "
+                                           "beyond first order in the axial stress, is not estimated)")
+        return
+    try:
+        run = _same_step(stiffened, history, "model form", progress)
+    except (SimulationError, InputError) as e:
+        for est in out.values():
+            est.notes["model_form"] = f"not estimated: the run with geometric stiffening failed ({e})"
+        return
+    for name, est in out.items():
+        t2, e = difference(history.t, history.deflections[name], run.t, run.deflections[name])
+        est.sources["model_form"] = float(np.max(np.linalg.norm(e, axis=1)))
+        est.notes["model_form"] = ("against the same run with geometric stiffening (first order in the axial "
+                                   "stress of inertia, gravity and joint loads)")
+        bands[name].append((t2, np.linalg.norm(e, axis=1)))
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
     """Richardson from the runs at 2·dt and 4·dt (module docstring)."""
-    from .simulate import simulate
-
     solver = scene.data["solver"]
     dt = float(history.t[1] - history.t[0]) if len(history.t) > 1 else solver["dt"]
     order = 4 if solver["method"] == "explicit" else 2
@@ -164,15 +201,10 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
 def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress):
     """The difference to the run with more modes (`richer`), plus the quasi-static part that the
     richer model still misses; without it, the quasi-static part of this model alone."""
-    from .simulate import simulate
-
     base = (scene, roms, history)
     if richer is not None:
-        if progress is not None:
-            progress.say("  modes: the run again with more modes")
         try:
-            base = (richer[0], richer[1], simulate(richer[0], richer[1], None,
-                                                   dt=float(history.t[1] - history.t[0])))
+            base = (richer[0], richer[1], _same_step(richer, history, "modes", progress))
         except (SimulationError, InputError) as e:
             for est in out.values():
                 est.notes["modes"] = f"the run with more modes failed ({e}); quasi-static part only"

@@ -378,7 +378,7 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
                 ge.attrs[f"{src}_m"] = np.nan if v is None else v
                 if src in e.notes:
                     ge.attrs[f"{src}_note"] = e.notes[src]
-            ge.create_dataset("band", data=e.band).attrs["definition"] = "|e(t)| summed over the sources, m"
+            ge.create_dataset("band", data=e.band).attrs["definition"] = "sum over the sources of max_{s<=t} |e(s)|, m"
         gb = f.create_group("bodies", track_order=True)
         for i, b in enumerate(h.bodies):
             g = gb.create_group(b.name)

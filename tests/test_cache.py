@@ -36,8 +36,8 @@ def test_scenes_sharing_a_body_name_keep_each_others_roms(tmp_path):
     a, b = _beam_scene(tmp_path / "a.toml", 0.008), _beam_scene(tmp_path / "b.toml", 0.010)
     _simulate(a, tmp_path)
     _simulate(b, tmp_path)
-    built = _inodes(tmp_path / "build")
-    assert len(built) == 2 and all(n.startswith("rod-") and n.endswith(".rom.h5") for n in built)
+    built = _inodes(tmp_path / "build")      # each scene's ROM and the one with 2x the modes (its modes estimate)
+    assert len(built) == 4 and all(n.startswith("rod-") and n.endswith(".rom.h5") for n in built)
     again = _simulate(a, tmp_path)
     assert "is up to date" in again and f"writing {tmp_path / 'build'}" not in again
     assert _inodes(tmp_path / "build") == built                    # nothing rewritten, nothing removed
@@ -93,7 +93,7 @@ def _cache_cmd(*args):
     return json.loads(p.stdout)
 
 
-HASHES = [f"{i:012x}" for i in range(1, 6)]
+HASHES = [f"{i:012x}" for i in range(1, cache.KEEP + 3)]          # two more than the cache keeps
 FOREIGN = ["notes.txt", "rod.rom.h5", "rod-1234.rom.h5", "rod-000000000001.rom.h5.bak", ".notes.txt.abc123.tmp"]
 
 

@@ -55,7 +55,7 @@ def test_slider_crank_runs_planar(tmp_path):
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
     assert s["steps"] == 500 and s["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
-    assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,slider.x,slider.y,slider.z"
+    assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,rod_mid.dx,rod_mid.dy,rod_mid.dz,slider.x,slider.y,slider.z"
 
 
 def test_initial_state_projection_leaves_the_modes_alone(tmp_path):

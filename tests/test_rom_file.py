@@ -78,7 +78,7 @@ def test_round_trip_is_exact(rom_file):
 def test_file_layout_and_no_objects(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r") as f:
-        assert f.attrs["format"] == FORMAT_NAME and f.attrs["version"] == ROM_VERSION == 2
+        assert f.attrs["format"] == FORMAT_NAME and f.attrs["version"] == ROM_VERSION == 3
         assert f["modes"].shape == (21, 4) and f["invariants/P2"].shape == (3, 3, 4, 4)
         assert f["interfaces/pin/Phi_r"].shape == (3, 4) and f["interfaces/pin"].attrs["coupling"] == "rigid"
         kinds = []
@@ -165,9 +165,9 @@ def test_wrong_format_is_refused(rom_file):
 def test_newer_version_is_refused(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r+") as f:
-        f.attrs["version"] = 3
-    text = refused(path, "version = 3")
-    assert "allowed: <= 2" in text
+        f.attrs["version"] = ROM_VERSION + 1
+    text = refused(path, f"version = {ROM_VERSION + 1}")
+    assert f"allowed: <= {ROM_VERSION}" in text
 
 
 def test_version_1_file_reads_without_stiffening(rom_file):

@@ -1,0 +1,118 @@
+"""Accuracy on demand: refine a scene's model until the estimated error of its sensors' elastic
+deflections meets a target (`[accuracy] target`, `ffrf simulate --accuracy X`).
+
+Start from the scene's own model; run it with its error estimate (multibody.accuracy) and, while
+some target sensor's estimated total exceeds max(target x its deflection signal, floor_m),
+refine the knob of the dominant source:
+
+  time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; where
+              the step does not resolve the motion, e_dt is taken as the whole signal)
+  modes       x MODES_FACTOR on every flexible body (that model's ROM is the one the estimate
+              already built)
+  model form  geometric stiffening on every flexible body
+
+Models are reused through the build cache. It stops with a diagnosis naming the limiting
+source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
+after `max_models`. The mesh error is not estimated: "met" is met for the sources estimated,
+and the report says which those were. Raises TargetNotMet (an InputError: exit 2) with the
+diagnosis.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+from contracts.errors import InputError
+from contracts.progress import Progress
+from contracts.scene import Scene, scene_from_dict
+
+from .pipeline import Run, _variant, more_modes, run_scene, stiffened
+
+BUDGET = 0.5                  # the share of the target a refined time step aims at
+STALL_RATIO = 1.2             # the total must fall by this factor over two refinements
+
+
+class TargetNotMet(InputError):
+    """The model class cannot reach the target: the estimate stalls under refinement."""
+
+
+def _worst(run: Run, sensors: list, target: float, floor: float) -> tuple:
+    """(worst sensor, its total estimate relative to its signal, allowed metres, the estimate)."""
+    rows = []
+    for name in sensors:
+        e = run.estimates[name]
+        allowed = max(target * e.signal_m, floor)
+        rows.append((e.total_m / allowed if allowed > 0 else float("inf"), name, e, allowed))
+    ratio, name, e, allowed = max(rows, key=lambda r: r[0])
+    return name, ratio, allowed, e
+
+
+def _dominant(e) -> str:
+    return max((s for s, v in e.sources.items() if v is not None), key=lambda s: e.sources[s])
+
+
+def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
+    data = copy.deepcopy(scene.data)
+    p = 4 if data["solver"]["method"] == "explicit" else 2
+    err = e.sources["time_step"]
+    if "does not resolve" in e.notes.get("time_step", ""):
+        err = max(err, e.signal_m)
+    factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / p))) if err > 0 else 0.5
+    data["solver"]["dt"] *= factor
+    return scene_from_dict(data, scene.base_dir, scene.source)
+
+
+def _knobs(scene: Scene) -> dict:
+    """What a path entry says of a model: dt, modes and stiffening of each flexible body."""
+    flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b]
+    return {"dt": scene.data["solver"]["dt"], "modes": {b["name"]: b["reduction"]["modes"] for b in flex},
+            "geometric_stiffening": {b["name"]: b["reduction"].get("geometric_stiffening", False) for b in flex}}
+
+
+def _label(k: dict) -> str:
+    modes = ",".join(str(v) for v in k["modes"].values())
+    return f"dt {k['dt']:.3g} s, {modes} modes" + (", stiffened" if any(k["geometric_stiffening"].values()) else "")
+
+
+def meet_target(scene: Scene, build_dir="build", progress: Progress | None = None) -> tuple:
+    """(the final Run, the report: target, met, sources estimated, path of models tried with their
+    estimates and costs, total cost). Raises TargetNotMet when the estimate stalls."""
+    progress = progress or Progress(enabled=False)
+    acc = scene.data["accuracy"]
+    target, floor, limit = acc["target"], acc["floor_m"], acc["max_models"]
+    data = copy.deepcopy(scene.data)
+    data["accuracy"]["estimate"] = True
+    current = scene_from_dict(data, scene.base_dir, scene.source)
+    path, totals, t0 = [], [], time.perf_counter()
+    while True:
+        progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
+        run = run_scene(current, build_dir, progress)
+        sensors = acc.get("sensors") or list(run.estimates)
+        name, ratio, allowed, e = _worst(run, sensors, target, floor)
+        dominant = _dominant(e)
+        path.append({**_knobs(current), "worst_sensor": name, "total_rel": e.relative(e.total_m),
+                     "sources_rel": {s: e.relative(v) for s, v in e.sources.items()}, "dominant": dominant,
+                     "simulate_s": run.simulate_s, "estimate_s": run.estimate_s})
+        progress.say(f"  estimated error {e.total_m:.3g} m = {100 * e.relative(e.total_m):.3g} % of the deflection "
+                     f"of {name} (allowed {allowed:.3g} m); dominant: {dominant.replace('_', ' ')}")
+        report = {"target": target, "floor_m": floor, "met": ratio <= 1.0,
+                  "estimated": [s for s, v in e.sources.items() if v is not None],
+                  "not_estimated": [s for s, v in e.sources.items() if v is None],
+                  "models": path, "cost_s": time.perf_counter() - t0}
+        if ratio <= 1.0:
+            return run, report
+        totals.append(ratio)
+        if len(totals) >= 3 and totals[-1] > totals[-3] / STALL_RATIO or len(path) >= limit:
+            why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
+            raise TargetNotMet("accuracy.target", target,
+                               f"not reached: {why} at {100 * e.relative(e.total_m):.3g} % of the deflection of "
+                               f"{name}, limited by the {dominant.replace('_', ' ')} error "
+                               f"({e.notes.get(dominant, '')}); models tried: "
+                               + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
+        refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
+            _variant(current, more_modes if dominant == "modes" else stiffened)
+        if refined is None:
+            raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
+                               f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
+                               "no body of the scene can be refined in it (ROM files given)")
+        current = refined

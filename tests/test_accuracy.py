@@ -1,0 +1,191 @@
+"""Error estimates of a run (multibody/accuracy.py) and the elastic-deflection sensor they rest on.
+
+- The residual flexibility the ROM stores completes the modes' static response: modal part plus
+  residual equals the Euler–Bernoulli closed form of the cantilever under a uniform body force
+  (w(L) = ρAL⁴/(8EI) transverse, u(L) = ρL²/(2E) axial), which the modes alone miss.
+- The deflection sensor is the position in the floating frame: r = R + A (x̄ + d).
+- Effectivity: on the flexible pendulum (the demo), estimate / true error in [1/3, 3] for the
+  time step (reference at dt/16) and for the modes (reference with 32 modes, the same dt), the
+  criterion of the accuracy benchmark.
+- Richardson with the observed order is exact for e ∝ h² and saturates where the step does not
+  resolve a phase.
+"""
+import copy
+import math
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_ffrf, run_json
+from contracts.scene import read_scene_file, scene_from_dict
+from ffrf.pipeline import body_roms, companions
+from multibody.accuracy import difference, estimate_errors, richardson_factor
+from multibody.point_location import point_rows
+from multibody.results import read_sensors_csv
+from multibody.simulate import simulate
+
+PENDULUM = ROOT / "scenes" / "flexible_pendulum.toml"
+E, RHO, B, L = 7.0e10, 2700.0, 0.02, 1.0          # the pendulum's bar (scenes/flexible_pendulum.toml)
+
+
+def pendulum(modes=8, dt=1e-3, t_end=0.3, estimate=True):
+    raw = copy.deepcopy(read_scene_file(PENDULUM))
+    raw["scene"]["t_end"] = t_end
+    raw["solver"]["dt"] = dt
+    raw["bodies"][0]["reduction"]["modes"] = modes
+    raw["accuracy"] = {"estimate": estimate}
+    return scene_from_dict(raw, PENDULUM.parent, str(PENDULUM))
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    return tmp_path_factory.mktemp("build")
+
+
+def test_residual_flexibility_completes_the_static_response(build):
+    """Cantilever (the Craig–Bampton frame holds x = 0) under a unit acceleration field: the
+    static tip displacement Φ_t Λ⁻¹ Φᵀ f + r equals beam theory to 0.5 % (shear and the 3-D
+    root add ~0.2 % at L/h = 50); the residual takes it at least 4x closer than the 2 kept modes
+    alone (1 % off transversally, all of it axially: they are bending modes)."""
+    rom = body_roms(pendulum(modes=2), build)["rod"]
+    rf = rom.residual_flexibility
+    tip = np.array([L, 0.0, 0.0])
+    Phi_tip = point_rows(rom.nodes, rom.cells, rom.order, rom.modes, tip)
+    r_tip = point_rows(rom.nodes, rom.cells, rom.order, rf["U"], tip)
+    I3 = rom.invariants["I3"]                         # ∫ρΦ dV: Φᵀ M a for a uniform field a = e_i
+    want = {"acc_y": (1, -RHO * B * B * L**4 / (8 * E * B**4 / 12)), "acc_x": (0, -RHO * L**2 / (2 * E))}
+    for case, (i, w) in want.items():
+        c = rf["cases"].index(case)
+        modal = Phi_tip[i] @ (-I3[i] / np.diag(rom.K))       # static modal response to f = −M e_i
+        assert modal + r_tip[i, c] == pytest.approx(w, rel=0.005), case
+        assert abs(modal + r_tip[i, c] - w) < 0.25 * abs(modal - w), case
+
+
+def test_deflection_is_the_position_in_the_floating_frame(build):
+    scene = pendulum()
+    roms = body_roms(scene, build)
+    h = simulate(scene, roms)
+    R, A = h.bodies[0].R, h.bodies[0].A
+    x_bar = np.array([0.5, 0.0, 0.0]) - roms["rod"].frame["origin_in_geometry"]   # the sensor point, body frame
+    d = np.einsum("nji,nj->ni", A, h.sensors["tip"] - R) - x_bar
+    assert np.abs(d - h.deflections["tip"]).max() <= 1e-12 * L
+    assert np.abs(h.deflections["tip"]).max() > 1e-5                  # it does deflect
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1.25e-4])
+def test_time_step_estimate_is_within_a_factor_3(build, dt):
+    """dt 1e-3 leaves the 72 Hz vibration's phase unresolved (saturated); dt 1.25e-4 is close to
+    the asymptotic range."""
+    scene = pendulum(dt=dt)
+    roms = body_roms(scene, build)
+    h = simulate(scene, roms)
+    est = estimate_errors(scene, roms, h)["tip"]
+    ref = simulate(scene, roms, dt=dt / 16)
+    true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
+    assert true > 1e-3 * est.signal_m
+    assert 1 / 3 <= est.sources["time_step"] / true <= 3
+
+
+def test_modes_estimate_is_within_a_factor_3(build):
+    scene = pendulum(modes=4, dt=2.5e-4)
+    roms = body_roms(scene, build)
+    h = simulate(scene, roms)
+    est = estimate_errors(scene, roms, h, companions=companions(scene, build))["tip"]
+    fine = pendulum(modes=32, dt=2.5e-4)
+    ref = simulate(fine, body_roms(fine, build))
+    true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
+    assert true > 1e-2 * est.signal_m
+    assert 1 / 3 <= est.sources["modes"] / true <= 3
+    assert est.sources["mesh"] is None and "not estimated" in est.notes["mesh"]     # never counted as 0
+
+
+def test_richardson_with_the_observed_order():
+    """d_h(t) = sin(ω(1 + c h²) t), the phase error of a second-order method."""
+    t = np.linspace(0.0, 1.0, 4001)
+    w = 2 * np.pi * 5
+
+    def d(h, c):
+        return np.sin(w * (1 + c * h * h) * t)
+
+    for c, h in ((1.0, 0.01), (400.0, 0.05)):
+        D1 = np.abs(d(h, c) - d(2 * h, c)).max()
+        D2 = np.abs(d(2 * h, c) - d(4 * h, c)).max()
+        est, true = richardson_factor(D1, D2, 2) * D1, np.abs(d(h, c) - d(0.0, c)).max()
+        assert 1 / 3 <= est / true <= 3, (c, h, est, true)
+    assert richardson_factor(1.0, 4.0, 2) == pytest.approx(1 / 3)
+    assert richardson_factor(1.0, 1.0, 2) == 1.0                     # saturated: the difference itself
+    assert richardson_factor(1.0, None, 4) == pytest.approx(1 / 15)  # no 4·dt run: RK4's order assumed
+
+
+def test_simulate_reports_the_estimate_everywhere(tmp_path):
+    """The JSON summary, results.h5, sensors.csv and deflection.png carry the deflection and its
+    estimate; the sources not estimated are named, not counted."""
+    scene = tmp_path / "p.toml"
+    scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1"))
+    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    a = s["accuracy"]["tip"]
+    assert a["complete"] is False and a["mesh"]["m"] is None and "not estimated" in a["mesh"]["note"]
+    assert a["total_m"] == pytest.approx(a["time_step"]["m"] + a["modes"]["m"] + a["model_form"]["m"], rel=1e-12)
+    assert a["total_rel"] == pytest.approx(a["total_m"] / a["signal_m"], rel=1e-12)
+    header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
+    assert header == "t,tip.x,tip.y,tip.z,tip.dx,tip.dy,tip.dz"
+    with h5py.File(tmp_path / "out" / "results.h5") as f:
+        d = f["deflections/tip"][()]
+        g = f["estimates/tip"]
+        assert np.linalg.norm(d, axis=1).max() == pytest.approx(a["signal_m"], rel=1e-12)
+        assert math.isnan(g.attrs["mesh_m"]) and g["band"][-1] == pytest.approx(a["total_m"], rel=1e-9)
+    assert (tmp_path / "out" / "deflection.png").stat().st_size > 10_000
+
+
+# ---------------------------------------------------------------- a target instead of knobs
+
+def short_pendulum(tmp_path, extra=""):
+    scene = tmp_path / "p.toml"
+    scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1") + extra)
+    return scene
+
+
+def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
+    """--accuracy 0.1 on 0.1 s of the pendulum: the final model's estimate is within the target,
+    and so is its true error against a model refined past it in every knob (dt / 4, 2x modes,
+    stiffened)."""
+    scene = short_pendulum(tmp_path)
+    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--accuracy", "0.1",
+                 cwd=tmp_path, timeout=900)
+    t = s["accuracy_target"]
+    assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == ["mesh"] + (
+        ["model_form"] if any(t["models"][-1]["geometric_stiffening"].values()) else [])
+    assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
+    final = t["models"][-1]
+    raw = read_scene_file(scene)
+    raw["solver"]["dt"] = final["dt"] / 4
+    raw["bodies"][0]["reduction"].update(modes=2 * final["modes"]["rod"], geometric_stiffening=True)
+    ref_scene = scene_from_dict(raw, tmp_path, str(scene))
+    ref = simulate(ref_scene, body_roms(ref_scene, tmp_path / "build"))
+    t_run, _, defl = read_sensors_csv(tmp_path / "out" / "sensors.csv")
+    true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], t_run, defl["tip"])[1], axis=1).max()
+    assert true <= 0.1 * np.linalg.norm(ref.deflections["tip"], axis=1).max()
+
+
+@pytest.mark.parametrize("args, extra, field", [
+    (["--accuracy", "1.5"], "", "--accuracy"),
+    (["--accuracy", "0"], "", "--accuracy"),
+    ([], "\n[accuracy]\ntarget = 1.0\n", "accuracy.target"),
+    ([], "\n[accuracy]\ntarget = 0.1\nsensors = [\"tpi\"]\n", "accuracy.sensors"),
+    ([], "\n[[bodies]]\nname = \"ball\"\ntype = \"rigid\"\nmass = 1.0\ncenter_of_mass = [0.0, 0.0, 0.0]\n"
+         "inertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n[[sensors]]\nname = \"b\"\nbody = \"ball\"\n"
+         "point = [0.0, 0.0, 0.0]\n[accuracy]\ntarget = 0.1\nsensors = [\"b\"]\n", "accuracy.sensors"),
+])
+def test_bad_accuracy_input_is_one_line_before_any_build(tmp_path, args, extra, field):
+    scene = short_pendulum(tmp_path, extra)
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", *args, cwd=tmp_path)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and field in p.stderr, p.stderr
+    assert not (tmp_path / "out").exists() and not list((tmp_path / "build").glob("*.h5"))
+
+
+def test_a_target_out_of_reach_names_the_limiting_source(tmp_path):
+    scene = short_pendulum(tmp_path, "\n[accuracy]\ntarget = 1e-4\nmax_models = 1\n")
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    assert p.returncode == 2 and "accuracy.target" in p.stderr.splitlines()[-1]
+    assert "limited by the time step error" in p.stderr and not (tmp_path / "out").exists()
