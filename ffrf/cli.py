@@ -86,6 +86,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="'finest' (default: the grid point with the smallest dt, tol and mesh size, the most "
                          "modes, elements and the highest order and rho_inf) or a sensors.csv of a converged run")
     st.add_argument("--sensor", help="the sensor compared (default: the scene's first)")
+    st.add_argument("--target", type=float, metavar="X",
+                    help="name the cheapest run whose error (relative to the deflection signal) is at most X")
     st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores, runs of a stage))")
     st.add_argument("--out", required=True, help="study folder (study.csv, study.md, pareto.png, runs/, build/)")
     common(st)
@@ -187,7 +189,7 @@ def _study(args, progress):
     from .study import parse_vary
     from .study_runner import run_study
     knobs = [parse_vary(v) for v in args.vary]
-    return run_study(args.scene, knobs, args.out, args.reference, args.sensor, args.jobs, progress), 0
+    return run_study(args.scene, knobs, args.out, args.reference, args.sensor, args.jobs, progress, args.target), 0
 
 
 def _human_study(s: dict) -> str:
@@ -206,6 +208,10 @@ def _human_study(s: dict) -> str:
                          f"{r['max_err_rel']:.3g} of the excursion{'  (Pareto)' if r['pareto'] else ''}")
         else:
             lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, {r['diagnosis']}")
+    if s.get("target"):
+        run = s["target"]["run"]
+        lines.append(f"  target {s['target']['target']:g}: " + (f"run {run} is the cheapest that meets it"
+                                                               if run is not None else "no run meets it"))
     lines += [f"  wrote {v}" for v in s["outputs"].values()]
     return "\n".join(lines)
 

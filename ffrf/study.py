@@ -249,7 +249,7 @@ def knob_lines(rows: list, knobs: list, err_key: str = "max_err_rel", cost_key: 
 
 COLUMNS = ("run", "status", "preprocess_s", "reduce_s", "simulate_s", "total_s", "peak_rss_mb",
            "steps", "max_defl_err_rel", "max_defl_err_m", "max_err_m", "rms_err_m", "final_err_m", "max_err_rel",
-           "rms_err_rel", "final_err_rel", "pareto", "diagnosis")
+           "rms_err_rel", "final_err_rel", "reference", "pareto", "diagnosis")
 
 
 def table_rows(rows: list, knobs: list) -> tuple[list, list]:
@@ -304,16 +304,17 @@ def markdown(rows: list, knobs: list, meta: dict, alone: list) -> str:
 
 def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_err_rel"):
     """Error against total wall time, log-log; the Pareto front joined and ringed; every point
-    labelled with its knob values (in knob order) and coloured by the first knob. Runs with zero
-    error (the reference itself) are drawn at a floor below the smallest error and marked;
-    failed runs are counted in the title."""
+    labelled with its knob values (in knob order) and coloured by the first knob. The reference
+    run is not drawn (its error is 0 by construction, and it is not a point of the front); a
+    run with zero error is drawn at a floor below the smallest error; failed runs are counted in
+    the title."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(10.5, 6.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    ok = [r for r in rows if r["status"] == "ok" and np.isfinite(r.get(err_key, math.nan))]
+    ok = [r for r in rows if r["status"] == "ok" and np.isfinite(r.get(err_key, math.nan)) and not r.get("reference")]
     cost = np.array([r["total_s"] for r in ok], dtype=float)
     err = np.array([r[err_key] for r in ok], dtype=float)
     positive = err[err > 0]
@@ -325,9 +326,6 @@ def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_e
         sel = np.array([r["settings"][first.key] == v for r in ok], dtype=bool) & (err > 0)
         if sel.any():
             ax.loglog(cost[sel], y[sel], "o", color=f"C{j % 10}", ms=5, label=f"{first.label} = {_fmt(v)}")
-    if (err == 0).any():
-        ax.loglog(cost[err == 0], y[err == 0], "*", color="C3", ms=12,
-                  label=f"reference (error 0, drawn at {floor:.1e})")
     if front.any():
         o = np.argsort(cost[front])
         ax.loglog(cost[front][o], y[front][o], "-", color="k", lw=1.0, drawstyle="steps-post")

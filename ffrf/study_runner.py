@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -41,6 +42,7 @@ from .study import (expand_grid, finest_index, headline, knob_lines, markdown, p
                     sensor_error, write_csv)
 
 STAGES = ("preprocess", "reduce", "simulate")
+REPEATS = 3                   # simulate runs per grid point; its cost is their median
 
 
 @dataclass
@@ -184,11 +186,11 @@ def run_tasks(tasks: dict, jobs: int, progress: Progress):
 # ---------------------------------------------------------------- the study
 
 def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", sensor: str | None = None,
-              jobs: int | None = None, progress: Progress | None = None) -> dict:
+              jobs: int | None = None, progress: Progress | None = None, target: float | None = None) -> dict:
     """Run the grid of `knobs` over the scene file, measure each run's error against the
     reference (the finest grid point, or a sensors.csv file) and its cost, write DIR/study.csv,
-    DIR/study.md and DIR/pareto.png; return the summary. Bad input raises InputError before
-    anything is written."""
+    DIR/study.md and DIR/pareto.png; return the summary, with `target` the cheapest run whose
+    headline error meets it. Bad input raises InputError before anything is written."""
     from multibody.results import read_sensors_csv
 
     from contracts.scene import read_scene_file
@@ -216,6 +218,8 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
             raise InputError("--reference", reference,
                              f"covers t = {t_ref[0]:g}..{t_ref[-1]:g} s; the runs need 0..{t_end:g} s")
         ref_track = (t_ref, tracks[sensor], defl.get(sensor))
+    if target is not None and not 0 < target < 1:
+        raise InputError("--target", target, "must be > 0 and < 1 (a fraction of the deflection signal)")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
     if out_dir.exists() and not out_dir.is_dir():
@@ -242,9 +246,16 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         t, tracks, defl = read_sensors_csv(r["sensors_csv"])
         r.update(sensor_error(ref_track[0], ref_track[1], t, tracks[sensor], ref_track[2], defl.get(sensor)))
     err_key = headline(rows)
-    mask = pareto_mask([r["total_s"] for r in rows], [r.get(err_key, math.nan) for r in rows])
+    for r in rows:
+        r["reference"] = r["run"] == ref_index
+    mask = pareto_mask([r["total_s"] for r in rows],           # the reference is not a point of the front
+                       [math.nan if r["reference"] else r.get(err_key, math.nan) for r in rows])
     for r, m in zip(rows, mask):
         r["pareto"] = bool(m)
+    meets = None
+    if target is not None:
+        ok = [r for r in rows if not r["reference"] and r["status"] == "ok" and r.get(err_key, math.inf) <= target]
+        meets = min(ok, key=lambda r: r["total_s"])["run"] if ok else None
     alone = knob_lines(rows, knobs, err_key)
     wall = time.perf_counter() - t_start
     ref_text = (f"finest grid point: run {ref_index} ({points[ref_index].label(knobs)})" if ref_index is not None
@@ -261,12 +272,16 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
                  f"and *_err_rel, the same relative to the reference's excursion max|x(t) − x(0)| = {excursion:.6g} m",
         "cost": "each distinct FE model and ROM built once in its own process and charged in full to every run "
                 "that uses it (the cost of the run alone from an empty cache); stage times inside the process, "
-                "start-up and imports excluded; simulate after a 2-step warm-up (no JIT compilation counted)",
+                "start-up and imports excluded; simulate after a 2-step warm-up (no JIT compilation counted), "
+                f"the median of {REPEATS} runs",
         "study": f"{wall:.1f} s wall with {jobs} process(es) at a time on {_cores()} core(s); "
                  f"{sum(r['status'] != 'ok' for r in rows)} failed run(s); load average (1, 5, 15 min) at the start "
                  f"{' '.join(f'{v:.2f}' for v in load_start)}, at the end "
                  f"{' '.join(f'{v:.2f}' for v in os.getloadavg())} "
                  "(other work on the machine shows up in the times)"}}
+    if target is not None:
+        meta["about"]["target"] = (f"{err_key} <= {target:g}: " + (f"run {meets} is the cheapest that meets it"
+                                   if meets is not None else "no run meets it"))
     outputs = {name: out_dir / name for name in ("study.csv", "study.md", "pareto.png")}
     with atomic_path(outputs["study.csv"]) as tmp:
         write_csv(tmp, rows, knobs)
@@ -277,7 +292,8 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
     progress.say(f"study: {len(rows)} runs in {wall:.1f} s; wrote {', '.join(str(p) for p in outputs.values())}")
     clean = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v  # noqa: E731
     return {"runs": len(rows), "failed": sum(r["status"] != "ok" for r in rows), "jobs": jobs, "sensor": sensor,
-            "reference": ref_text, "wall_s": wall, "outputs": {k: str(v) for k, v in outputs.items()},
+            "reference": ref_text, "target": None if target is None else {"target": target, "run": meets},
+            "wall_s": wall, "outputs": {k: str(v) for k, v in outputs.items()},
             "rows": [{k: clean(v) for k, v in r.items()} for r in rows],
             "knobs_alone": [{k: clean(v) for k, v in t.items()} for t in alone]}
 
@@ -334,9 +350,12 @@ def _work(spec: dict) -> dict:
     load_s = time.perf_counter() - t0
     warm = dict(spec["scene"], scene=dict(spec["scene"]["scene"], t_end=2 * spec["scene"]["solver"]["dt"]))
     simulate(scene_from_dict(warm, spec["base_dir"], spec["source"]), roms)
-    t0 = time.perf_counter()
-    history = simulate(scene, roms, progress)
-    sim_s = time.perf_counter() - t0
+    times = []
+    for _ in range(REPEATS):                   # the median of REPEATS runs, so the front is not timing noise
+        t0 = time.perf_counter()
+        history = simulate(scene, roms, progress if not times else None)
+        times.append(time.perf_counter() - t0)
+    sim_s = statistics.median(times)
     with atomic_path(spec["out"]) as tmp:
         write_sensors_csv(tmp, history.t, history.sensors, history.deflections)
     return {"work_s": load_s + sim_s, "steps": int(len(history.t) - 1)}

@@ -490,9 +490,10 @@ def test_slider_crank_beam_scene_runs(tmp_path):
     assert out["steps"] == 200 and out["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,rod_mid.dx,rod_mid.dy,rod_mid.dz,slider.x,slider.y,slider.z"
-    roms = sorted((read_rom(p) for p in (tmp_path / "build").glob("rod-*.rom.h5")), key=lambda r: r.n_modes)
-    assert [r.n_modes for r in roms] == [2, 4]          # the scene's, and 2x for its modes estimate
-    rom = roms[0]
+    roms = sorted(((r.n_modes, bool(r.geometric_stiffness), r) for r in map(read_rom, (tmp_path / "build").glob(
+        "rod-*.rom.h5"))), key=lambda k: k[:2])
+    assert [k[:2] for k in roms] == [(2, False), (2, True), (4, False)]   # the scene's; stiffened and 2x the
+    rom = roms[0][2]                                                      # modes for its error estimate
     assert np.allclose(rom.frequencies_hz, [203.19, 812.97], rtol=1e-4)
 
 

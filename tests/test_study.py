@@ -138,8 +138,12 @@ def test_dt_study_converges_at_second_order(tmp_path):
         assert float(r["simulate_s"]) > 0 and float(r["peak_rss_mb"]) > 10
         assert float(r["total_s"]) == pytest.approx(float(r["simulate_s"]), rel=1e-5)
     # the flags follow the definition: no other run as cheap and as accurate, and better in one
+    # (the reference is not a point of the front)
     flags = [r["pareto"] == "yes" for r in rows]
-    assert flags == pareto_mask([float(r["total_s"]) for r in rows], [float(r["max_err_rel"]) for r in rows]).tolist()
+    assert [r["reference"] for r in rows] == ["", "", "", "yes"] and not flags[-1]
+    assert flags == pareto_mask([float(r["total_s"]) for r in rows],
+                                [float(r["max_err_rel"]) if r["reference"] != "yes" else math.nan for r in rows]).tolist()
+    assert s["target"] is None
     md = (out / "study.md").read_text()
     assert all(f"\n| {r['run']} | {r['solver.dt']} | ok |" in md for r in rows)
     assert "\n| solver.dt | 0.004 | 0 |" in md and "\n| solver.dt | 0.00025 | 3 |" in md    # the knob on its own
@@ -153,10 +157,14 @@ def test_given_reference_csv_is_used(tmp_path):
     scene = _rigid_scene(tmp_path)
     ref = _pendulum_csv(tmp_path / "exact.csv", np.arange(4001) * (T_END / 4000))   # the runs' times are on it
     out = tmp_path / "study"
-    s = _study(scene, "--vary", "solver.dt=" + ",".join(map(str, DTS)), "--reference", ref, "--out", out)
+    s = _study(scene, "--vary", "solver.dt=" + ",".join(map(str, DTS)), "--reference", ref, "--out", out,
+               "--target", "0.5")
     rows = _read(out / "study.csv")
     err = [float(r["max_err_m"]) for r in rows]
     assert all(e > 0 for e in err)
+    # every run meets 0.5 of the excursion (a rigid body: no deflection): the cheapest is named
+    assert all(float(r["max_err_rel"]) < 0.5 for r in rows)
+    assert s["target"] == {"target": 0.5, "run": min(range(len(rows)), key=lambda i: float(rows[i]["total_s"]))}
     for a, b in zip(err, err[1:]):
         assert a / b == pytest.approx(4.0, rel=0.10)
     # relative to the reference's excursion: the largest distance of the exact tip from its start
