@@ -3,12 +3,14 @@
 Each sensor on a flexible body gets, per source, max over t of |e(t)| in metres, and the same
 relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes):
 
-  time step  Richardson extrapolation from the same run at 2·dt and 4·dt, with the order
-             observed: D1 = max|d_h − d_2h|, D2 = max|d_2h − d_4h|, ρ = D2/D1 (= 2^p when
-             e ∝ h^p); e = D1 / (min(ρ, 2^p) − 1) with p = 2 for generalised-α (Chung & Hulbert
-             1993), 4 for RK4. Where ρ < 2 the step does not resolve the motion (the phase
-             error of a vibration has grown past a radian, and differences saturate): e = D1.
-             Without the 4·dt run (it failed): e = D1 / (2^p − 1).
+  time step  Richardson extrapolation from the same run at 2·dt and 4·dt: D1 = max|d_h − d_2h|,
+             D2 = max|d_2h − d_4h|. Where D1 is small against the signal (≤ LINEAR of it) the
+             differences are linear in the error and e = D1 / (2^p − 1), p = 2 for generalised-α
+             (Chung & Hulbert 1993), 4 for RK4. Above it a vibration's phase error may have
+             grown past a radian, where differences saturate (|sin(ωt + φ) − sin ωt| ≤ 2), so
+             the order is observed: ρ = D2/D1 (= 2^p when e ∝ h^p), e = D1 / (min(ρ, 2^p) − 1),
+             and where ρ < 2 the step does not resolve the motion: e = D1. Without the 4·dt
+             run (it failed): the assumed order.
   modes      max|d_m − d_M| against the same run with M = 2m modes per flexible body (its ROM
              built by the application layer, from the cache when it exists), plus what the M
              modes still miss quasi-statically: e(t) = Σ_c λ_c(t) r_c, with r_c the residual
@@ -43,6 +45,7 @@ from .simulate import simulate
 SOURCES = ("time_step", "modes", "mesh", "model_form")
 NOT_ESTIMATED = {"mesh": "not estimated yet (the ROM holds no coarser-mesh solution)",
                  "model_form": "not estimated (no model with geometric stiffening to compare with)"}
+LINEAR = 0.2                 # D1 / signal below which the differences are linear in the step's error
 MAX_SAMPLES = 20000          # load-factor samples of the mode-truncation estimate (evenly spaced steps)
 CUTOFF_SHARE = 0.5           # "above cutoff": at or above this fraction of the highest kept frequency
 
@@ -85,11 +88,11 @@ def difference(t: np.ndarray, d: np.ndarray, t2: np.ndarray, d2: np.ndarray) -> 
     return t2, dh - d2[:len(t2)]
 
 
-def richardson_factor(D1: float, D2: float | None, order: int) -> float:
-    """e / D1 of the time-step estimate (module docstring) from D1 = max|d_h − d_2h| and
-    D2 = max|d_2h − d_4h| (None: not known, the order is assumed)."""
+def richardson_factor(D1: float, D2: float | None, order: int, signal: float) -> float:
+    """e / D1 of the time-step estimate (module docstring) from D1 = max|d_h − d_2h|,
+    D2 = max|d_2h − d_4h| (None: not known) and the deflection signal."""
     full = 2.0 ** order
-    if D2 is None or D1 == 0:
+    if D2 is None or D1 <= LINEAR * signal:
         return 1.0 / (full - 1.0)
     rho = D2 / D1
     return 1.0 / (min(rho, full) - 1.0) if rho >= 2.0 else 1.0
@@ -190,7 +193,7 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         if len(runs) == 2:
             D2 = float(np.max(np.linalg.norm(difference(runs[0].t, runs[0].deflections[name], runs[1].t,
                                                         runs[1].deflections[name])[1], axis=1)))
-        f = richardson_factor(D1, D2, order)
+        f = richardson_factor(D1, D2, order, est.signal_m)
         est.sources["time_step"] = f * D1
         est.notes["time_step"] = (f"max|d_h − d_2h| = {D1:.3g} m" + (f", max|d_2h − d_4h| = {D2:.3g} m" if D2
                                   is not None else f" ({why}; order {order} assumed)") +

@@ -108,14 +108,15 @@ def test_richardson_with_the_observed_order():
     def d(h, c):
         return np.sin(w * (1 + c * h * h) * t)
 
-    for c, h in ((1.0, 0.01), (400.0, 0.05)):
+    for c, h in ((1.0, 0.01), (20.0, 0.05), (400.0, 0.05)):    # phase error 3e-3, 0.8, 16 rad at t = 1
         D1 = np.abs(d(h, c) - d(2 * h, c)).max()
         D2 = np.abs(d(2 * h, c) - d(4 * h, c)).max()
-        est, true = richardson_factor(D1, D2, 2) * D1, np.abs(d(h, c) - d(0.0, c)).max()
+        est, true = richardson_factor(D1, D2, 2, 1.0) * D1, np.abs(d(h, c) - d(0.0, c)).max()
         assert 1 / 3 <= est / true <= 3, (c, h, est, true)
-    assert richardson_factor(1.0, 4.0, 2) == pytest.approx(1 / 3)
-    assert richardson_factor(1.0, 1.0, 2) == 1.0                     # saturated: the difference itself
-    assert richardson_factor(1.0, None, 4) == pytest.approx(1 / 15)  # no 4·dt run: RK4's order assumed
+    assert richardson_factor(0.01, 0.01, 2, 1.0) == pytest.approx(1 / 3)   # small: linear, the order assumed
+    assert richardson_factor(1.0, 4.0, 2, 1.0) == pytest.approx(1 / 3)
+    assert richardson_factor(1.0, 1.0, 2, 1.0) == 1.0               # saturated: the difference itself
+    assert richardson_factor(1.0, None, 4, 1.0) == pytest.approx(1 / 15)  # no 4·dt run: RK4's order assumed
 
 
 def test_simulate_reports_the_estimate_everywhere(tmp_path):
