@@ -39,7 +39,7 @@ from multibody.simulate import simulate  # noqa: E402
 CASES = {   # scene, sensor, flexible body, grid dt, grid modes, reference (dt, modes), t_end
     "pendulum": ("flexible_pendulum.toml", "tip", "rod", (1e-3, 2.5e-4, 1.25e-4, 6.25e-5), (2, 4, 8), (7.8125e-6, 32),
                  1.0),
-    "slider-crank": ("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (6.25e-7, 16), 0.1),
+    "slider-crank": ("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (6.25e-7, 32), 0.1),
 }
 OUT = ROOT / "docs" / "accuracy"
 

@@ -10,11 +10,12 @@ refine the knob of the dominant source:
   modes       x MODES_FACTOR on every flexible body (that model's ROM is the one the estimate
               already built)
   model form  geometric stiffening on every flexible body
+  mesh        half the element size (beams: twice the elements)
 
 Models are reused through the build cache. It stops with a diagnosis naming the limiting
 source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
-after `max_models`. The mesh error is not estimated: "met" is met for the sources estimated,
-and the report says which those were. Raises TargetNotMet (an InputError: exit 2) with the
+after `max_models`. "Met" is met for the sources estimated (a stiffened model's model form is
+not), and the report says which those were. Raises TargetNotMet (an InputError: exit 2) with the
 diagnosis.
 """
 from __future__ import annotations
@@ -26,7 +27,7 @@ from contracts.errors import InputError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
 
-from .pipeline import Run, _variant, more_modes, run_scene, stiffened
+from .pipeline import Run, _variant, finer, more_modes, run_scene, stiffened
 
 BUDGET = 0.5                  # the share of the target a refined time step aims at
 STALL_RATIO = 1.2             # the total must fall by this factor over two refinements
@@ -110,7 +111,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"({e.notes.get(dominant, '')}); models tried: "
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
         refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
-            _variant(current, more_modes if dominant == "modes" else stiffened)
+            _variant(current, {"modes": more_modes, "model_form": stiffened, "mesh": finer}[dominant])
         if refined is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "

@@ -25,8 +25,13 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              first-order effect of the axial stress that linear FFRF leaves out. A stiffened
              model's own remainder is not estimated.
 
-The total is the sum of the sources estimated (a bound when they add in phase). The mesh error
-is not estimated yet: it is listed as such, never counted as zero.
+  mesh       Richardson over the element size from the same run on meshes r and r² coarser
+             (r = √2; solid: mesh and interface sizes; beam: element count / r, / r²), with the
+             order observed: e = D1 / (ρ − 1), ρ = D2/D1 clamped to [MIN_RHO, r^MESH_ORDER].
+
+The total is the sum of the sources estimated (a bound when they add in phase). A source that
+cannot be estimated (no coarser mesh of a beam of one element, a ROM file given, a stiffened
+model's model form) is listed as such, never counted as zero.
 """
 from __future__ import annotations
 
@@ -43,8 +48,10 @@ from .model import Model, build_model
 from .simulate import simulate
 
 SOURCES = ("time_step", "modes", "mesh", "model_form")
-NOT_ESTIMATED = {"mesh": "not estimated yet (the ROM holds no coarser-mesh solution)",
+NOT_ESTIMATED = {"mesh": "not estimated (no coarser meshes to compare with)",
                  "model_form": "not estimated (no model with geometric stiffening to compare with)"}
+MESH_ORDER = 4               # the highest order a mesh estimate credits (P2 and cubic beam frequencies: h^4)
+MIN_RHO = 1.25               # the lowest observed ratio it credits: e <= 4 D1
 LINEAR = 0.2                 # D1 / signal below which the differences are linear in the step's error
 MAX_SAMPLES = 20000          # load-factor samples of the mode-truncation estimate (evenly spaced steps)
 CUTOFF_SHARE = 0.5           # "above cutoff": at or above this fraction of the highest kept frequency
@@ -132,6 +139,7 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     _time_step(scene, roms, history, out, bands, progress)
     _modes(scene, roms, history, companions.get("modes"), out, bands, progress)
     _model_form(scene, history, companions.get("model_form"), out, bands, progress)
+    _mesh(scene, history, companions.get("mesh"), out, bands, progress)
     for name, est in out.items():
         est.t = history.t
         est.band = sum((np.maximum.accumulate(np.interp(history.t, ts, e)) for ts, e in bands[name]),
@@ -167,6 +175,44 @@ def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dic
         est.notes["model_form"] = ("against the same run with geometric stiffening (first order in the axial "
                                    "stress of inertia, gravity and joint loads)")
         bands[name].append((t2, np.linalg.norm(e, axis=1)))
+
+
+def mesh_factor(D1: float, D2: float, ratio: float, order: int) -> float:
+    """e / D1 of the mesh estimate from D1 = max|d_h − d_rh| and D2 = max|d_rh − d_r²h| (r the
+    coarsening ratio): the order is always observed (real parts converge below their elements'
+    order: curved and thin features, re-entrant corners), ρ = D2/D1 (= r^p) clamped to
+    [MIN_RHO, r^order], e = D1 / (ρ − 1)."""
+    rho = D2 / D1 if D1 > 0 else ratio ** order
+    return 1.0 / (min(max(rho, MIN_RHO), ratio ** order) - 1.0)
+
+
+def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progress):
+    """Richardson over the element size: the same run on two coarser meshes, (ratio, [(scene,
+    roms), (scene, roms)]) with element sizes x ratio and x ratio²."""
+    if not coarse:
+        return
+    ratio, coarse = coarse
+    if progress is not None:
+        progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser")
+    dt = float(history.t[1] - history.t[0])
+    try:
+        runs = [simulate(c[0], c[1], None, dt=dt) for c in coarse]
+    except (SimulationError, InputError) as e:
+        for est in out.values():
+            est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
+        return
+    order = MESH_ORDER
+    for name, est in out.items():
+        t2, e = difference(history.t, history.deflections[name], runs[0].t, runs[0].deflections[name])
+        D1 = float(np.max(np.linalg.norm(e, axis=1)))
+        D2 = float(np.max(np.linalg.norm(difference(runs[0].t, runs[0].deflections[name], runs[1].t,
+                                                    runs[1].deflections[name])[1], axis=1)))
+        f = mesh_factor(D1, D2, ratio, order)
+        est.sources["mesh"] = f * D1
+        est.notes["mesh"] = (f"max|d_h − d_rh| = {D1:.3g} m, max|d_rh − d_r²h| = {D2:.3g} m (h the element size, "
+                             f"r = {ratio:.3g}), observed order "
+                             f"{np.log(max(D2 / D1, 1e-300)) / np.log(ratio) if D1 > 0 else float('nan'):.2g}")
+        bands[name].append((t2, f * np.linalg.norm(e, axis=1)))
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
