@@ -23,8 +23,8 @@ from pathlib import Path
 
 BUILD_DIR = Path("build")
 HASH_CHARS = 12
-KEEP = 9                          # entries kept per body name and kind (a run uses three ROMs of a body:
-                                  # its own, and with 2x the modes and stiffened for its error estimate)
+KEEP = 15                         # entries kept per body name and kind: three runs' worth (a run uses five
+                                  # ROMs of a body: its own, and four for its error estimate)
 TEMP_GRACE_S = 600.0              # a younger temporary file may belong to a run writing it now
 SUFFIXES = {"fe": ".fe.h5", "rom": ".rom.h5", "mesh": ".mesh.vtu"}
 

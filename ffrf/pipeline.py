@@ -211,11 +211,12 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None)
     with progress.stage("simulate", "time integration"):
         history = simulate(scene, roms, progress)
     t_sim = time.perf_counter() - t0
-    estimates = {}
+    estimates, t_est = {}, 0.0
     if scene.data["accuracy"]["estimate"] and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
             estimates = estimate_errors(scene, roms, history, progress, companions(scene, build_dir, progress))
-    return Run(scene, history, estimates, t_sim, time.perf_counter() - t0 - t_sim)
+        t_est = time.perf_counter() - t0 - t_sim
+    return Run(scene, history, estimates, t_sim, t_est)
 
 
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:

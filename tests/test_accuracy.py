@@ -97,7 +97,6 @@ def test_modes_estimate_is_within_a_factor_3(build):
     true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
     assert true > 1e-2 * est.signal_m
     assert 1 / 3 <= est.sources["modes"] / true <= 3
-    assert est.sources["mesh"] is None and "not estimated" in est.notes["mesh"]     # never counted as 0
 
 
 def test_richardson_with_the_observed_order():
@@ -121,13 +120,14 @@ def test_richardson_with_the_observed_order():
 
 def test_simulate_reports_the_estimate_everywhere(tmp_path):
     """The JSON summary, results.h5, sensors.csv and deflection.png carry the deflection and its
-    estimate; the sources not estimated are named, not counted."""
+    estimate; a source not estimated (a stiffened model's model form) is named, not counted."""
     scene = tmp_path / "p.toml"
-    scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1"))
+    scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1")
+                     .replace('frame = "pin" }', 'frame = "pin", geometric_stiffening = true }'))
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
     a = s["accuracy"]["tip"]
-    assert a["complete"] is False and a["mesh"]["m"] is None and "not estimated" in a["mesh"]["note"]
-    assert a["total_m"] == pytest.approx(a["time_step"]["m"] + a["modes"]["m"] + a["model_form"]["m"], rel=1e-12)
+    assert a["complete"] is False and a["model_form"]["m"] is None and "not estimated" in a["model_form"]["note"]
+    assert a["total_m"] == pytest.approx(a["time_step"]["m"] + a["modes"]["m"] + a["mesh"]["m"], rel=1e-12)
     assert a["total_rel"] == pytest.approx(a["total_m"] / a["signal_m"], rel=1e-12)
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,tip.x,tip.y,tip.z,tip.dx,tip.dy,tip.dz"
@@ -135,7 +135,7 @@ def test_simulate_reports_the_estimate_everywhere(tmp_path):
         d = f["deflections/tip"][()]
         g = f["estimates/tip"]
         assert np.linalg.norm(d, axis=1).max() == pytest.approx(a["signal_m"], rel=1e-12)
-        assert math.isnan(g.attrs["mesh_m"]) and g["band"][-1] == pytest.approx(a["total_m"], rel=1e-9)
+        assert math.isnan(g.attrs["model_form_m"]) and g["band"][-1] == pytest.approx(a["total_m"], rel=1e-9)
     assert (tmp_path / "out" / "deflection.png").stat().st_size > 10_000
 
 
@@ -155,7 +155,7 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--accuracy", "0.1",
                  cwd=tmp_path, timeout=900)
     t = s["accuracy_target"]
-    assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == ["mesh"] + (
+    assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == (
         ["model_form"] if any(t["models"][-1]["geometric_stiffening"].values()) else [])
     assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
     final = t["models"][-1]
@@ -187,6 +187,28 @@ def test_bad_accuracy_input_is_one_line_before_any_build(tmp_path, args, extra, 
 
 def test_a_target_out_of_reach_names_the_limiting_source(tmp_path):
     scene = short_pendulum(tmp_path, "\n[accuracy]\ntarget = 1e-4\nmax_models = 1\n")
+    scene.write_text(scene.read_text().replace("t_end = 0.1", "t_end = 0.02"))
     p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
     assert p.returncode == 2 and "accuracy.target" in p.stderr.splitlines()[-1]
     assert "limited by the time step error" in p.stderr and not (tmp_path / "out").exists()
+
+
+def test_model_form_estimate_against_a_nonlinear_beam(tmp_path):
+    """Spin-up beam (Kane, Ryan & Banerjee 1987) at Ω_s = 3 rad/s, linear FFRF: the model-form
+    estimate (the difference to the stiffened model) against the true model-form error, the
+    distance to the geometrically nonlinear corotational beam of tests/reference (no shared
+    code), within [1/3, 3]; the time-step and modes estimates are small beside it."""
+    from reference.corotational_beam import spin_up
+    scene_file = ROOT / "scenes" / "spin_up_beam_stiffened.toml"
+    raw = read_scene_file(scene_file)
+    raw["bodies"][0]["reduction"]["geometric_stiffening"] = False
+    raw["joints"][0]["drive"]["omega"] = 3.0
+    scene = scene_from_dict(raw, scene_file.parent, str(scene_file))
+    roms = body_roms(scene, tmp_path)
+    h = simulate(scene, roms)
+    est = estimate_errors(scene, roms, h, companions=companions(scene, tmp_path))["tip"]
+    tr, wr = spin_up(3.0)
+    true = np.abs(np.interp(tr, h.t, h.deflections["tip"][:, 1]) - wr).max()
+    assert true > 0.1 * np.abs(wr).max()                                # linear FFRF is far off here
+    assert 1 / 3 <= est.sources["model_form"] / true <= 3
+    assert est.sources["time_step"] + est.sources["modes"] < 0.2 * est.sources["model_form"]

@@ -8,7 +8,7 @@ from scipy.optimize import brentq
 from conftest import ROOT, run_ffrf, scene_dict, solid_body
 from contracts.cache import cache_path
 from contracts.errors import InputError
-from ffrf.pipeline import body_roms, simulate_scene
+from ffrf.pipeline import body_roms, built_inputs, simulate_scene
 from contracts.rom import read_rom
 from contracts.scene import load_scene, scene_from_dict
 from preprocess.beam.element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
@@ -490,10 +490,11 @@ def test_slider_crank_beam_scene_runs(tmp_path):
     assert out["steps"] == 200 and out["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,rod_mid.dx,rod_mid.dy,rod_mid.dz,slider.x,slider.y,slider.z"
-    roms = sorted(((r.n_modes, bool(r.geometric_stiffness), r) for r in map(read_rom, (tmp_path / "build").glob(
-        "rod-*.rom.h5"))), key=lambda k: k[:2])
-    assert [k[:2] for k in roms] == [(2, False), (2, True), (4, False)]   # the scene's; stiffened and 2x the
-    rom = roms[0][2]                                                      # modes for its error estimate
+    # the scene's ROM, and for its error estimate: 2x the modes, stiffened, 6 and 4 elements
+    built = sorted((r.n_modes, bool(r.geometric_stiffness)) for r in map(read_rom, (tmp_path / "build").glob(
+        "rod-*.rom.h5")))
+    assert built == [(2, False), (2, False), (2, False), (2, True), (4, False)]
+    rom = read_rom(cache_path(tmp_path / "build", "rod", built_inputs(scene, scene.body("rod"))[1], "rom"))
     assert np.allclose(rom.frequencies_hz, [203.19, 812.97], rtol=1e-4)
 
 

@@ -36,8 +36,9 @@ def test_scenes_sharing_a_body_name_keep_each_others_roms(tmp_path):
     a, b = _beam_scene(tmp_path / "a.toml", 0.008), _beam_scene(tmp_path / "b.toml", 0.010)
     _simulate(a, tmp_path)
     _simulate(b, tmp_path)
-    built = _inodes(tmp_path / "build")      # each scene's ROM, and with 2x the modes and stiffened (its estimate)
-    assert len(built) == 6 and all(n.startswith("rod-") and n.endswith(".rom.h5") for n in built)
+    built = _inodes(tmp_path / "build")      # each scene's ROM, and four for its error estimate (2x the modes,
+    assert len(built) == 10 and all(n.startswith("rod-") and n.endswith(".rom.h5") for n in built)  # stiffened,
+    # two coarser beams)
     again = _simulate(a, tmp_path)
     assert "is up to date" in again and f"writing {tmp_path / 'build'}" not in again
     assert _inodes(tmp_path / "build") == built                    # nothing rewritten, nothing removed

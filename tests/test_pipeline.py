@@ -51,8 +51,9 @@ def test_roms_are_reused_until_their_inputs_change(tmp_path):
 def test_slider_crank_runs_planar(tmp_path):
     scene = tmp_path / "sc.toml"
     scene.write_text((ROOT / "scenes" / "slider_crank.toml").read_text()
-                     .replace("t_end = 0.1", "t_end = 0.005"))
+                     .replace("t_end = 0.1", "t_end = 0.005") + "\n[accuracy]\nestimate = false\n")
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    assert s["accuracy"] == {} and s["estimate_s"] == 0.0         # switched off: the integration alone
     assert s["steps"] == 500 and s["max_constraint_violation"] < 1e-10
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,rod_mid.x,rod_mid.y,rod_mid.z,rod_mid.dx,rod_mid.dy,rod_mid.dz,slider.x,slider.y,slider.z"
