@@ -6,6 +6,7 @@ the model-form estimate, the difference to the stiffened model, is listed beside
 
     .venv/bin/python bench/accuracy_effectivity.py pendulum        # scenes/flexible_pendulum.toml
     .venv/bin/python bench/accuracy_effectivity.py slider-crank    # scenes/slider_crank.toml
+    .venv/bin/python bench/accuracy_effectivity.py pendulum-mesh   # the mesh estimate alone
 
 Prints Markdown tables for bench/RESULTS.md (the reference's own convergence, then per grid
 point: true error, the estimate by source, their ratio) and writes
@@ -41,6 +42,9 @@ CASES = {   # scene, sensor, flexible body, grid dt, grid modes, reference (dt, 
                  1.0),
     "slider-crank": ("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (6.25e-7, 32), 0.1),
 }
+MESH_CASES = {   # scene, sensor, body, grid mesh sizes, reference size, dt, modes, t_end
+    "pendulum-mesh": ("flexible_pendulum.toml", "tip", "rod", (0.02, 0.01, 0.005), 0.0025, 1e-4, 8, 0.3),
+}
 OUT = ROOT / "docs" / "accuracy"
 
 
@@ -52,6 +56,40 @@ def variant(raw: dict, body: str, dt: float, modes: int, t_end: float, path: Pat
     return scene_from_dict(r, path.parent, str(path))
 
 
+def mesh_variant(raw: dict, body: str, size: float, dt: float, modes: int, t_end: float, path: Path):
+    """The scene with element size `size` (interfaces at half of it, as the pendulum's pin)."""
+    r = copy.deepcopy(raw)
+    b = next(b for b in r["bodies"] if b["name"] == body)
+    b["mesh"]["size"] = size
+    for itf in b.get("interfaces", {}).values():
+        itf["mesh_size"] = size / 2
+    return variant(r, body, dt, modes, t_end, path)
+
+
+def main_mesh(case: str):
+    """The mesh estimate alone: same dt and modes, the true error against a finer mesh."""
+    name, sensor, body, sizes, h_ref, dt, modes, t_end = MESH_CASES[case]
+    path = ROOT / "scenes" / name
+    raw = read_scene_file(path)
+    build = Path(tempfile.mkdtemp(prefix="ffrf-effectivity-"))
+    quiet = Progress(enabled=False)
+    print(f"`{command_line('bench/accuracy_effectivity.py', [case])}`; load average at the start {loadavg()}")
+    ref_scene = mesh_variant(raw, body, h_ref, dt, modes, t_end, path)
+    ref = simulate(ref_scene, body_roms(ref_scene, build, quiet))
+    signal = float(np.linalg.norm(ref.deflections[sensor], axis=1).max())
+    print(f"\nreference: element size {h_ref:g} m (interfaces {h_ref / 2:g}), dt {dt:g} s, {modes} modes, "
+          f"t_end {t_end:g} s; deflection signal {signal:.4g} m\n")
+    print("\n".join(md_head(["element size (m)", "true", "mesh estimate", "estimate / true", "note"])))
+    for h in sizes:
+        s = mesh_variant(raw, body, h, dt, modes, t_end, path)
+        roms = body_roms(s, build, quiet)
+        run = simulate(s, roms)
+        est = estimate_errors(s, roms, run, companions=companions(s, build, quiet))[sensor]
+        true = max_error(ref, run, sensor)
+        print(md_row([f"{h:g}", f"{true / signal:.3g}", f"{est.sources['mesh'] / signal:.3g}",
+                      f"{est.sources['mesh'] / true:.3g}", est.notes["mesh"]]), flush=True)
+
+
 def max_error(ref, h, sensor: str) -> float:
     return float(np.linalg.norm(difference(ref.t, ref.deflections[sensor], h.t, h.deflections[sensor])[1],
                                 axis=1).max())
@@ -59,9 +97,11 @@ def max_error(ref, h, sensor: str) -> float:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=CASES)
+    ap.add_argument("case", choices=list(CASES) + list(MESH_CASES))
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
+    if args.case in MESH_CASES:
+        return main_mesh(args.case)
     name, sensor, body, dts, modes, (dt_ref, m_ref), t_end = CASES[args.case]
     path = ROOT / "scenes" / name
     raw = read_scene_file(path)

@@ -5,19 +5,23 @@ import time
 
 
 class Progress:
-    def __init__(self, enabled: bool = True, stream=None, warnings: bool = True):
-        self.enabled, self.warnings = enabled, warnings
+    def __init__(self, enabled: bool = True, stream=None, warnings: bool = True, context: str = ""):
+        self.enabled, self.warnings, self.context = enabled, warnings, context
         self.stream = stream or sys.stderr
         self.times: dict[str, float] = {}
 
+    def within(self, context: str) -> "Progress":
+        """The same output, each line saying what it belongs to (e.g. a model built for an estimate)."""
+        return Progress(self.enabled, self.stream, self.warnings, f"{self.context}{context}: ")
+
     def say(self, message: str):
         if self.enabled:
-            print(f"ffrf: {message}", file=self.stream, flush=True)
+            print(f"ffrf: {self.context}{message}", file=self.stream, flush=True)
 
     def warn(self, message: str):
         """Printed even when progress is off (`--quiet`); warnings=False silences it."""
         if self.warnings:
-            print(f"ffrf: warning: {message}", file=self.stream, flush=True)
+            print(f"ffrf: warning: {self.context}{message}", file=self.stream, flush=True)
 
     @contextlib.contextmanager
     def stage(self, name: str, what: str = ""):

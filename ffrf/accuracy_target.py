@@ -67,12 +67,16 @@ def _knobs(scene: Scene) -> dict:
     """What a path entry says of a model: dt, modes and stiffening of each flexible body."""
     flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b]
     return {"dt": scene.data["solver"]["dt"], "modes": {b["name"]: b["reduction"]["modes"] for b in flex},
-            "geometric_stiffening": {b["name"]: b["reduction"].get("geometric_stiffening", False) for b in flex}}
+            "geometric_stiffening": {b["name"]: b["reduction"].get("geometric_stiffening", False) for b in flex},
+            "mesh": {b["name"]: f"{b['elements']} elements" if b["model"] == "beam" else b["mesh"]["size"]
+                     for b in flex}}
 
 
 def _label(k: dict) -> str:
     modes = ",".join(str(v) for v in k["modes"].values())
-    return f"dt {k['dt']:.3g} s, {modes} modes" + (", stiffened" if any(k["geometric_stiffening"].values()) else "")
+    mesh = ",".join(f"{v:g} m" if isinstance(v, float) else v for v in k["mesh"].values())
+    return (f"dt {k['dt']:.3g} s, {modes} modes, mesh {mesh}"
+            + (", stiffened" if any(k["geometric_stiffening"].values()) else ""))
 
 
 def meet_target(scene: Scene, build_dir="build", progress: Progress | None = None) -> tuple:

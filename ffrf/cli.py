@@ -171,12 +171,12 @@ def _human_simulate(s: dict) -> str:
         lines.append(f"  accuracy target {tgt['target']:g} met for the sources estimated "
                      f"({', '.join(x.replace('_', ' ') for x in tgt['estimated'])}) after {len(tgt['models'])} "
                      f"model(s), {tgt['cost_s']:.3g} s:")
-        lines += [f"    {i + 1}. dt {m['dt']:.3g} s, modes {m['modes']}"
+        lines += [f"    {i + 1}. dt {m['dt']:.3g} s, modes {m['modes']}, mesh {m['mesh']}"
                   + (", stiffened" if any(m["geometric_stiffening"].values()) else "")
                   + f": estimated {100 * m['total_rel']:.3g} %, dominant {m['dominant'].replace('_', ' ')}, "
                   f"{m['simulate_s'] + m['estimate_s']:.3g} s" for i, m in enumerate(tgt["models"])]
     for name, a in s.get("accuracy", {}).items():
-        pct = lambda v: "not estimated" if v is None else f"{100 * v:.2g} %"  # noqa: E731
+        pct = lambda v: "not estimated" if v is None else f"{100 * v:.3g} %"  # noqa: E731
         lines.append(f"  sensor {name}: max deflection {a['signal_m']:.3g} m, estimated error "
                      f"{pct(a['total_rel'])} of it{'' if a['complete'] else ' (a lower bound)'}: "
                      + ", ".join(f"{k.replace('_', ' ')} {pct(a[k]['rel'])}" for k in

@@ -181,8 +181,9 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dic
     coarse = _variant(scene, coarser)
     for source, variants in (("modes", [_variant(scene, more_modes)]), ("model_form", [_variant(scene, stiffened)]),
                              ("mesh", [coarse, coarse and _variant(coarse, coarser)])):
+        said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
         try:
-            built = [(v, body_roms(v, build_dir, progress)) for v in variants] if all(variants) else None
+            built = [(v, body_roms(v, build_dir, said)) for v in variants] if all(variants) else None
         except InputError as e:
             progress.warn(f"the {source.replace('_', ' ')} estimate has no model to compare with: {e}")
             built = None

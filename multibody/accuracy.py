@@ -20,11 +20,9 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              than the first truncated mode; its note gives the share of e(t)'s power at or above
              half the highest kept frequency, where that stops holding. Without the M-mode run,
              the quasi-static part of this model alone.
-
   model form the difference to the same run with geometric stiffening (docs/theory.md §6): the
              first-order effect of the axial stress that linear FFRF leaves out. A stiffened
              model's own remainder is not estimated.
-
   mesh       Richardson over the element size from the same run on meshes r and r² coarser
              (r = √2; solid: mesh and interface sizes; beam: element count / r, / r²), with the
              order observed: e = D1 / (ρ − 1), ρ = D2/D1 clamped to [MIN_RHO, r^MESH_ORDER].
@@ -128,8 +126,8 @@ def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
 def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
     `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
-    (scene, roms) with geometric stiffening}, each None where there is none (the application
-    layer builds them: ffrf.pipeline.companions)."""
+    (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²])},
+    each None where there is none (the application layer builds them: ffrf.pipeline.companions)."""
     if not history.deflections:
         return {}
     companions = companions or {}
@@ -201,18 +199,26 @@ def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progre
         for est in out.values():
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
         return
-    order = MESH_ORDER
     for name, est in out.items():
-        t2, e = difference(history.t, history.deflections[name], runs[0].t, runs[0].deflections[name])
-        D1 = float(np.max(np.linalg.norm(e, axis=1)))
-        D2 = float(np.max(np.linalg.norm(difference(runs[0].t, runs[0].deflections[name], runs[1].t,
-                                                    runs[1].deflections[name])[1], axis=1)))
-        f = mesh_factor(D1, D2, ratio, order)
+        t2, dist, D1, D2 = _ladder(history, runs, name)
+        f = mesh_factor(D1, D2, ratio, MESH_ORDER)
         est.sources["mesh"] = f * D1
         est.notes["mesh"] = (f"max|d_h − d_rh| = {D1:.3g} m, max|d_rh − d_r²h| = {D2:.3g} m (h the element size, "
                              f"r = {ratio:.3g}), observed order "
                              f"{np.log(max(D2 / D1, 1e-300)) / np.log(ratio) if D1 > 0 else float('nan'):.2g}")
-        bands[name].append((t2, f * np.linalg.norm(e, axis=1)))
+        bands[name].append((t2, f * dist))
+
+
+def _ladder(fine: History, coarse: list, name: str) -> tuple:
+    """(times, |d − d_1|(t), D1 = its max, D2 = max|d_1 − d_2| or None) of a run and one or two
+    coarser runs of the same scene, at sensor `name`."""
+    t2, e = difference(fine.t, fine.deflections[name], coarse[0].t, coarse[0].deflections[name])
+    dist = np.linalg.norm(e, axis=1)
+    D2 = None
+    if len(coarse) > 1:
+        D2 = float(np.linalg.norm(difference(coarse[0].t, coarse[0].deflections[name], coarse[1].t,
+                                             coarse[1].deflections[name])[1], axis=1).max())
+    return t2, dist, float(dist.max()), D2
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
@@ -233,18 +239,13 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         if not runs:
             est.notes["time_step"] = f"{why}: dt is too large to estimate"
             continue
-        t2, e = difference(history.t, history.deflections[name], runs[0].t, runs[0].deflections[name])
-        D1 = float(np.max(np.linalg.norm(e, axis=1)))
-        D2 = None
-        if len(runs) == 2:
-            D2 = float(np.max(np.linalg.norm(difference(runs[0].t, runs[0].deflections[name], runs[1].t,
-                                                        runs[1].deflections[name])[1], axis=1)))
+        t2, dist, D1, D2 = _ladder(history, runs, name)
         f = richardson_factor(D1, D2, order, est.signal_m)
         est.sources["time_step"] = f * D1
         est.notes["time_step"] = (f"max|d_h − d_2h| = {D1:.3g} m" + (f", max|d_2h − d_4h| = {D2:.3g} m" if D2
                                   is not None else f" ({why}; order {order} assumed)") +
                                   ("; the step does not resolve the motion" if f == 1.0 else ""))
-        bands[name].append((t2, f * np.linalg.norm(e, axis=1)))
+        bands[name].append((t2, f * dist))
 
 
 def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress):

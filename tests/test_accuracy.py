@@ -6,9 +6,14 @@
 - The deflection sensor is the position in the floating frame: r = R + A (x̄ + d).
 - Effectivity: on the flexible pendulum (the demo), estimate / true error in [1/3, 3] for the
   time step (reference at dt/16) and for the modes (reference with 32 modes, the same dt), the
-  criterion of the accuracy benchmark.
+  criterion of the accuracy benchmark (bench/accuracy_effectivity.py runs the whole grid).
 - Richardson with the observed order is exact for e ∝ h² and saturates where the step does not
   resolve a phase.
+- Model form: on the spin-up beam the difference to the stiffened model is the true error of
+  linear FFRF against a geometrically nonlinear corotational beam, within [1/3, 3].
+- A target: `--accuracy` ends within it against a model refined past the final one in every
+  knob; bad targets and sensors are one-line errors before anything is built; a target out of
+  reach names the limiting source.
 """
 import copy
 import math
@@ -149,8 +154,9 @@ def short_pendulum(tmp_path, extra=""):
 
 def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
     """--accuracy 0.1 on 0.1 s of the pendulum: the final model's estimate is within the target,
-    and so is its true error against a model refined past it in every knob (dt / 4, 2x modes,
-    stiffened)."""
+    and so is its true error against a model refined past it in dt (/ 4), modes (x 2) and model
+    form (stiffened), on the final model's mesh (a finer one would cost minutes here; the mesh
+    estimate has its own check in bench/accuracy_effectivity.py)."""
     scene = short_pendulum(tmp_path)
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--accuracy", "0.1",
                  cwd=tmp_path, timeout=900)
@@ -162,6 +168,8 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
     raw = read_scene_file(scene)
     raw["solver"]["dt"] = final["dt"] / 4
     raw["bodies"][0]["reduction"].update(modes=2 * final["modes"]["rod"], geometric_stiffening=True)
+    raw["bodies"][0]["mesh"]["size"] = final["mesh"]["rod"]
+    raw["bodies"][0]["interfaces"]["pin"]["mesh_size"] = final["mesh"]["rod"] / 2
     ref_scene = scene_from_dict(raw, tmp_path, str(scene))
     ref = simulate(ref_scene, body_roms(ref_scene, tmp_path / "build"))
     t_run, _, defl = read_sensors_csv(tmp_path / "out" / "sensors.csv")
