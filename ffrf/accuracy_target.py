@@ -27,7 +27,8 @@ from contracts.errors import InputError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
 
-from .pipeline import Run, _variant, finer, more_modes, run_scene, stiffened
+from .pipeline import Run, run_scene
+from .variants import finer, more_modes, stiffened, variant
 
 BUDGET = 0.5                  # the share of the target a refined time step aims at
 STALL_RATIO = 1.2             # the total must fall by this factor over two refinements
@@ -115,7 +116,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"({e.notes.get(dominant, '')}); models tried: "
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
         refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
-            _variant(current, {"modes": more_modes, "model_form": stiffened, "mesh": finer}[dominant])
+            variant(current, {"modes": more_modes, "model_form": stiffened, "mesh": finer}[dominant])
         if refined is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "

@@ -7,7 +7,6 @@ code, and a ROM whose input hash matches the scene is reused from the build cach
 """
 from __future__ import annotations
 
-import copy
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,9 @@ from contracts.errors import InputError
 from contracts.hashing import beam_input_hash, body_input_hash, rom_input_hash
 from contracts.progress import Progress
 from contracts.rom import read_rom, rigid_rom
-from contracts.scene import Scene, scene_from_dict
+from contracts.scene import Scene
+
+from .variants import MESH_RATIO, coarser, more_modes, stiffened, variant
 
 
 def _cached_rom(path: Path, want: str):
@@ -121,66 +122,17 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
                      interfaces={k: v.center for k, v in fe.interfaces.items()})
 
 
-MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
-
-
-def _variant(scene: Scene, change) -> Scene | None:
-    """The scene with `change(body)` applied to every flexible body it reduces, or None when it
-    reduces none (ROM files given, rigid bodies only) or `change` changes nothing."""
-    data = copy.deepcopy(scene.data)
-    bodies = [b for b in data["bodies"] if b["type"] == "flexible" and "rom" not in b and "reduction" in b]
-    changed = [change(b) for b in bodies]
-    return scene_from_dict(data, scene.base_dir, scene.source) if any(changed) else None
-
-
-def more_modes(body: dict) -> bool:
-    body["reduction"]["modes"] *= MODES_FACTOR
-    return True
-
-
-def stiffened(body: dict) -> bool:
-    was = body["reduction"].get("geometric_stiffening", False)
-    body["reduction"]["geometric_stiffening"] = True
-    return not was
-
-
-def _mesh_scaled(body: dict, factor: float) -> bool:
-    """Element size x factor (solid: the mesh and every interface's local size; beam: the element
-    count / factor); False when a beam cannot be coarser."""
-    if body["model"] == "beam":
-        n = round(body["elements"] / factor)
-        if n < 1 or n == body["elements"]:
-            return False
-        body["elements"] = n
-        return True
-    body["mesh"]["size"] *= factor
-    for itf in body.get("interfaces", {}).values():
-        if "mesh_size" in itf:
-            itf["mesh_size"] *= factor
-    return True
-
-
-MESH_RATIO = 2 ** 0.5       # the mesh estimate's coarser meshes: element size x this, and x its square
-
-
-def coarser(body: dict) -> bool:
-    return _mesh_scaled(body, MESH_RATIO)
-
-
-def finer(body: dict) -> bool:
-    return _mesh_scaled(body, 0.5)
-
-
 def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dict:
     """The models the error estimate compares with (multibody.accuracy.estimate_errors), as
-    (scene, ROMs) built or from the cache: "modes" with MODES_FACTOR x the modes, "model_form"
-    with geometric stiffening, "mesh" a list of two with MESH_RATIO and MESH_RATIO² x the element size. None where
-    the scene has no such variant or a body cannot have it (said as a warning)."""
+    (scene, ROMs) built or from the cache (ffrf/variants.py): "modes" with MODES_FACTOR x the
+    modes, "model_form" with geometric stiffening, "mesh" (MESH_RATIO, the two with MESH_RATIO
+    and MESH_RATIO² x the element size). None where the scene has no such variant or a body
+    cannot have it (said as a warning)."""
     progress = progress or Progress(enabled=False)
     out = {}
-    coarse = _variant(scene, coarser)
-    for source, variants in (("modes", [_variant(scene, more_modes)]), ("model_form", [_variant(scene, stiffened)]),
-                             ("mesh", [coarse, coarse and _variant(coarse, coarser)])):
+    coarse = variant(scene, coarser)
+    for source, variants in (("modes", [variant(scene, more_modes)]), ("model_form", [variant(scene, stiffened)]),
+                             ("mesh", [coarse, coarse and variant(coarse, coarser)])):
         said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
         try:
             built = [(v, body_roms(v, build_dir, said)) for v in variants] if all(variants) else None

@@ -1,0 +1,57 @@
+"""Scene variants: the same scene with one knob of every flexible body it reduces refined or
+coarsened, for the error estimate's companion models (ffrf.pipeline.companions) and for
+accuracy targets (ffrf/accuracy_target.py). Pure functions of the validated scene data."""
+from __future__ import annotations
+
+import copy
+
+from contracts.scene import Scene, scene_from_dict
+
+MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
+
+
+def variant(scene: Scene, change) -> Scene | None:
+    """The scene with `change(body)` applied to every flexible body it reduces, or None when it
+    reduces none (ROM files given, rigid bodies only) or `change` changes nothing."""
+    data = copy.deepcopy(scene.data)
+    bodies = [b for b in data["bodies"] if b["type"] == "flexible" and "rom" not in b and "reduction" in b]
+    changed = [change(b) for b in bodies]
+    return scene_from_dict(data, scene.base_dir, scene.source) if any(changed) else None
+
+
+def more_modes(body: dict) -> bool:
+    body["reduction"]["modes"] *= MODES_FACTOR
+    return True
+
+
+def stiffened(body: dict) -> bool:
+    was = body["reduction"].get("geometric_stiffening", False)
+    body["reduction"]["geometric_stiffening"] = True
+    return not was
+
+
+def _mesh_scaled(body: dict, factor: float) -> bool:
+    """Element size x factor (solid: the mesh and every interface's local size; beam: the element
+    count / factor); False when a beam cannot be coarser."""
+    if body["model"] == "beam":
+        n = round(body["elements"] / factor)
+        if n < 1 or n == body["elements"]:
+            return False
+        body["elements"] = n
+        return True
+    body["mesh"]["size"] *= factor
+    for itf in body.get("interfaces", {}).values():
+        if "mesh_size" in itf:
+            itf["mesh_size"] *= factor
+    return True
+
+
+MESH_RATIO = 2 ** 0.5       # the mesh estimate's coarser meshes: element size x this, and x its square
+
+
+def coarser(body: dict) -> bool:
+    return _mesh_scaled(body, MESH_RATIO)
+
+
+def finer(body: dict) -> bool:
+    return _mesh_scaled(body, 0.5)
