@@ -123,13 +123,13 @@ def test_richardson_with_the_observed_order():
     assert richardson_factor(1.0, None, 4, 1.0) == pytest.approx(1 / 15)  # no 4·dt run: RK4's order assumed
 
 
-def test_simulate_reports_the_estimate_everywhere(tmp_path):
+def test_simulate_reports_the_estimate_everywhere(tmp_path, build):
     """The JSON summary, results.h5, sensors.csv and deflection.png carry the deflection and its
     estimate; a source not estimated (a stiffened model's model form) is named, not counted."""
     scene = tmp_path / "p.toml"
     scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1")
                      .replace('frame = "pin" }', 'frame = "pin", geometric_stiffening = true }'))
-    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, cwd=tmp_path)
     a = s["accuracy"]["tip"]
     assert a["complete"] is False and a["model_form"]["m"] is None and "not estimated" in a["model_form"]["note"]
     assert a["total_m"] == pytest.approx(a["time_step"]["m"] + a["modes"]["m"] + a["mesh"]["m"], rel=1e-12)
@@ -152,14 +152,14 @@ def short_pendulum(tmp_path, extra=""):
     return scene
 
 
-def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
+def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     """--accuracy 0.1 on 0.1 s of the pendulum: the final model's estimate is within the target,
     and so is its true error against a model refined past it in dt (/ 4), modes (x 2) and model
     form (stiffened), on the final model's mesh (a finer one would cost minutes here; the mesh
     estimate has its own check in bench/accuracy_effectivity.py)."""
     scene = short_pendulum(tmp_path)
-    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--accuracy", "0.1",
-                 cwd=tmp_path, timeout=900)
+    s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, "--accuracy", "0.1",
+                 cwd=tmp_path, timeout=900)                  # the models of the tests above are reused
     t = s["accuracy_target"]
     assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == (
         ["model_form"] if any(t["models"][-1]["geometric_stiffening"].values()) else [])
@@ -171,7 +171,7 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path):
     raw["bodies"][0]["mesh"]["size"] = final["mesh"]["rod"]
     raw["bodies"][0]["interfaces"]["pin"]["mesh_size"] = final["mesh"]["rod"] / 2
     ref_scene = scene_from_dict(raw, tmp_path, str(scene))
-    ref = simulate(ref_scene, body_roms(ref_scene, tmp_path / "build"))
+    ref = simulate(ref_scene, body_roms(ref_scene, build))
     t_run, _, defl = read_sensors_csv(tmp_path / "out" / "sensors.csv")
     true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], t_run, defl["tip"])[1], axis=1).max()
     assert true <= 0.1 * np.linalg.norm(ref.deflections["tip"], axis=1).max()
@@ -193,16 +193,16 @@ def test_bad_accuracy_input_is_one_line_before_any_build(tmp_path, args, extra, 
     assert not (tmp_path / "out").exists() and not list((tmp_path / "build").glob("*.h5"))
 
 
-def test_a_target_out_of_reach_names_the_limiting_source(tmp_path):
+def test_a_target_out_of_reach_names_the_limiting_source(tmp_path, build):
     scene = short_pendulum(tmp_path, "\n[accuracy]\ntarget = 1e-4\nmax_models = 1\n")
     scene.write_text(scene.read_text().replace("t_end = 0.1", "t_end = 0.02"))
-    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", cwd=tmp_path)
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, cwd=tmp_path)
     assert p.returncode == 2 and "accuracy.target" in p.stderr.splitlines()[-1]
     assert "limited by the time step error" in p.stderr and not (tmp_path / "out").exists()
 
 
 def test_model_form_estimate_against_a_nonlinear_beam(tmp_path):
-    """Spin-up beam (Kane, Ryan & Banerjee 1987) at Ω_s = 3 rad/s, linear FFRF: the model-form
+    """Spin-up beam (Kane, Ryan & Banerjee 1987) at Ω_s = 3 rad/s, 0–10 s, linear FFRF: the model-form
     estimate (the difference to the stiffened model) against the true model-form error, the
     distance to the geometrically nonlinear corotational beam of tests/reference (no shared
     code), within [1/3, 3]; the time-step and modes estimates are small beside it."""
@@ -211,11 +211,12 @@ def test_model_form_estimate_against_a_nonlinear_beam(tmp_path):
     raw = read_scene_file(scene_file)
     raw["bodies"][0]["reduction"]["geometric_stiffening"] = False
     raw["joints"][0]["drive"]["omega"] = 3.0
+    raw["scene"]["t_end"] = 10.0                                        # the peak is near 6.5–7 s
     scene = scene_from_dict(raw, scene_file.parent, str(scene_file))
     roms = body_roms(scene, tmp_path)
     h = simulate(scene, roms)
     est = estimate_errors(scene, roms, h, companions=companions(scene, tmp_path))["tip"]
-    tr, wr = spin_up(3.0)
+    tr, wr = spin_up(3.0, t_end=10.0)
     true = np.abs(np.interp(tr, h.t, h.deflections["tip"][:, 1]) - wr).max()
     assert true > 0.1 * np.abs(wr).max()                                # linear FFRF is far off here
     assert 1 / 3 <= est.sources["model_form"] / true <= 3

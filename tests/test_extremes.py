@@ -63,6 +63,7 @@ def test_a_too_soft_body_stops_when_its_deflection_leaves_the_linear_range(tmp_p
     assert h.t[-1] == pytest.approx(0.4)
 
 
+@pytest.mark.slow          # a sweep to 1e5 steps; the default suite checks the order in tests/test_study.py
 def test_time_step_from_1e_2_to_1e_5_converges_at_second_order():
     # Generalised-α is second order: the period error falls by 100 per decade of h (within
     # 10 %), down to 1e-9 relative at h = 1e-5, with the constraints held to round-off.
