@@ -39,7 +39,7 @@ class TargetNotMet(InputError):
 
 
 def _worst(run: Run, sensors: list, target: float, floor: float) -> tuple:
-    """(worst sensor, its total estimate relative to its signal, allowed metres, the estimate)."""
+    """(worst sensor, its total estimate over what it may be, the allowed metres, the estimate)."""
     rows = []
     for name in sensors:
         e = run.estimates[name]
@@ -49,8 +49,9 @@ def _worst(run: Run, sensors: list, target: float, floor: float) -> tuple:
     return name, ratio, allowed, e
 
 
-def _dominant(e) -> str:
-    return max((s for s, v in e.sources.items() if v is not None), key=lambda s: e.sources[s])
+def _dominant(e) -> str | None:
+    """The source with the largest estimate; None when none could be estimated."""
+    return max((s for s, v in e.sources.items() if v is not None), key=lambda s: e.sources[s], default=None)
 
 
 def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
@@ -66,7 +67,7 @@ def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
 
 def _knobs(scene: Scene) -> dict:
     """What a path entry says of a model: dt, modes and stiffening of each flexible body."""
-    flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b]
+    flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b and "rom" not in b]
     return {"dt": scene.data["solver"]["dt"], "modes": {b["name"]: b["reduction"]["modes"] for b in flex},
             "geometric_stiffening": {b["name"]: b["reduction"].get("geometric_stiffening", False) for b in flex},
             "mesh": {b["name"]: f"{b['elements']} elements" if b["model"] == "beam" else b["mesh"]["size"]
@@ -96,6 +97,9 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
         sensors = acc.get("sensors") or list(run.estimates)
         name, ratio, allowed, e = _worst(run, sensors, target, floor)
         dominant = _dominant(e)
+        if dominant is None:
+            raise TargetNotMet("accuracy.target", target, f"not reached: no error source of {name} could be "
+                               f"estimated ({'; '.join(f'{k}: {v}' for k, v in e.notes.items())})")
         path.append({**_knobs(current), "worst_sensor": name, "total_rel": e.relative(e.total_m),
                      "sources_rel": {s: e.relative(v) for s, v in e.sources.items()}, "dominant": dominant,
                      "simulate_s": run.simulate_s, "estimate_s": run.estimate_s})
