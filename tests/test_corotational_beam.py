@@ -246,7 +246,8 @@ def spin_ups():
     return {omega: spin_up(omega) for omega in (4.0, 6.0, 10.0)}
 
 
-@pytest.mark.parametrize("omega", [4.0, 6.0, 10.0])
+@pytest.mark.slow          # three 20 s nonlinear spin-ups (~50 s); Ω = 6 meets FFRF in the default suite
+@pytest.mark.parametrize("omega", [4.0, 6.0, 10.0])   # (tests/test_geometric_stiffening.py)
 def test_spin_up_stays_bounded_and_settles(spin_ups, omega):
     # once the hub rate is constant (t > T_s = 15 s) the Euler load is gone: the deflection is a
     # small free oscillation about the (centrifugally stretched, straight) steady state
