@@ -344,19 +344,24 @@ def _write_arrays(f, rom: ROM):
     g = f.create_group("geometric_stiffness")
     cases = rom.geometric_stiffness.get("cases", [])
     g.attrs["cases"] = json.dumps(cases)
-    g.attrs["factors"] = json.dumps([dict(zip(("meaning", "unit"), case_factor(c))) for c in cases])
+    g.attrs["factors"] = _factors(cases)
     if cases:
         g.create_dataset("K_G", data=rom.geometric_stiffness["K_G"])
     rf = rom.residual_flexibility
     if rf:
         g = f.create_group("residual_flexibility")
         g.attrs["cases"] = json.dumps(rf["cases"])
-        g.attrs["factors"] = json.dumps([dict(zip(("meaning", "unit"), case_factor(c))) for c in rf["cases"]])
+        g.attrs["factors"] = _factors(rf["cases"])
         g.attrs["unit"] = "m per unit case factor"
         g.create_dataset("U", data=rf["U"])
         gi = g.create_group("interfaces", track_order=True)
         for name, rows in rf["interfaces"].items():
             gi.create_dataset(name, data=rows)
+
+
+def _factors(cases: list) -> str:
+    """JSON of each load case's run-time factor {meaning, unit} (informative: the names define them)."""
+    return json.dumps([dict(zip(("meaning", "unit"), case_factor(c))) for c in cases])
 
 
 def _write_interfaces(f, rom: ROM):

@@ -58,7 +58,7 @@ def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
     data = copy.deepcopy(scene.data)
     p = 4 if data["solver"]["method"] == "explicit" else 2
     err = e.sources["time_step"]
-    if "does not resolve" in e.notes.get("time_step", ""):
+    if e.unresolved:
         err = max(err, e.signal_m)
     factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / p))) if err > 0 else 0.5
     data["solver"]["dt"] *= factor

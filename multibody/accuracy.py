@@ -63,6 +63,8 @@ class SensorEstimate:
     notes: dict = field(default_factory=dict)     # source -> what limits or replaces its estimate
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))      # times of the band
     band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # Σ_sources max_{s<=t} |e(s)| (m)
+    unresolved: bool = False                      # the step does not resolve the motion (time-step differences
+                                                  # saturate: the error is at least the whole difference)
 
     @property
     def total_m(self) -> float:
@@ -241,10 +243,11 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
             continue
         t2, dist, D1, D2 = _ladder(history, runs, name)
         f = richardson_factor(D1, D2, order, est.signal_m)
+        est.unresolved = f == 1.0
         est.sources["time_step"] = f * D1
         est.notes["time_step"] = (f"max|d_h − d_2h| = {D1:.3g} m" + (f", max|d_2h − d_4h| = {D2:.3g} m" if D2
                                   is not None else f" ({why}; order {order} assumed)") +
-                                  ("; the step does not resolve the motion" if f == 1.0 else ""))
+                                  ("; the step does not resolve the motion" if est.unresolved else ""))
         bands[name].append((t2, f * dist))
 
 

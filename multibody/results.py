@@ -439,13 +439,14 @@ def plot_deflections(path: Path, t, deflections: dict, estimates: dict):
         ax.set_ylabel(f"deflection ({unit})")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
-        title = f"{name}: elastic deflection (body axes), max |d| = {scale * (e.signal_m if e else 0):.4g} {unit}"
-        if e is not None:
-            parts = [f"{s.replace('_', ' ')} {e.relative(v):.2g}" for s, v in e.sources.items() if v is not None]
+        signal = float(np.linalg.norm(d, axis=1).max(initial=0.0))
+        title = f"{name}: elastic deflection (body axes), max |d| = {scale * signal:.4g} {unit}"
+        if e is not None and signal > 0:
+            parts = [f"{s.replace('_', ' ')} {v / signal:.2g}" for s, v in e.sources.items() if v is not None]
             missing = [s.replace("_", " ") for s, v in e.sources.items() if v is None]
-            title += (f"\nestimated error (band) / max |d|: total {e.relative(e.total_m):.2g} = "
+            title += (f"\nestimated error (band) / max |d|: total {e.total_m / signal:.2g} = "
                       + " + ".join(parts) + (f"; not estimated: {', '.join(missing)}" if missing else ""))
-        elif name:
+        elif e is None:
             title += " (no error estimate)"
         ax.set_title(title, fontsize="small")
     axes[-1].set_xlabel("t (s)")
