@@ -155,21 +155,41 @@ class Run:
 
 def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None) -> Run:
     """Build what is missing, integrate, and estimate the errors of the sensors' deflections."""
+    from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
     from multibody.simulate import simulate
 
     progress = progress or Progress(enabled=False)
     t0 = time.perf_counter()
-    roms = body_roms(scene, build_dir, progress)
+    estimate = _estimated(scene)
+    ahead = compile_ahead.start(scene, progress)
+    try:
+        roms = body_roms(scene, build_dir, progress)
+        models = None
+        if ahead is not None and ahead.running() and estimate:   # the estimate's models, while numba compiles
+            models = companions(scene, build_dir, progress)
+        if ahead is not None:
+            ahead.wait(progress)
+    finally:
+        if ahead is not None:
+            ahead.stop()
     with progress.stage("simulate", "time integration"):
         history = simulate(scene, roms, progress)
     t_sim = time.perf_counter() - t0
     estimates, t_est = {}, 0.0
-    if scene.data["accuracy"]["estimate"] and history.deflections:
+    if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
-            estimates = estimate_errors(scene, roms, history, progress, companions(scene, build_dir, progress))
+            models = models or companions(scene, build_dir, progress)
+            estimates = estimate_errors(scene, roms, history, progress, models)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est)
+
+
+def _estimated(scene: Scene) -> bool:
+    """Whether a run of `scene` estimates its errors: the estimate is on and a sensor is on a
+    flexible body (its deflection is what the estimate is of)."""
+    flexible = {b["name"] for b in scene.bodies if b["type"] == "flexible"}
+    return scene.data["accuracy"]["estimate"] and any(s["body"] in flexible for s in scene.data["sensors"])
 
 
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:

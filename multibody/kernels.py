@@ -1165,25 +1165,25 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
 # numba specialises on the argument types and prunes a branch `sw.ndim == k` at compile time,
 # so a scene compiles only the code it uses (one cache entry per combination):
 #   tag    SPATIAL (1-D) or PLANAR (2-D): 3-D or planar bodies, markers and joints
-#   stiff  OFF (1-D) or ON (2-D): geometric stiffening (some body has load cases)
 #   loads  OFF (1-D), ON (2-D): forces and torques, WITH_SPRINGS (3-D): and spring–dampers
 #   proj   OFF or ON: velocity projection after each step (run, STEPS)
 SPATIAL, PLANAR = np.empty(0), np.empty((0, 0))
 OFF, ON, WITH_SPRINGS = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
 
 
-def switches(planar: bool, stiffened: bool, load_kinds, project: bool = False) -> tuple:
-    """(tag, stiff, loads, proj) of a system: its frame, whether a body has geometric
-    stiffening cases, the kinds of its loads (FORCE, TORQUE, SPRING codes) and whether the
-    integrator projects velocities. Every call of `run` for one system passes the same
-    switches, so that one compiled version serves them all."""
+def switches(planar: bool, load_kinds, project: bool = False) -> tuple:
+    """(tag, loads, proj) of a system: its frame, the kinds of its loads (FORCE, TORQUE, SPRING
+    codes) and whether the integrator projects velocities. Every call of `run` for one system
+    passes the same switches, so that one compiled version serves them all. Geometric
+    stiffening is no switch: a body without load cases skips it at run time, so that a scene
+    and its stiffened variant (the model-form estimate) share one compile."""
     kinds = set(load_kinds)
     loads = WITH_SPRINGS if SPRING in kinds else ON if kinds else OFF
-    return PLANAR if planar else SPATIAL, ON if stiffened else OFF, loads, ON if project else OFF
+    return PLANAR if planar else SPATIAL, loads, ON if project else OFF
 
 
 @jit
-def _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
+def _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     """M(x), f(x, ẋ) of M ẍ + Φ_xᵀ λ = f, Φ(x, t) and (unless Jc is empty) Φ_x, into the
     buffers; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
     ½ ẋᵀ M ẋ, potential (gravity and loads), elastic."""
@@ -1201,8 +1201,7 @@ def _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E
         if loads.ndim >= 2:
             _loads3(loads, model, As, Gs, x, xd, f)
         _joints3(model, As, Gs, x, drive, phi, Jc)
-    if stiff.ndim == 2:
-        _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
+    _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
     r = mv(M, xdd)
     for i in range(r.size):
         r[i] -= f[i]
@@ -1296,7 +1295,7 @@ def _velocity_tangent(tag, model, b, x, xd, H, s):
 
 
 @jit
-def _block_tangent(tag, stiff, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
+def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
@@ -1312,13 +1311,12 @@ def _block_tangent(tag, stiff, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, 
             for j in range(w):
                 H[i, j] = M[c + i, c + j] + KC[c + i, c + j]
         _velocity_tangent(tag, model, b, x, xd, H, s)
-        if stiff.ndim == 2:
-            KG = _cases(tag, model, b)
-            if KG.shape[0]:                      # λ_c lagged: K_t gets Σ λ_c K̂_G,c
-                KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
-                for i in range(m):
-                    for j in range(m):
-                        H[nr + i, nr + j] += KGs[i, j] * ibp
+        KG = _cases(tag, model, b)
+        if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+            KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+            for i in range(m):
+                for j in range(m):
+                    H[nr + i, nr + j] += KGs[i, j] * ibp
         if tag.ndim != 2:
             rn = nc - nb + b
             wts[b] = 0.25 * (H[3, 3] + H[4, 4] + H[5, 5] + H[6, 6]) / dot(Jc[rn, c + 3:c + 7], Jc[rn, c + 3:c + 7])
@@ -1422,7 +1420,7 @@ EVALUATE, STEPS = 0, 1
 
 
 @entry
-def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
         Sinv, state, its, last, M, f, phi, Jc, E, res):
     """The one compiled entry of the solver (the switches: see above); `op` picks the work.
     One entry instead of one per use: numba compiles every kernel below an entry into the
@@ -1450,7 +1448,7 @@ def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, x
     model = _model(I, F)
     if op == EVALUATE:
         for k in range(X.shape[0]):
-            _evaluate(tag, stiff, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            _evaluate(tag, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
             res[k] = _amax(phi)
         return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
@@ -1486,7 +1484,7 @@ def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, x
             k0 = 0                                   # the iteration its tangent was formed at
             small = False
             for it in range(max_iter + 1):
-                r = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -1497,7 +1495,7 @@ def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, x
                         break
                 elif not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
-                        _block_tangent(tag, stiff, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
+                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
                         Jt[:] = Jc
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
@@ -1510,14 +1508,14 @@ def run(tag, stiff, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, x
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi - dx
-                            rm = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, stiff, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -1587,12 +1585,28 @@ def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC
 
 # ---------------------------------------------------------------- compiling once (Python)
 
-def _compiled_or_cached(d, args) -> bool | None:
-    """Whether calling dispatcher d with args needs no compile: already compiled in this
-    process, or in numba's cache (looked up as the dispatcher itself does on a call: the key
-    of the argument types in the cache index); None if that cannot be told."""
+def signatures(sw) -> list:
+    """(kernel, argument types) of every compiled kernel that Python calls in a run of a system
+    with switches sw (`switches`): evaluation and steps, frame and marker histories, the load
+    factors of the error estimate, the rotation helpers. numba compiles for types alone, so
+    zero-size stand-ins of each argument's dtype and rank give them; the switches are the
+    only arguments whose type differs between systems."""
+    tag = sw[0]
+    i1, f1, f2, k = np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 0)), 0
+    calls = [(run, evaluate_args(sw, i1, f1, f2, f2, f2, f2, f2, f2, f1, f1, f2, f2, f1)),
+             (frame_history, (tag, i1, f1, f2, k)),
+             (marker_history, (tag, i1, f1, f2, k, f1, f2)),
+             (load_factors, (tag, i1, f1, k, f1, f1, f1, f1, f2, k)),
+             (marker_position, (f1, f2, f1, f2, f1)), (rotation_matrix, (f1,)), (G_bar, (f1,)), (cross, (f1, f1)),
+             (rot2, (0.0,))]
+    return [(d, tuple(d.typeof_pyval(a) for a in args)) for d, args in calls]
+
+
+def _compiled_or_cached(d, sig) -> bool | None:
+    """Whether dispatcher d needs no compile for argument types sig: already compiled in this
+    process, or in numba's cache (looked up as the dispatcher itself does: the key of the types
+    in the cache index); None if that cannot be told."""
     try:
-        sig = tuple(d.typeof_pyval(a) for a in args)
         if sig in d.overloads:
             return True
         cache = d._cache
@@ -1601,19 +1615,26 @@ def _compiled_or_cached(d, args) -> bool | None:
         return None
 
 
-def warm_up(calls, before=None) -> float | None:
-    """Call each (kernel, args) of `calls` (zero-size work: only numba's compile or cache load).
+def compiled(sws) -> bool:
+    """Whether every kernel for each of the switches `sws` is compiled or in numba's cache (no
+    numba: True, nothing to compile)."""
+    return not COMPILED or all(_compiled_or_cached(d, sig) for sw in sws for d, sig in signatures(sw))
+
+
+def warm_up(sws, before=None) -> float | None:
+    """Compile, or load from numba's cache, every kernel for each of the switches `sws`.
     `before()` is called first when a kernel is known to be missing from numba's cache.
     Returns the seconds spent if numba compiled anything (its dispatchers' cache-miss counts
     tell), else None."""
     if not COMPILED:
         return None
-    known = [_compiled_or_cached(d, args) for d, args in calls]
-    if before is not None and False in known:
+    calls = [c for sw in sws for c in signatures(sw)]
+    if before is not None and any(_compiled_or_cached(d, sig) is False for d, sig in calls):
         before()
-    misses = sum(sum(d.stats.cache_misses.values()) for d, _ in calls)
+    dispatchers = {id(d): d for d, _ in calls}.values()
+    misses = sum(sum(d.stats.cache_misses.values()) for d in dispatchers)
     t0 = time.perf_counter()
-    for d, args in calls:
-        d(*args)
+    for d, sig in calls:
+        d.compile(sig)
     dt = time.perf_counter() - t0
-    return dt if sum(sum(d.stats.cache_misses.values()) for d, _ in calls) > misses else None
+    return dt if sum(sum(d.stats.cache_misses.values()) for d in dispatchers) > misses else None

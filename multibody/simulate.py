@@ -10,6 +10,7 @@ from contracts.progress import Progress
 from contracts.scene import Scene
 
 from . import kernels
+from .compile_ahead import COMPILE_SECONDS
 from .explicit import RungeKutta4, highest_frequency
 from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, SimulationError, consistent_initial_state
 from .history import BodyTrack, History
@@ -20,7 +21,6 @@ from .validity import DeflectionGuard, MultiplierGuard
 
 
 CHECK_EVERY = 1000                           # steps between the validity checks
-COMPILE_SECONDS = {"3-D": 45, "planar": 35}  # the kernels' first compile, quiet 2-core machine (bench/RESULTS.md)
 
 
 def _check_time(scene: Scene):
@@ -68,7 +68,7 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: flo
         integrator = RungeKutta4(sys_, dt, hint)
     else:
         integrator = GeneralizedAlpha(sys_, dt, solver["rho_inf"], solver["tol"], solver["max_iterations"], hint)
-    _compile_kernels(sys_, model, progress)       # after the integrator: it sets the system's switches
+    _compile_kernels(sys_, progress)              # after the integrator: it sets the system's switches
     rigid = np.array([i for i, name in enumerate(model.coordinate_names) if ".q." not in name])
     x0, xd0 = project_rigid(sys_, model.x0, model.xd0, 0.0, rigid)
     s = consistent_initial_state(sys_, x0, xd0, 0.0)
@@ -97,11 +97,11 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: flo
     return rec.history()
 
 
-def _compile_kernels(sys_, model: Model, progress: Progress):
+def _compile_kernels(sys_, progress: Progress):
     """Compile the kernels the run calls before its time loop (or load them from numba's cache),
     so that the loop's progress lines and its estimate of the time to go measure steps alone."""
     estimate = COMPILE_SECONDS["planar" if sys_.planar else "3-D"]
-    dt = kernels.warm_up(sys_.kernel_calls(list(model.sensors.values())), lambda: progress.say(
+    dt = kernels.warm_up([sys_.switches], lambda: progress.say(
         f"compiling the solver kernels once (~{estimate} s; cached afterwards) ..."))
     if dt is not None:
         progress.times["compile"] = dt

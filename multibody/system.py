@@ -92,7 +92,7 @@ class System:
 
     def use_projection(self, project: bool):
         """Compile the kernels with (or without) the velocity projection of kernels.run's steps."""
-        self.switches = kernels.switches(self.planar, self.stiffened, [ld.code for ld in self.loads], project)
+        self.switches = kernels.switches(self.planar, [ld.code for ld in self.loads], project)
 
     def _init_constraints(self):
         self.n_normalization = len(self.bodies)     # the |p|² − 1 rows, after the joints
@@ -212,21 +212,6 @@ class System:
         kernels.evaluate(self.switches, *self.model, _v(X), _v(V), np.zeros((N, n)), np.zeros((N, nc)), drives,
                          np.empty((n, n)), np.empty(n), np.empty(nc), np.zeros((0, 0)), E, res)
         return E, res
-
-    def kernel_calls(self, markers=()):
-        """(kernel, arguments) of every compiled kernel a run of this system calls (with the
-        markers' positions), on zero states: for kernels.warm_up."""
-        n, nc, nj = self.n, self.n_constraints, len(self.joints)
-        none = np.zeros((0, n))
-        calls = [(kernels.run, kernels.evaluate_args(
-            self.switches, *self.model, none, none, none, np.zeros((0, nc)), np.zeros((0, nj)), np.empty((n, n)),
-            np.empty(n), np.empty(nc), np.zeros((0, 0)), np.empty((0, 3)), np.zeros(0)))]
-        if self.bodies:
-            calls.append((kernels.frame_history, (self.tag, *self.model, none, 0)))
-        for mk in markers:
-            calls.append((kernels.marker_history, (self.tag, *self.model, none, -1 if mk.body is None else mk.body,
-                                                   mk.x, mk.Phi_t)))
-        return calls
 
     def frame_history(self, X, i):
         """R (N, 3) and A (N, 3, 3) of body i's frame (planar scenes: in the plane z = 0)."""
