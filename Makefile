@@ -35,7 +35,7 @@ $(APT_STAMP):
 		echo "installing Debian's FEniCSx stack (about a minute and a half)"; \
 		$(SUDO) apt-get update -q && $(APT_INSTALL) $(APT_FIRST) || exit 1; \
 		echo "compiling the demo's solver kernels in the background meanwhile"; \
-		PYTHONPATH=. /usr/bin/python3 -m multibody.compile_ahead $(DEMO_SCENE) >/dev/null 2>&1 & \
+		PYTHONPATH=. nice -n 19 /usr/bin/python3 -m multibody.compile_ahead $(DEMO_SCENE) >/dev/null 2>&1 & \
 		$(APT_INSTALL) $(APT_PACKAGES); status=$$?; wait; exit $$status; \
 	fi
 	@mkdir -p $(VENV) && touch $@

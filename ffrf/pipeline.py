@@ -130,9 +130,7 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dic
     cannot have it (said as a warning)."""
     progress = progress or Progress(enabled=False)
     out = {}
-    coarse = variant(scene, coarser)
-    for source, variants in (("modes", [variant(scene, more_modes)]), ("model_form", [variant(scene, stiffened)]),
-                             ("mesh", [coarse, coarse and variant(coarse, coarser)])):
+    for source, variants in _estimate_variants(scene).items():
         said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
         try:
             built = [(v, body_roms(v, build_dir, said)) for v in variants] if all(variants) else None
@@ -141,6 +139,13 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dic
             built = None
         out[source] = None if built is None else (MESH_RATIO, built) if source == "mesh" else built[0]
     return out
+
+
+def _estimate_variants(scene: Scene) -> dict:
+    """source -> the variants of `scene` its estimate runs (None: the scene has no such variant)."""
+    coarse = variant(scene, coarser)
+    return {"modes": [variant(scene, more_modes)], "model_form": [variant(scene, stiffened)],
+            "mesh": [coarse, coarse and variant(coarse, coarser)]}
 
 
 @dataclass
@@ -162,10 +167,11 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None)
     progress = progress or Progress(enabled=False)
     t0 = time.perf_counter()
     estimate = _estimated(scene)
-    ahead = compile_ahead.start(scene, progress)
+    models = None
+    variants = [v for vs in _estimate_variants(scene).values() for v in vs] if estimate else []
+    ahead = compile_ahead.start(scene, progress) if _fe_work([scene, *variants], build_dir) else None
     try:
         roms = body_roms(scene, build_dir, progress)
-        models = None
         if ahead is not None and ahead.running() and estimate:   # the estimate's models, while numba compiles
             models = companions(scene, build_dir, progress)
         if ahead is not None:
@@ -183,6 +189,17 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None)
             estimates = estimate_errors(scene, roms, history, progress, models)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est)
+
+
+def _fe_work(scenes, build_dir) -> bool:
+    """Whether running `scenes` meshes or reduces a solid (seconds to minutes, enough to compile
+    the solver kernels meanwhile): a body's FE model or ROM is not in the cache under its hash."""
+    for sc in filter(None, scenes):
+        for b in sc.bodies:
+            fe, rom = built_inputs(sc, b)
+            if fe is not None and not cache_path(build_dir, b["name"], rom or fe, "rom" if rom else "fe").is_file():
+                return True
+    return False
 
 
 def _estimated(scene: Scene) -> bool:

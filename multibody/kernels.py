@@ -1048,7 +1048,7 @@ def _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, nc):
     −Φ_xᵀλ on the body's coordinates (needs Φ_x: zero without it), and of the constant forces
     and torques applied there (spring–dampers are left out)."""
     c, m = model.bi[b, 0], model.bi[b, 1]
-    lc = np.zeros(nc)
+    lc = np.zeros(max(nc, 12))                               # the 12 inertial ones are always written
     g = model.g
     if tag.ndim == 2:
         A = rot2(x[c + 2])
@@ -1065,7 +1065,7 @@ def _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, nc):
         w0, w1, w2 = 2.0 * w[0], 2.0 * w[1], 2.0 * w[2]
         lc[6], lc[7], lc[8], lc[9], lc[10], lc[11] = w0 * w0, w0 * w1, w0 * w2, w1 * w1, w1 * w2, w2 * w2
     if nc <= 12:
-        return lc
+        return lc[:nc]
     nr = 3 if tag.ndim == 2 else 7
     for j in range(model.ji.shape[0] if Jc.shape[0] > 0 else 0):
         for side in (2, 3):

@@ -18,6 +18,7 @@ import pytest
 
 from conftest import ROOT
 from contracts.progress import Progress
+from contracts.rom import load_cases
 from contracts.scene import load_scene, scene_from_dict
 from ffrf.pipeline import body_roms
 from multibody import compile_ahead, kernels
@@ -80,7 +81,8 @@ def test_a_run_compiles_nothing_after_the_warm_up(name, build):
     h = simulate(scene, roms)
     sys_ = build_model(scene, roms).system                   # the modes estimate's load factors
     n = h.coordinates.shape[1]
-    sys_.load_factors(0, h.coordinates[-1], h.velocities[-1], np.zeros(n), h.multipliers[-1], h.t[-1], 1)
+    sys_.load_factors(0, h.coordinates[-1], h.velocities[-1], np.zeros(n), h.multipliers[-1], h.t[-1],
+                      len(load_cases(roms[scene.bodies[0]["name"]])))
     after = _overloads()
     new = {k: after[k] - before.get(k, set()) for k in after if after[k] - before.get(k, set())}
     assert not {k for k in new if not k.startswith("_")}, new      # entries: every type was in the warm-up
