@@ -8,9 +8,10 @@ whose interfaces are read from that file.
 """
 from __future__ import annotations
 
-from .errors import InputError, did_you_mean
+import math
 
-PLANAR_JOINTS = ("revolute", "prismatic", "fixed")
+from .errors import InputError, did_you_mean
+from .joint_kinds import KINDS, PLANAR
 
 
 def _unknown(where: str, ref, what: str, allowed, word=None, prefix: str = "") -> InputError:
@@ -104,13 +105,25 @@ def _check_reduction(b: dict):
 
 def _check_joint_kind(j: dict, k: int, planar: bool):
     kind, axis = j["type"], j["axis"]
+    spec = KINDS[kind.removeprefix("planar-")]
+    if "drive" in j and not spec.drivable:
+        raise InputError(f"joints[{k}].drive", j["drive"], f"a {kind} joint has no angle to drive; allowed on: "
+                         f"{', '.join(n for n, s in KINDS.items() if s.drivable)}")
+    if spec.axis2 != ("axis2" in j):
+        raise InputError(f"joints[{k}].axis2", j.get("axis2"), f"a {kind} joint needs a second axis, perpendicular "
+                         f"to axis" if spec.axis2 else f"only a {' or '.join(n for n, s in KINDS.items() if s.axis2)} "
+                         f"joint has a second axis")
+    if spec.axis2:
+        b = j["axis2"]
+        if abs(sum(p * q for p, q in zip(axis, b))) > 1e-9 * math.hypot(*axis) * math.hypot(*b):
+            raise InputError(f"joints[{k}].axis2", b, f"must be perpendicular to axis = {axis}")
     if not planar:
         if kind.startswith("planar-"):
             raise InputError(f"joints[{k}].type", kind, "planar joints need scene.planar = true")
         return
     kind = kind.removeprefix("planar-")
-    if kind not in PLANAR_JOINTS:
-        raise InputError(f"joints[{k}].type", j["type"], f"allowed in a planar scene: {', '.join(PLANAR_JOINTS)}")
+    if kind not in PLANAR:
+        raise InputError(f"joints[{k}].type", j["type"], f"allowed in a planar scene: {', '.join(PLANAR)}")
     in_plane = (axis[0] ** 2 + axis[1] ** 2) ** 0.5
     if kind == "revolute" and in_plane > 1e-12 * sum(c * c for c in axis) ** 0.5:
         raise InputError(f"joints[{k}].axis", axis, "a planar revolute joint turns about z: [0, 0, 1]")

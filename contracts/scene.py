@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import InputError, did_you_mean
+from .joint_kinds import SCENE_TYPES
 from .references import check_references
 
 REQUIRED = object()
@@ -172,10 +173,10 @@ DRIVE = Table({
 })
 
 JOINT = Table({
-    "type": Field("str", REQUIRED, choices=("revolute", "spherical", "prismatic", "fixed",
-                                            "planar-revolute", "planar-prismatic")),
+    "type": Field("str", REQUIRED, choices=SCENE_TYPES),
     "bodies": Field("names2", REQUIRED),
     "axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector),
+    "axis2": Field("vec3", None, nonzero_vector),          # a universal joint's second axis
     "drive": Field(DRIVE),
 })
 

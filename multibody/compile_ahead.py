@@ -1,12 +1,12 @@
 """The solver kernels a scene's runs will call, known from the scene alone and compiled in a
-background process while its bodies are meshed and reduced: numba's one-time compile (~45 s
-on this 2-core machine, bench/RESULTS.md) then overlaps the FE work instead of following it.
+background process while its bodies are meshed and reduced: numba's one-time compile
+(COMPILE_SECONDS) then overlaps the FE work instead of following it.
 
     python -m multibody.compile_ahead '[planar, [load codes], project]' | SCENE.toml
 
-compiles the kernels for those kernels.switches arguments (or a scene's) into numba's cache (which writes
-each file atomically) and prints the seconds it took. Nothing depends on it being right: a run
-whose kernels are still missing compiles them itself (multibody.simulate).
+compiles the kernels for those kernels.switches arguments (or a scene's) into numba's cache,
+which writes each file atomically, and prints the seconds it took. Nothing depends on it being
+right: a run whose kernels are still missing compiles them itself (multibody.simulate).
 """
 from __future__ import annotations
 

@@ -51,18 +51,15 @@ _inverse, _solve = np.linalg.inv, np.linalg.solve
 # gives the Model of views:
 #   bi (nb, 3)  body:   coordinate offset, modes m, start of its record in bf
 #   mi (nk, 4)  marker: body (-1 ground), modes m, start of its record in mf, stiffening interface (-1 none)
-#   ji (nj, 6)  joint:  kind, driven (0/1), marker 1, marker 2, first row, start in jf
+#   ji (nj, 7)  joint:  slides (0/1), driven (0/1), marker 1, marker 2, first row, start in jf, and its
+#               orientation conditions: 3-D perpendicular pairs, planar angle row (0/1)
+#               (contracts/joint_kinds.py: the kernels read the conditions, not the kind)
 #   li (nl, 4)  load:   kind, marker 1, marker 2 (-1 none), start in lf
 Model = namedtuple("Model", "n nc g bi bf mi mf ji jf li lf")
 
-SPHERICAL, REVOLUTE, FIXED, PRISMATIC = 0, 1, 2, 3          # 3-D joints
-P_REVOLUTE, P_PRISMATIC, P_FIXED = 0, 1, 2                  # planar joints
 FORCE, TORQUE, SPRING = 0, 1, 2                             # loads
-JOINT_KINDS = {"spherical": SPHERICAL, "revolute": REVOLUTE, "fixed": FIXED, "prismatic": PRISMATIC}
-PLANAR_JOINT_KINDS = {"revolute": P_REVOLUTE, "prismatic": P_PRISMATIC, "fixed": P_FIXED}
 _PAIR_I = (0, 0, 1)                       # perpendicular triad pairs (a1⟂b2, a1⟂c2, b1⟂c2)
 _PAIR_J = (1, 2, 2)
-_NPAIRS = (0, 2, 3, 3)                    # per 3-D joint kind
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
 
 
@@ -103,7 +100,7 @@ def pack_marker(x, Phi_t, Phi_r):
 def pack(planar, n, nc, g, bi, bf, mi, mf, ji, jf, li, lf):
     """The tables as one int array I and one float array F: two arrays cross into compiled
     code in well under a microsecond, a namedtuple of twelve costs ~50 µs."""
-    tables = [np.asarray(t, np.int64).reshape(-1, w) for t, w in ((bi, 3), (mi, 4), (ji, 6), (li, 4))]
+    tables = [np.asarray(t, np.int64).reshape(-1, w) for t, w in ((bi, 3), (mi, 4), (ji, 7), (li, 4))]
     floats = [np.asarray(a, float).ravel() for a in (g, bf, mf, jf, lf)]
     head = [int(planar), n, nc] + [len(t) for t in tables] + [len(a) for a in floats]
     I = np.concatenate([np.array(head, np.int64)] + [t.ravel() for t in tables])
@@ -118,8 +115,8 @@ def _model(I, F):
     o += 3 * nb
     mi = I[o:o + 4 * nk].reshape(nk, 4)
     o += 4 * nk
-    ji = I[o:o + 6 * nj].reshape(nj, 6)
-    o += 6 * nj
+    ji = I[o:o + 7 * nj].reshape(nj, 7)
+    o += 7 * nj
     li = I[o:o + 4 * nl].reshape(nl, 4)
     e0 = I[7]
     e1 = e0 + I[8]
@@ -693,7 +690,7 @@ def _joints3(model, As, Gs, x, drive, phi, Jc):
     with_jac = Jc.shape[0] > 0
     ji = model.ji
     for j in range(ji.shape[0]):
-        kind, driven, k1, k2, row, o = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5]
+        slides, driven, k1, k2, row, o, npairs = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5], ji[j, 6]
         T1 = model.jf[o:o + 9].reshape(3, 3)
         T2 = model.jf[o + 9:o + 18].reshape(3, 3)
         Jr1, Jr2 = _jac(model, k1, 3, 7, with_jac), _jac(model, k2, 3, 7, with_jac)
@@ -701,13 +698,13 @@ def _joints3(model, As, Gs, x, drive, phi, Jc):
         Jd1, Jd2 = Jd1.reshape(3, 3, Jd1.shape[1]), Jd2.reshape(3, 3, Jd2.shape[1])
         b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, Jr1)
         b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, Jr2)
-        use1, use2 = (6 if kind == PRISMATIC else 0) | (6 if driven else 0), 2 if driven else 0
-        for k in range(_NPAIRS[kind]):           # the triad rows the conditions below use
+        use1, use2 = (6 if slides else 0) | (6 if driven else 0), 2 if driven else 0
+        for k in range(npairs):                  # the triad rows the conditions below use
             use1 |= 1 << _PAIR_I[k]
             use2 |= 1 << _PAIR_J[k]
         d1 = _marker3_triad(model, As, Gs, k1, x, T1, Jd1, use1)
         d2 = _marker3_triad(model, As, Gs, k2, x, T2, Jd2, use2)
-        if kind != PRISMATIC:                    # r1 − r2 = 0
+        if not slides:                           # r1 − r2 = 0
             row = _coincidence(phi, Jc, with_jac, row, 3, b1, c1, r1, Jr1, b2, c2, r2, Jr2)
         else:                                    # r2 − r1 stays along the axis a1
             dv = (r2[0] - r1[0], r2[1] - r1[1], r2[2] - r1[2])
@@ -718,7 +715,7 @@ def _joints3(model, As, Gs, x, drive, phi, Jc):
                     _jrow_vm(Jc, row, b1, c1, d1[i], Jr1, -1.0)
                     _jrow_vm(Jc, row, b2, c2, d1[i], Jr2, 1.0)
                 row += 1
-        for k in range(_NPAIRS[kind]):
+        for k in range(npairs):
             a, bb = _PAIR_I[k], _PAIR_J[k]
             phi[row] = _dot3(d1[a], d2[bb])
             if with_jac:
@@ -963,13 +960,13 @@ def _joints2(model, x, drive, phi, Jc):
     with_jac = Jc.shape[0] > 0
     ji = model.ji
     for j in range(ji.shape[0]):
-        kind, driven, k1, k2, row, o = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5]
+        slides, driven, k1, k2, row, o, angle = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5], ji[j, 6]
         Jr1, Jr2 = _jac(model, k1, 2, 3, with_jac), _jac(model, k2, 2, 3, with_jac)
         b1, c1, r1 = _marker2_point(model, k1, x, Jr1)
         b2, c2, r2 = _marker2_point(model, k2, x, Jr2)
         a1, Ja1 = _marker2_angle(model, k1, x)
         a2, Ja2 = _marker2_angle(model, k2, x)
-        if kind != P_PRISMATIC:
+        if not slides:
             row = _coincidence(phi, Jc, with_jac, row, 2, b1, c1, r1, Jr1, b2, c2, r2, Jr2)
         else:                                    # r2 − r1 stays along the axis turning with marker 1
             n1 = mv(rot2(a1), _perp(model.jf[o:o + 2]))
@@ -980,7 +977,7 @@ def _joints2(model, x, drive, phi, Jc):
                 _jrow_vm(Jc, row, b1, c1, n1, Jr1, -1.0)
                 _jrow_vm(Jc, row, b2, c2, n1, Jr2, 1.0)
             row += 1
-        if kind != P_REVOLUTE or driven:
+        if angle or driven:
             phi[row] = a2 - a1 - (model.jf[o + 2] + (drive[j] if driven else 0.0))
             if with_jac:
                 _jrow(Jc, row, b1, c1, Ja1, -1.0)

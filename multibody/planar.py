@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg as la
 
+from contracts.joint_kinds import KINDS, conditions, rows
 from contracts.rom import ROM
 
 from . import kernels
@@ -122,8 +123,8 @@ class PlanarJoint:
     def __init__(self, name, kind, m1: PlanarMarker, m2: PlanarMarker, axis_local1, theta0, drive=None):
         self.name, self.kind, self.m1, self.m2 = name, kind, m1, m2
         self.axis1, self.theta0, self.drive = axis_local1, theta0, drive
-        self.code = kernels.PLANAR_JOINT_KINDS[kind]
-        self.n = (1 if kind == "prismatic" else 2) + (1 if kind != "revolute" or drive is not None else 0)
+        self.slides, self.conditions = KINDS[kind].slides, conditions(kind, True)
+        self.n = rows(kind, True, drive is not None)
 
     def record(self) -> np.ndarray:
         axis = np.zeros(2) if self.axis1 is None else np.asarray(self.axis1, float)

@@ -48,7 +48,7 @@ def pack_model(planar: bool, bodies, joints, loads, gravity, n_rigid: int, n_nor
     ji, jf, row, off = [], [], 0, 0
     for j in joints:
         rec = j.record()
-        ji.append((j.code, j.drive is not None, marker(j.m1), marker(j.m2), row, off))
+        ji.append((j.slides, j.drive is not None, marker(j.m1), marker(j.m2), row, off, j.conditions))
         jf.append(rec)
         row, off = row + j.n, off + rec.size
     li, lf, off = [], [], 0
