@@ -807,23 +807,34 @@ def _load_potential(loads, kind, par, r1, r2):
 
 
 @jit
-def _potential3(loads, model, As, Gs, x):
-    """(potential, elastic) energy of a 3-D system."""
+def _potential(tag, loads, model, As, Gs, x):
+    """(potential, elastic) energy: gravity and ½ qᵀ K q of every body, then the loads' potential
+    (As, Gs: the 3-D bodies' frames, _frames3; planar: unused)."""
+    d, nw, nr = (2, 1, 3) if tag.ndim == 2 else (3, 3, 7)
     V, U = 0.0, 0.0
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
-        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 3, 3)
-        v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + 3], As[b], x[c + 7:c + 7 + m])
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)
+        A = rot2(x[c + 2]) if tag.ndim == 2 else As[b]
+        v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + d], A, x[c + nr:c + nr + m])
         V, U = V + v, U + u
     if loads.ndim < 2:                       # no loads: compiled without them
         return V, U
     li = model.li
+    none = np.zeros((d, 0))
     for i in range(li.shape[0]):
-        none = np.zeros((3, 0))
-        r1 = _marker3_point(model, As, Gs, li[i, 1], x, none)[2]
-        r2 = _marker3_point(model, As, Gs, li[i, 2], x, none)[2] if li[i, 2] >= 0 else r1
+        r1 = _marker_point(tag, model, As, Gs, li[i, 1], x, none)
+        r2 = _marker_point(tag, model, As, Gs, li[i, 2], x, none) if li[i, 2] >= 0 else r1
         V += _load_potential(loads, li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
     return V, U
+
+
+@jit
+def _marker_point(tag, model, As, Gs, k, x, Jr):
+    """r of marker k, 3-D or planar."""
+    if tag.ndim == 2:
+        return _marker2_point(model, k, x, Jr)[2]
+    return _marker3_point(model, As, Gs, k, x, Jr)[2]
 
 
 # ---------------------------------------------------------------- planar (planar.py)
@@ -1009,28 +1020,6 @@ def _loads2(loads, model, x, xd, f):
 
 
 @jit
-def _potential2(loads, model, x):
-    """(potential, elastic) energy of a planar system."""
-    V, U = 0.0, 0.0
-    for b in range(model.bi.shape[0]):
-        c, m = model.bi[b, 0], model.bi[b, 1]
-        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 2, 1)
-        v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + 2], rot2(x[c + 2]), x[c + 3:c + 3 + m])
-        V, U = V + v, U + u
-    if loads.ndim < 2:                       # no loads: compiled without them
-        return V, U
-    li = model.li
-    for i in range(li.shape[0]):
-        none = np.zeros((2, 0))
-        r1 = _marker2_point(model, li[i, 1], x, none)[2]
-        r2 = _marker2_point(model, li[i, 2], x, none)[2] if li[i, 2] >= 0 else r1
-        V += _load_potential(loads, li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
-    return V, U
-
-
-# ---------------------------------------------------------------- geometric stiffening (flexible_body.py)
-
-@jit
 def _joint_rows(tag, model, j):
     """First row and row count of joint j (the |p|² − 1 rows follow the joints in 3-D)."""
     ji = model.ji
@@ -1208,9 +1197,9 @@ def _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     if E.size == 3:
         E[0] = 0.5 * dot(xd, mv(M, xd))
         if tag.ndim == 2:
-            E[1], E[2] = _potential2(loads, model, x)
+            E[1], E[2] = _potential(tag, loads, model, np.empty((0, 3, 3)), np.empty((0, 3, 4)), x)
         else:
-            E[1], E[2] = _potential3(loads, model, As, Gs, x)
+            E[1], E[2] = _potential(tag, loads, model, As, Gs, x)
     return r
 
 

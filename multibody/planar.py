@@ -22,6 +22,7 @@ from contracts.rom import ROM
 
 from . import kernels
 from .flexible_body import geometric_stiffness
+from .markers import Marker
 from .system import System
 
 
@@ -86,33 +87,14 @@ class PlanarState:
     A: np.ndarray          # (2, 2)
 
 
-@dataclass
-class PlanarMarker:
-    body: int | None
-    x: np.ndarray          # (2,) body frame (world for ground)
-    Phi_t: np.ndarray      # (2, m)
-    phi_r: np.ndarray      # (m,) in-plane elastic rotation row
-    label: str = ""
-    group: int = -1        # index of its interface among the body's stiffening load cases
-
-    def __post_init__(self):
-        self.x, self.Phi_t, self.phi_r = (np.ascontiguousarray(a, dtype=float)
-                                          for a in (self.x, self.Phi_t, self.phi_r))
-
-    def position(self, st):
-        if self.body is None:
-            return self.x
-        b = st[self.body]
-        return kernels.marker_position(self.x, self.Phi_t, b.R, b.A, b.q)
+class PlanarMarker(Marker):
+    """A Marker in the plane: x (2,), Phi_t (2, m), and Phi_r the in-plane rotation row (m,)."""
 
     def angle(self, st):
         if self.body is None:
             return 0.0
         b = st[self.body]
-        return b.theta + self.phi_r @ b.q
-
-    def record(self) -> np.ndarray:
-        return kernels.pack_marker(self.x, self.Phi_t, self.phi_r)
+        return b.theta + self.Phi_r @ b.q
 
 
 class PlanarJoint:

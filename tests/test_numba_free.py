@@ -44,3 +44,25 @@ def test_a_pendulum_swings_the_same_without_numba():
     a, b = json.loads(free.stdout.splitlines()[-1]), json.loads(compiled.stdout.splitlines()[-1])
     assert a["compiled"] is False and b["compiled"] is True
     assert max(abs(x - y) for x, y in zip(a["tip"], b["tip"])) < 1e-12
+
+
+def test_spring_potential_in_3d_and_planar_without_numba():
+    # ½ k (|d| − l0)² of a spring at a displaced state, from the energy kernel (kernels._potential)
+    # of a 3-D and a planar system; run numba-free: the same source, no compile of two more variants
+    script = (
+        "import numpy as np\n"
+        "from contracts.scene import scene_from_dict\n"
+        "from ffrf.pipeline import body_roms\n"
+        "from multibody.model import build_model\n"
+        "k, l0, d = 800.0, 0.05, np.array([0.3, 0.4])\n"
+        "for planar in (False, True):\n"
+        "    s = scene_from_dict({'scene': {'planar': planar, 'gravity': [0, 0, 0]}, 'bodies': [{'name': 'm', "
+        "'type': 'rigid', 'mass': 1.0, 'center_of_mass': [0, 0, 0], 'inertia': np.eye(3).tolist(), "
+        "'points': {'c': [0, 0, 0]}, 'position': [d[0], d[1], 0.0]}], 'forces': [{'type': 'spring-damper', "
+        "'bodies': ['ground', 'm.c'], 'stiffness': k, 'length': l0, 'anchor': [0, 0, 0]}]})\n"
+        "    model = build_model(s, body_roms(s))\n"
+        "    E, _ = model.system.history(np.zeros(1), model.x0[None], np.zeros((1, len(model.x0))))\n"
+        "    assert abs(E[0, 1] - 0.5 * k * (0.5 - l0) ** 2) < 1e-12 * E[0, 1], (planar, E)\n"
+        "print('ok')\n")
+    p = run_without_numba(script)
+    assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stdout[-2000:] + p.stderr[-2000:]
