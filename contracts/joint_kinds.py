@@ -1,5 +1,5 @@
 """The joint kinds a scene can name, one row each: the scene schema, the reference checks, the
-row counts and the kernels (multibody/kernels.py _joints3, _joints2) all read this table.
+row counts and the kernels (multibody/kernels/joints.py) all read this table.
 
 A joint holds two markers together by scalar conditions (multibody/joints.py): the points
 coincide, or with `slides` stay on the first marker's axis (the rows across it); in 3-D,

@@ -15,7 +15,7 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              built by the application layer, from the cache when it exists), plus what the M
              modes still miss quasi-statically: e(t) = Σ_c λ_c(t) r_c, with r_c the residual
              flexibility of unit load case c at the sensor (contracts.rom) and λ_c(t) the run's
-             case factors (kernels._stiffening_factors: frame acceleration minus gravity,
+             case factors (kernels/stiffening.py _stiffening_factors: frame acceleration minus gravity,
              angular acceleration, ω_iω_j, interface loads). That part is exact for loads slower
              than the first truncated mode; its note gives the share of e(t)'s power at or above
              half the highest kept frequency, where that stops holding. Without the M-mode run,

@@ -84,7 +84,7 @@ def start(scene: Scene, progress: Progress) -> Ahead | None:
         return None
     progress.say(f"compiling the solver kernels once, in the background while the bodies are built "
                  f"(~{COMPILE_SECONDS['planar' if args[0] else '3-D']} s; cached afterwards)")
-    root = str(Path(kernels.__file__).resolve().parents[1])       # the child imports this very code
+    root = str(Path(__file__).resolve().parents[1])               # the child imports this very code
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
     proc = subprocess.Popen([sys.executable, "-m", "multibody.compile_ahead", json.dumps(args)], env=env,
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -16,7 +16,7 @@ evaluated by kernels.body3_terms, ∂Q_v/∂v for the Newton tangent by kernels.
 this module holds a body's invariants and packs them.
 
 Geometric stiffening (ROM load cases, docs/rom-format.md): the elastic force becomes
-−(K + Σ_c λ_c K̂_G,c) q, with λ_c from the current state (kernels._stiffening_factors):
+−(K + Σ_c λ_c K̂_G,c) q, with λ_c from the current state (kernels/stiffening.py):
 λ = [Aᵀ(R̈ − g), ω̄̇, ω_iω_j (i ≤ j)] for the 12 inertial cases, and for each interface with
 load cases the force and moment (body axes, moment about the interface point) of the joints
 attached there, from their multipliers: Q = −Φ_xᵀλ restricted to the joint's rows and the

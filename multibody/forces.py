@@ -2,8 +2,8 @@
 forces by virtual work, Q = (∂r/∂x)ᵀ F for a force F at a marker and Q = (∂π/∂x)ᵀ T for a
 torque (δπ the virtual rotation of the marker, rigid and elastic parts).
 
-The loads are data; kernels._loads3 / _loads2 evaluate them and kernels._load_potential adds
-their potential to the energy (constant forces and springs are conservative).
+The loads are data; kernels/loads.py evaluates them (_loads3, _loads2) and adds their potential
+to the energy (_potential) (constant forces and springs are conservative).
 `ForcedSystem` is a System or PlanarSystem with the loads on its right-hand side.
 """
 from __future__ import annotations

@@ -30,7 +30,7 @@ def triad(axis, second=None) -> np.ndarray:
 
 class Joint:
     """Constraint rows between markers m1 and m2; `local[i]` holds marker i's triad (body frame).
-    The rows and their Jacobians are evaluated by kernels._joints3."""
+    The rows and their Jacobians are evaluated by kernels/joints.py _joints3."""
 
     def __init__(self, name: str, kind: str, m1: Marker, m2: Marker, triads_local, drive=None):
         self.name, self.kind, self.m1, self.m2 = name, kind, m1, m2

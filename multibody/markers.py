@@ -2,7 +2,7 @@
 
 On a flexible body r = R + A(x̄ + Φ_t q) and a direction d fixed at the marker turns with the
 body and the marker's elastic rotation θ = Φ_r q: d_w = A(d + θ × d). Ground markers are fixed.
-Positions, directions and their Jacobians are evaluated by multibody/kernels.py.
+Positions, directions and their Jacobians are evaluated by multibody/kernels/.
 """
 from __future__ import annotations
 

@@ -100,7 +100,7 @@ class PlanarMarker(Marker):
 class PlanarJoint:
     """revolute: r1 = r2 (2); prismatic: (r2 − r1)·n1 = 0 and θ2 − θ1 = θ0 (2);
     fixed: r1 = r2 and θ2 − θ1 = θ0 (3); a drive adds θ_d(t) to the angle condition (a revolute
-    joint gets one: 3). Rows and Jacobians: kernels._joints2."""
+    joint gets one: 3). Rows and Jacobians: kernels/joints.py _joints2."""
 
     def __init__(self, name, kind, m1: PlanarMarker, m2: PlanarMarker, axis_local1, theta0, drive=None):
         self.name, self.kind, self.m1, self.m2 = name, kind, m1, m2

@@ -3,7 +3,7 @@
 A(p) = (e0² − eᵀe) I + 2 e eᵀ + 2 e0 [e]×,   ω̄ = 2 Ḡ ṗ with Ḡ = [−e, −[e]× + e0 I]
 (Shabana, Dynamics of Multibody Systems, 3rd ed., section 2.6); ω̄ is the angular velocity in
 the body frame, and Ḡ Ḡᵀ = I, Ḡ p = 0 for a unit p. The formulas are the compiled ones of
-multibody/kernels.py; these wrappers take any array-like.
+multibody/kernels/; these wrappers take any array-like.
 """
 from __future__ import annotations
 

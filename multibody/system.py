@@ -5,7 +5,7 @@ With v = L ẋ, L = diag(I, 2Ḡ, I) (ω̄ = 2Ḡṗ, and ω̄̇ = 2Ḡp̈ since
 motion of the FFRF bodies of docs/theory.md section 4 read
   Lᵀ M L ẍ + Φ_xᵀ λ = Lᵀ (Q_ext − Q_v) − [0, 0, K q + D q̇],   Φ(x, t) = 0.
 The system packs bodies, joints and loads once into a kernels.Model; every evaluation is a
-compiled kernel (multibody/kernels.py).
+compiled kernel (multibody/kernels/).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The compiled body terms (multibody/kernels.py, through System and PlanarSystem) against an
+"""The compiled body terms (multibody/kernels/, through System and PlanarSystem) against an
 independent reference: bodies made of point masses, and Lagrange's equations for them.
 
 A reference body is N point masses m_i at body-frame points x̄_i with mode shapes Φ_i (3 × m)

@@ -1,4 +1,4 @@
-"""The kernels' numba-free path (multibody/kernels.py runs as plain Python with numpy when numba
+"""The kernels' numba-free path (multibody/kernels/ runs as plain Python with numpy when numba
 cannot be imported) checked by the same independent reference as the compiled one: the
 Lagrange tests of the body terms, and a short rigid-pendulum run, in a process where importing
 numba fails."""
@@ -47,7 +47,7 @@ def test_a_pendulum_swings_the_same_without_numba():
 
 
 def test_spring_potential_in_3d_and_planar_without_numba():
-    # ½ k (|d| − l0)² of a spring at a displaced state, from the energy kernel (kernels._potential)
+    # ½ k (|d| − l0)² of a spring at a displaced state, from the energy kernel (kernels/loads.py _potential)
     # of a 3-D and a planar system; run numba-free: the same source, no compile of two more variants
     script = (
         "import numpy as np\n"

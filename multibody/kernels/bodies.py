@@ -1,0 +1,303 @@
+"""The bodies' mass matrices and forces from the invariants, 3-D and planar side by side
+(docs/theory.md section 4; multibody/flexible_body.py, multibody/planar.py).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .core import _body_record, jit
+from .algebra import (G_bar, _a_skew, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, _tmv3, dot, mm, mv, put, rot2, rotation_matrix, vm)
+
+
+@jit
+def _body3_moments(P0, I3, P1, P2q, s0, q):
+    """S = s0 + I3 q (tuple), B_kl = P1[k,l] + qᵀP2[k,l] (9 x m, row 3k + l) and J = tr(P) I − P
+    with P_kl = P0 + B_kl·q + P1[l,k]·q = ∫ρ u_k u_l (symmetrised)."""
+    m = q.size
+    Iq = _mat3v(I3, q)
+    S = (s0[0] + Iq[0], s0[1] + Iq[1], s0[2] + Iq[2])
+    B = vm(q, P2q).reshape(9, m)
+    for kl in range(9):
+        for j in range(m):
+            B[kl, j] += P1[kl, j]
+    P = P0.copy()
+    for k in range(3):
+        for l in range(3):
+            for j in range(m):
+                P[k, l] += (B[3 * k + l, j] + P1[3 * l + k, j]) * q[j]
+    tr = P[0, 0] + P[1, 1] + P[2, 2]
+    J = np.empty((3, 3))
+    for k in range(3):
+        for l in range(3):
+            J[k, l] = (tr if k == l else 0.0) - 0.5 * (P[k, l] + P[l, k])
+    return S, B, J
+
+
+@jit
+def body3_terms(bf, o, m, A, q, w, qd, g):
+    """The body's mass matrix in blocks M = [[m I, M_Rω, M_Rq], [·, J, m_ωf], [·, ·, M_qq]] and
+    f = Q_g − Q_v − [0, 0, K q + D q̇] in v = [Ṙ, ω̄, q̇]."""
+    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D = _body_record(bf, o, m, 3, 3)
+    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
+    mwf = np.empty((3, m))                                  # m_ωf[a] = ε_abc B_bc
+    for j in range(m):
+        mwf[0, j] = B[5, j] - B[7, j]
+        mwf[1, j] = B[6, j] - B[2, j]
+        mwf[2, j] = B[1, j] - B[3, j]
+    MRw = _a_skew(A, S)                                     # M_Rω = −A[S]×
+    for k in range(3):
+        for l in range(3):
+            MRw[k, l] = -MRw[k, l]
+    MRq = mm(A, I3)
+    # Q_v,R = A(ω×(ω×S) + 2 ω×(I3 q̇))
+    a, b = _cross3(w, _cross3(w, S)), _cross3(w, _mat3v(I3, qd))
+    QvR = _mv3(A, (a[0] + 2.0 * b[0], a[1] + 2.0 * b[1], a[2] + 2.0 * b[2]))
+    # Q_v,ω = ω×(Jω) + 2(ω tr(Q_uw) − Q_uwᵀ ω), Q_uw[k,l] = B_kl·q̇
+    Quw = mv(B, qd)
+    trQ = Quw[0] + Quw[4] + Quw[8]
+    wJw = _cross3(w, _mv3(J, w))
+    gb = _tmv3(A, g)                                        # gravity: [m g, S × Aᵀg, I3ᵀ Aᵀg]
+    Sg = _cross3(S, gb)
+    f = np.empty(6 + m)
+    for l in range(3):
+        Qvw = wJw[l] + 2.0 * (w[l] * trQ - (Quw[l] * w[0] + Quw[3 + l] * w[1] + Quw[6 + l] * w[2]))
+        f[l] = mass * g[l] - QvR[l]
+        f[3 + l] = Sg[l] - Qvw
+    # Q_v,q = Σ_kl ω_k ω_l B_kl − |ω|² Σ_k B_kk + 2 Σ_a ω_a q̇ᵀ W_a
+    Wqd = vm(qd, Wq)
+    w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    for j in range(m):
+        Qvq = -w2 * (B[0, j] + B[4, j] + B[8, j]) + 2.0 * (w[0] * Wqd[j] + w[1] * Wqd[m + j] + w[2] * Wqd[2 * m + j])
+        for k in range(3):
+            Qvq += w[k] * (w[0] * B[3 * k, j] + w[1] * B[3 * k + 1, j] + w[2] * B[3 * k + 2, j])
+        el = 0.0                                            # K q + D q̇
+        for i in range(m):
+            el += K[j, i] * q[i] + D[j, i] * qd[i]
+        f[6 + j] = gb[0] * I3[0, j] + gb[1] * I3[1, j] + gb[2] * I3[2, j] - Qvq - el
+    return mass, MRw, MRq, J, mwf, Mqq, f
+
+
+@jit
+def body3_velocity_tangent(bf, o, m, A, q, w, qd):
+    """∂Q_v/∂v (v = [Ṙ, ω̄, q̇]; zero in Ṙ) in blocks [[C_Rω, C_Rq], [C_ωω, C_ωq], [C_qω, C_qq]]:
+      C_Rω = A(ω Sᵀ + (ω·S) I − 2 S ωᵀ − 2[I3 q̇]×),   C_Rq = 2 A [ω]× I3
+      C_ωω = [ω]× J − [Jω]× + 2(tr(Q_uw) I − Q_uwᵀ),   C_ωq[:, j] = 2(ω Σ_k B_kk[j] − Σ_k ω_k B_k·[j])
+      C_qω[j, a] = Σ_l ω_l (B_al + B_la)[j] − 2ω_a Σ_k B_kk[j] + 2 (q̇ᵀ W_a)[j],   C_qq = 2 Σ_a ω_a W_aᵀ."""
+    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D = _body_record(bf, o, m, 3, 3)
+    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
+    u = _mat3v(I3, qd)
+    wS = _dot3(w, S)
+    T = np.empty((3, 3))
+    for k in range(3):
+        for l in range(3):
+            T[k, l] = w[k] * S[l] - 2.0 * S[k] * w[l] + (wS if k == l else 0.0)
+    T[0, 1] += 2.0 * u[2]                                   # − 2[u]×
+    T[0, 2] -= 2.0 * u[1]
+    T[1, 2] += 2.0 * u[0]
+    T[1, 0] -= 2.0 * u[2]
+    T[2, 0] += 2.0 * u[1]
+    T[2, 1] -= 2.0 * u[0]
+    CRw = mm(A, T)
+    wI = np.empty((3, m))                                   # [ω]× I3
+    for j in range(m):
+        c = _cross3(w, (I3[0, j], I3[1, j], I3[2, j]))
+        wI[0, j], wI[1, j], wI[2, j] = 2.0 * c[0], 2.0 * c[1], 2.0 * c[2]
+    CRq = mm(A, wI)
+    Quw = mv(B, qd)
+    trQ = Quw[0] + Quw[4] + Quw[8]
+    Jw = _mv3(J, w)
+    Cww = np.empty((3, 3))
+    for k in range(3):
+        for l in range(3):                                  # ([ω]× J)_kl − ([Jω]×)_kl
+            wJ = w[(k + 1) % 3] * J[(k + 2) % 3, l] - w[(k + 2) % 3] * J[(k + 1) % 3, l]
+            Cww[k, l] = wJ + 2.0 * ((trQ if k == l else 0.0) - Quw[3 * l + k])
+    Cww[0, 1] += Jw[2]
+    Cww[0, 2] -= Jw[1]
+    Cww[1, 2] += Jw[0]
+    Cww[1, 0] -= Jw[2]
+    Cww[2, 0] += Jw[1]
+    Cww[2, 1] -= Jw[0]
+    Cwq, Cqw, Cqq = np.empty((3, m)), np.empty((m, 3)), np.empty((m, m))
+    Wqd = vm(qd, Wq)
+    for j in range(m):
+        trB = B[0, j] + B[4, j] + B[8, j]
+        for l in range(3):
+            Cwq[l, j] = 2.0 * (w[l] * trB - (w[0] * B[l, j] + w[1] * B[3 + l, j] + w[2] * B[6 + l, j]))
+        for a in range(3):
+            s = -2.0 * w[a] * trB + 2.0 * Wqd[a * m + j]
+            for l in range(3):
+                s += w[l] * (B[3 * a + l, j] + B[3 * l + a, j])
+            Cqw[j, a] = s
+        for i in range(m):
+            Cqq[j, i] = 2.0 * (w[0] * Wq[i, j] + w[1] * Wq[i, m + j] + w[2] * Wq[i, 2 * m + j])
+    return CRw, CRq, Cww, Cwq, Cqw, Cqq
+
+
+@jit
+def _frames3(model, x):
+    """A(p) (nb, 3, 3) and Ḡ(p) (nb, 3, 4) of every body, once per evaluation."""
+    nb = model.bi.shape[0]
+    As, Gs = np.empty((nb, 3, 3)), np.empty((nb, 3, 4))
+    for b in range(nb):
+        c = model.bi[b, 0]
+        As[b] = rotation_matrix(x[c + 3:c + 7])
+        Gs[b] = G_bar(x[c + 3:c + 7])
+    return As, Gs
+
+
+@jit
+def _bodies3(model, As, Gs, x, xd, M, f):
+    """Lᵀ M L and Lᵀ f per body, L = diag(I, 2Ḡ, I) (ω̄ = 2Ḡṗ), into the system's M and f."""
+    for b in range(model.bi.shape[0]):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        A, G = As[b], Gs[b]
+        e = c + 7 + m
+        pd = xd[c + 3:c + 7]
+        w = (2.0 * (G[0, 0] * pd[0] + G[0, 1] * pd[1] + G[0, 2] * pd[2] + G[0, 3] * pd[3]),
+             2.0 * (G[1, 0] * pd[0] + G[1, 1] * pd[1] + G[1, 2] * pd[2] + G[1, 3] * pd[3]),
+             2.0 * (G[2, 0] * pd[0] + G[2, 1] * pd[1] + G[2, 2] * pd[2] + G[2, 3] * pd[3]))
+        mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e],
+                                                      model.g)
+        JG = mm(J, G)
+        for i in range(3):
+            M[c + i, c + i] = mass
+            for j in range(4):                   # M_Rp = M_Rω 2Ḡ
+                v = 2.0 * (MRw[i, 0] * G[0, j] + MRw[i, 1] * G[1, j] + MRw[i, 2] * G[2, j])
+                M[c + i, c + 3 + j] = v
+                M[c + 3 + j, c + i] = v
+            for j in range(m):
+                M[c + i, c + 7 + j] = MRq[i, j]
+                M[c + 7 + j, c + i] = MRq[i, j]
+        for i in range(4):
+            for j in range(4):                   # M_pp = 4 Ḡᵀ J Ḡ
+                M[c + 3 + i, c + 3 + j] = 4.0 * (G[0, i] * JG[0, j] + G[1, i] * JG[1, j] + G[2, i] * JG[2, j])
+            for j in range(m):                   # M_pq = 2 Ḡᵀ m_ωf
+                v = 2.0 * (G[0, i] * mwf[0, j] + G[1, i] * mwf[1, j] + G[2, i] * mwf[2, j])
+                M[c + 3 + i, c + 7 + j] = v
+                M[c + 7 + j, c + 3 + i] = v
+            f[c + 3 + i] = 2.0 * (G[0, i] * fv[3] + G[1, i] * fv[4] + G[2, i] * fv[5])
+        put(M, c + 7, c + 7, Mqq, 1.0)
+        for k in range(3):
+            f[c + k] = fv[k]
+        for j in range(m):
+            f[c + 7 + j] = fv[6 + j]
+
+
+@jit
+def _body2_moments(I3, P1, P2q, s0, q):
+    """S = s0 + I3 q and B_kl = P1[k,l] + qᵀP2[k,l] (rows xx, xy, yx, yy)."""
+    S = mv(I3, q)
+    S[0] += s0[0]
+    S[1] += s0[1]
+    B = vm(q, P2q).reshape(4, q.size)
+    for kl in range(4):
+        for j in range(q.size):
+            B[kl, j] += P1[kl, j]
+    return S, B
+
+
+@jit
+def body2_terms(bf, o, m, A, q, thd, qd, g):
+    """M(q) (3+m) and f = gravity − Q_v − (K q + D q̇) in (R, θ, q)."""
+    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, o, m, 2, 1)
+    S, B = _body2_moments(I3, P1, P2q, s0, q)
+    Bq, P1q = mv(B, q), mv(P1, q)
+    AJS = mv(A, _perp(S))                                   # A J S
+    M = np.zeros((3 + m, 3 + m))
+    M[0, 0] = mass
+    M[1, 1] = mass
+    M[2, 2] = P0[0, 0] + Bq[0] + P1q[0] + P0[1, 1] + Bq[3] + P1q[3]     # P_xx + P_yy
+    AI3 = mm(A, I3)
+    for k in range(2):
+        M[k, 2] = M[2, k] = AJS[k]
+    for j in range(m):
+        for k in range(2):
+            M[k, 3 + j] = M[3 + j, k] = AI3[k, j]
+        M[2, 3 + j] = M[3 + j, 2] = B[1, j] - B[2, j]      # B_xy − B_yx
+    put(M, 3, 3, Mqq, 1.0)
+    # Q_v,R = A(−θ̇² S + 2θ̇ J I3 q̇), Q_v,θ = 2θ̇ (B_xx + B_yy)·q̇, Q_v,q = −θ̇² (B_xx + B_yy) + 2θ̇ W q̇
+    a = _perp(mv(I3, qd))
+    for k in range(2):
+        a[k] = -thd * thd * S[k] + 2 * thd * a[k]
+    QvR = mv(A, a)
+    trB = np.empty(m)
+    for j in range(m):
+        trB[j] = B[0, j] + B[3, j]
+    f = np.empty(3 + m)
+    f[0] = mass * g[0] - QvR[0]
+    f[1] = mass * g[1] - QvR[1]
+    f[2] = dot(AJS, g) - 2 * thd * dot(trB, qd)
+    I3g, Wqd, Kq, Dqd = vm(vm(g, A), I3), mv(W, qd), mv(K, q), mv(D, qd)
+    for j in range(m):
+        f[3 + j] = I3g[j] + thd * thd * trB[j] - 2 * thd * Wqd[j] - Kq[j] - Dqd[j]
+    return M, f
+
+
+@jit
+def body2_velocity_tangent(bf, o, m, A, q, thd, qd):
+    """∂Q_v/∂(Ṙ, θ̇, q̇) (3+m square, zero in Ṙ): ∂Q_v,R = [A(−2θ̇ S + 2 J I3 q̇), 2θ̇ A J I3],
+    ∂Q_v,θ = [2 (B_xx + B_yy)·q̇, 2θ̇ (B_xx + B_yy)], ∂Q_v,q = [−2θ̇ (B_xx + B_yy) + 2 W q̇, 2θ̇ W]."""
+    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, o, m, 2, 1)
+    S, B = _body2_moments(I3, P1, P2q, s0, q)
+    C = np.zeros((3 + m, 3 + m))
+    a = _perp(mv(I3, qd))
+    Wqd = mv(W, qd)
+    for k in range(2):
+        C[k, 2] = A[k, 0] * (-2.0 * thd * S[0] + 2.0 * a[0]) + A[k, 1] * (-2.0 * thd * S[1] + 2.0 * a[1])
+        for j in range(m):                                  # 2θ̇ A J I3, J I3 = [−I3_y; I3_x]
+            C[k, 3 + j] = 2.0 * thd * (-A[k, 0] * I3[1, j] + A[k, 1] * I3[0, j])
+    for j in range(m):
+        trB = B[0, j] + B[3, j]
+        C[2, 2] += 2.0 * trB * qd[j]
+        C[2, 3 + j] = 2.0 * thd * trB
+        C[3 + j, 2] = -2.0 * thd * trB + 2.0 * Wqd[j]
+        for i in range(m):
+            C[3 + j, 3 + i] = 2.0 * thd * W[j, i]
+    return C
+
+
+@jit
+def _bodies2(model, x, xd, M, f):
+    for b in range(model.bi.shape[0]):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        e = c + 3 + m
+        Mb, fb = body2_terms(model.bf, model.bi[b, 2], m, rot2(x[c + 2]), x[c + 3:e], xd[c + 2], xd[c + 3:e],
+                             model.g)
+        put(M, c, c, Mb, 1.0)
+        for i in range(3 + m):
+            f[c + i] = fb[i]
+
+
+@jit
+def _velocity_tangent(tag, model, b, x, xd, H, s):
+    """H += s ∂(−f)/∂ẋ of body b's quadratic velocity terms, in its own coordinates:
+    Lᵀ (∂Q_v/∂v) L with L = diag(I, 2Ḡ, I) (planar: L = I)."""
+    c, m = model.bi[b, 0], model.bi[b, 1]
+    if tag.ndim == 2:
+        e = c + 3 + m
+        C = body2_velocity_tangent(model.bf, model.bi[b, 2], m, rot2(x[c + 2]), x[c + 3:e], xd[c + 2], xd[c + 3:e])
+        for i in range(3 + m):
+            for j in range(3 + m):
+                H[i, j] += s * C[i, j]
+        return
+    e = c + 7 + m
+    A, G = rotation_matrix(x[c + 3:c + 7]), G_bar(x[c + 3:c + 7])
+    w = _mv4(G, xd[c + 3:c + 7])
+    w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
+    CRw, CRq, Cww, Cwq, Cqw, Cqq = body3_velocity_tangent(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e])
+    CRp, CwG, CqG = mm(CRw, G), mm(Cww, G), mm(Cqw, G)
+    for i in range(3):
+        for j in range(4):
+            H[i, 3 + j] += 2.0 * s * CRp[i, j]
+        for j in range(m):
+            H[i, 7 + j] += s * CRq[i, j]
+    for i in range(4):
+        for j in range(4):
+            H[3 + i, 3 + j] += 4.0 * s * (G[0, i] * CwG[0, j] + G[1, i] * CwG[1, j] + G[2, i] * CwG[2, j])
+        for j in range(m):
+            H[3 + i, 7 + j] += 2.0 * s * (G[0, i] * Cwq[0, j] + G[1, i] * Cwq[1, j] + G[2, i] * Cwq[2, j])
+    for i in range(m):
+        for j in range(4):
+            H[7 + i, 3 + j] += 2.0 * s * CqG[i, j]
+        for j in range(m):
+            H[7 + i, 7 + j] += s * Cqq[i, j]

@@ -1,0 +1,146 @@
+"""The packed model the kernels read, and how they are compiled.
+
+The Python classes pack a scene once into two flat arrays (I, F) (`pack`); `_model(I, F)` gives
+the kernels a Model of views into them. `jit` / `entry` compile with numba when it is importable;
+else the same source runs as Python with numpy.
+"""
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+
+try:                                      # compiled code behind the same API (docs/design.md section 1)
+    from numba import njit as _njit
+
+    def entry(f):
+        """A kernel called from Python."""
+        return _njit(cache=True, nogil=True, error_model="numpy")(f)
+
+    def jit(f):
+        """A kernel called only from kernels (no CPython wrapper to compile)."""
+        return _njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
+                     no_cfunc_wrapper=True)(f)
+    COMPILED = True
+except ImportError:                       # numba is optional (tests/test_numba_free.py runs this path)
+    def entry(f):
+        return f
+    jit = entry
+    COMPILED = False
+
+
+# Dense inverses and solves go to LAPACK through numpy.linalg in both paths: its glue costs a few
+# seconds of compile once, hand-written loops cost far more per step on large blocks
+# (bench/RESULTS.md, "Multibody step cost").
+_inverse, _solve = np.linalg.inv, np.linalg.solve
+
+
+# The packed model: I = [planar, n, nc, nb, nk, nj, nl, sizes of g, bf, mf, jf, lf, then the
+# tables bi, mi, ji, li row by row], F = [g, bf, mf, jf, lf]. Inside the kernels, _model(I, F)
+# gives the Model of views:
+#   bi (nb, 3)  body:   coordinate offset, modes m, start of its record in bf
+#   mi (nk, 4)  marker: body (-1 ground), modes m, start of its record in mf, stiffening interface (-1 none)
+#   ji (nj, 7)  joint:  slides (0/1), driven (0/1), marker 1, marker 2, first row, start in jf, and its
+#               orientation conditions: 3-D perpendicular pairs, planar angle row (0/1)
+#               (contracts/joint_kinds.py: the kernels read the conditions, not the kind)
+#   li (nl, 4)  load:   kind, marker 1, marker 2 (-1 none), start in lf
+Model = namedtuple("Model", "n nc g bi bf mi mf ji jf li lf")
+
+
+def _c(a):
+    return np.ascontiguousarray(a, dtype=float).ravel()
+
+
+def pack_body(mass, s0, P0, I3, P1, P2, K, D, planar: bool, K_G=None):
+    """A body's invariants as one float record; d = 3 (or 2 in-plane) components:
+    mass, s0[d], P0[d,d], I3[d,m], P1[d·d,m], P2q[m, d·d·m] (P2q[i, kl·m + j] = P2[k,l,i,j]),
+    M_qq[m,m], W (3-D: W_a = P2[b,c] − P2[c,b], a b c cyclic, as Wq[i, a·m + j];
+    planar: P2[y,x] − P2[x,y]), K, D, then the number of geometric stiffening cases and their
+    K̂_G[ncases, m, m] (contracts.rom.load_case_names order)."""
+    d = 2 if planar else 3
+    m = np.shape(K)[0]
+    P2 = np.asarray(P2, float).reshape(3, 3, m, m)[:d, :d]
+    Mqq = P2.trace(axis1=0, axis2=1) if m else np.zeros((0, 0))
+    if planar:
+        W = P2[1, 0] - P2[0, 1]
+    else:
+        W = np.array([P2[b, c] - P2[c, b] for b, c in ((1, 2), (2, 0), (0, 1))]).reshape(3, m, m)
+        W = W.transpose(1, 0, 2)
+    P2q = P2.reshape(d * d, m, m).transpose(1, 0, 2)
+    parts = [[mass], np.asarray(s0, float)[:d], np.asarray(P0, float)[:d, :d],
+             np.asarray(I3, float).reshape(3, m)[:d], np.asarray(P1, float).reshape(3, 3, m)[:d, :d],
+             P2q, Mqq, W, K, D]
+    K_G = np.zeros((0, m, m)) if K_G is None or np.size(K_G) == 0 else np.asarray(K_G, float).reshape(-1, m, m)
+    return np.concatenate([_c(p) for p in parts] + [[float(len(K_G))], _c(K_G)])
+
+
+def pack_marker(x, Phi_t, Phi_r):
+    """x̄[d], Φ_t[d,m], Φ_r (3-D: [3,m]; planar: the in-plane rotation row [m])."""
+    return np.concatenate([_c(x), _c(Phi_t), _c(Phi_r)])
+
+
+def pack(planar, n, nc, g, bi, bf, mi, mf, ji, jf, li, lf):
+    """The tables as one int array I and one float array F: two arrays cross into compiled
+    code in well under a microsecond, a namedtuple of twelve costs ~50 µs."""
+    tables = [np.asarray(t, np.int64).reshape(-1, w) for t, w in ((bi, 3), (mi, 4), (ji, 7), (li, 4))]
+    floats = [np.asarray(a, float).ravel() for a in (g, bf, mf, jf, lf)]
+    head = [int(planar), n, nc] + [len(t) for t in tables] + [len(a) for a in floats]
+    I = np.concatenate([np.array(head, np.int64)] + [t.ravel() for t in tables])
+    return I, np.concatenate(floats)
+
+
+@jit
+def _model(I, F):
+    nb, nk, nj, nl = I[3], I[4], I[5], I[6]
+    o = 12
+    bi = I[o:o + 3 * nb].reshape(nb, 3)
+    o += 3 * nb
+    mi = I[o:o + 4 * nk].reshape(nk, 4)
+    o += 4 * nk
+    ji = I[o:o + 7 * nj].reshape(nj, 7)
+    o += 7 * nj
+    li = I[o:o + 4 * nl].reshape(nl, 4)
+    e0 = I[7]
+    e1 = e0 + I[8]
+    e2 = e1 + I[9]
+    e3 = e2 + I[10]
+    return Model(I[1], I[2], F[:e0], bi, F[e0:e1], mi, F[e1:e2], ji, F[e2:e3], li, F[e3:e3 + I[11]])
+
+
+@jit
+def _body_record(bf, o, m, d, nw):
+    """mass, s0, P0, I3, P1, P2q, M_qq, W, K, D of the record at o (d components; W: nw·m columns)."""
+    mass = bf[o]
+    o += 1
+    s0 = bf[o:o + d]
+    P0 = bf[o + d:o + d + d * d].reshape(d, d)
+    o += d + d * d
+    I3 = bf[o:o + d * m].reshape(d, m)
+    o += d * m
+    P1 = bf[o:o + d * d * m].reshape(d * d, m)
+    o += d * d * m
+    P2q = bf[o:o + d * d * m * m].reshape(m, d * d * m)
+    o += d * d * m * m
+    Mqq = bf[o:o + m * m].reshape(m, m)
+    o += m * m
+    W = bf[o:o + nw * m * m].reshape(m, nw * m)
+    o += nw * m * m
+    K = bf[o:o + m * m].reshape(m, m)
+    D = bf[o + m * m:o + 2 * m * m].reshape(m, m)
+    return mass, s0, P0, I3, P1, P2q, Mqq, W, K, D
+
+
+@jit
+def _body_stiffening(bf, o, m, d, nw):
+    """The geometric stiffening cases of the record at o: K̂_G (ncases, m, m), after D."""
+    o += 1 + d + d * d + d * m + d * d * m + d * d * m * m + m * m + nw * m * m + 2 * m * m
+    nc = int(bf[o])
+    return bf[o + 1:o + 1 + nc * m * m].reshape(nc, m, m)
+
+
+@jit
+def _marker_record(mf, o, m, d, nr):
+    """x̄ (d), Φ_t (d, m), Φ_r (nr, m)."""
+    return (mf[o:o + d], mf[o + d:o + d + d * m].reshape(d, m),
+            mf[o + d + d * m:o + d + d * m + nr * m].reshape(nr, m))

@@ -1,0 +1,123 @@
+"""Applied loads and gravity: forces, torques, spring–dampers and the potential energy
+(multibody/forces.py; gravity's potential −g·(m R + A S)).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .core import _body_record, jit
+from .algebra import axpy, dot, mv, rot2, vm
+from .markers import (_jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_rotation_jacobian, _marker_point)
+
+
+FORCE, TORQUE, SPRING = 0, 1, 2                             # loads
+
+
+@jit
+def _spring(par, xd, f, b1, c1, r1, J1, b2, c2, r2, J2):
+    """f = k (l − l0) + c l̇ along e = (r2 − r1)/l, l̇ = e·(ṙ2 − ṙ1); Q = −f (∂l/∂x)ᵀ."""
+    e = r2 - r1
+    length = np.sqrt(dot(e, e))
+    for i in range(e.size):
+        e[i] = e[i] / length if length > 0 else 0.0
+    rate = 0.0
+    if b1 >= 0:
+        rate -= dot(e, mv(J1, xd[c1:c1 + J1.shape[1]]))
+    if b2 >= 0:
+        rate += dot(e, mv(J2, xd[c2:c2 + J2.shape[1]]))
+    force = par[0] * (length - par[2]) + par[1] * rate
+    if b1 >= 0:
+        axpy(force, vm(e, J1), f[c1:c1 + J1.shape[1]])
+    if b2 >= 0:
+        axpy(-force, vm(e, J2), f[c2:c2 + J2.shape[1]])
+
+
+@jit
+def _loads3(loads, model, As, Gs, x, xd, f):
+    """Q = (∂r/∂x)ᵀ F of a force, (∂π/∂x)ᵀ T of a torque, and the spring–dampers (compiled
+    only when `loads` is WITH_SPRINGS)."""
+    li = model.li
+    for i in range(li.shape[0]):
+        kind, k1, k2, o = li[i, 0], li[i, 1], li[i, 2], li[i, 3]
+        if kind == FORCE:
+            Jr = _jac(model, k1, 3, 7, True)
+            b, c, r = _marker3_point(model, As, Gs, k1, x, Jr)
+            if b >= 0:
+                axpy(1.0, vm(model.lf[o:o + 3], Jr), f[c:c + Jr.shape[1]])
+        elif kind == TORQUE:
+            if model.mi[k1, 0] >= 0:
+                Jp = _marker3_rotation_jacobian(model, As, Gs, k1, x)
+                c = model.bi[model.mi[k1, 0], 0]
+                axpy(1.0, vm(model.lf[o:o + 3], Jp), f[c:c + Jp.shape[1]])
+        elif loads.ndim == 3:
+            J1, J2 = _jac(model, k1, 3, 7, True), _jac(model, k2, 3, 7, True)
+            b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, J1)
+            b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, J2)
+            _spring(model.lf[o:o + 3], xd, f, b1, c1, r1, J1, b2, c2, r2, J2)
+
+
+@jit
+def _body_potential(g, mass, s0, I3, K, R, A, q):
+    """Gravity −g·(m R + A S), S = s0 + I3 q, and elastic ½ qᵀ K q."""
+    S = mv(I3, q)
+    for k in range(S.size):
+        S[k] += s0[k]
+    return -(mass * dot(g, R) + dot(g, mv(A, S))), 0.5 * dot(q, mv(K, q))
+
+
+@jit
+def _load_potential(loads, kind, par, r1, r2):
+    """−F·r of a constant force (at r1), ½ k (l − l0)² of a spring; torques: not conservative."""
+    if kind == FORCE:
+        return -dot(r1, par)                    # planar: F_x, F_y
+    if loads.ndim == 3 and kind == SPRING:
+        d = r2 - r1
+        return 0.5 * par[0] * (np.sqrt(dot(d, d)) - par[2]) ** 2
+    return 0.0
+
+
+@jit
+def _potential(tag, loads, model, As, Gs, x):
+    """(potential, elastic) energy: gravity and ½ qᵀ K q of every body, then the loads' potential
+    (As, Gs: the 3-D bodies' frames, _frames3; planar: unused)."""
+    d, nw, nr = (2, 1, 3) if tag.ndim == 2 else (3, 3, 7)
+    V, U = 0.0, 0.0
+    for b in range(model.bi.shape[0]):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)
+        A = rot2(x[c + 2]) if tag.ndim == 2 else As[b]
+        v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + d], A, x[c + nr:c + nr + m])
+        V, U = V + v, U + u
+    if loads.ndim < 2:                       # no loads: compiled without them
+        return V, U
+    li = model.li
+    none = np.zeros((d, 0))
+    for i in range(li.shape[0]):
+        r1 = _marker_point(tag, model, As, Gs, li[i, 1], x, none)
+        r2 = _marker_point(tag, model, As, Gs, li[i, 2], x, none) if li[i, 2] >= 0 else r1
+        V += _load_potential(loads, li[i, 0], model.lf[li[i, 3]:li[i, 3] + 3], r1, r2)
+    return V, U
+
+
+@jit
+def _loads2(loads, model, x, xd, f):
+    """As _loads3, in the plane."""
+    li = model.li
+    for i in range(li.shape[0]):
+        kind, k1, k2, o = li[i, 0], li[i, 1], li[i, 2], li[i, 3]
+        if kind == FORCE:
+            Jr = _jac(model, k1, 2, 3, True)
+            b, c, r = _marker2_point(model, k1, x, Jr)
+            if b >= 0:
+                axpy(1.0, vm(model.lf[o:o + 2], Jr), f[c:c + Jr.shape[1]])
+        elif kind == TORQUE:                     # δπ = δθ + φ_r δq
+            b = model.mi[k1, 0]
+            if b >= 0:
+                a, Ja = _marker2_angle(model, k1, x)
+                c = model.bi[b, 0]
+                axpy(model.lf[o + 2], Ja, f[c:c + Ja.size])
+        elif loads.ndim == 3:
+            J1, J2 = _jac(model, k1, 2, 3, True), _jac(model, k2, 2, 3, True)
+            b1, c1, r1 = _marker2_point(model, k1, x, J1)
+            b2, c2, r2 = _marker2_point(model, k2, x, J2)
+            _spring(model.lf[o:o + 3], xd, f, b1, c1, r1, J1, b2, c2, r2, J2)

@@ -1,0 +1,305 @@
+"""The generalised-α steps (Arnold & Brüls 2007) with their iteration matrix, factorised by
+bodies, and the one compiled entry `run` (multibody/generalized_alpha.py).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .core import _inverse, _model, _solve, entry, jit
+from .algebra import _amax, dot, mv, put, put_t
+from .bodies import _frames3, _velocity_tangent
+from .joints import _joints2, _joints3
+from .stiffening import _cases, _stiffening_sum
+from .system import _evaluate
+
+
+SLOW = 6                                  # Newton updates after which a tangent counts as poor
+
+
+@jit
+def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
+    """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
+    diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
+    body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
+    the solution unchanged), Hinv = H_b'⁻¹ (rows of body b), Y = H'⁻¹ Φ_xᵀ, Sc = (Φ_x Y)⁻¹."""
+    nb, nc = model.bi.shape[0], Jc.shape[0]
+    nr = 3 if tag.ndim == 2 else 7
+    Sig = np.zeros((nc, nc))
+    for b in range(nb):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        w = nr + m
+        H = np.empty((w, w))
+        for i in range(w):
+            for j in range(w):
+                H[i, j] = M[c + i, c + j] + KC[c + i, c + j]
+        _velocity_tangent(tag, model, b, x, xd, H, s)
+        KG = _cases(tag, model, b)
+        if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+            KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+            for i in range(m):
+                for j in range(m):
+                    H[nr + i, nr + j] += KGs[i, j] * ibp
+        if tag.ndim != 2:
+            rn = nc - nb + b
+            wts[b] = 0.25 * (H[3, 3] + H[4, 4] + H[5, 5] + H[6, 6]) / dot(Jc[rn, c + 3:c + 7], Jc[rn, c + 3:c + 7])
+            for i in range(4):
+                for j in range(4):
+                    H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
+        Hi = _inverse(H)
+        put(Hinv, c, 0, Hi, 1.0)
+        rows = np.empty(nc, np.int64)            # the constraint rows on this body
+        nr_b = 0
+        for k in range(nc):
+            for j in range(w):
+                if Jc[k, c + j] != 0.0:
+                    rows[nr_b] = k
+                    nr_b += 1
+                    break
+        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ (zero off the body's rows)
+            for k in range(nc):
+                Y[c + i, k] = 0.0
+            for kk in range(nr_b):
+                k = rows[kk]
+                acc = 0.0
+                for j in range(w):
+                    acc += Hi[i, j] * Jc[k, c + j]
+                Y[c + i, k] = acc
+        for ii in range(nr_b):                   # Φ_x Y, body by body
+            for kk in range(nr_b):
+                acc = 0.0
+                for j in range(w):
+                    acc += Jc[rows[ii], c + j] * Y[c + j, rows[kk]]
+                Sig[rows[ii], rows[kk]] += acc
+    if nc:
+        Sc[:] = _inverse(Sig)
+
+
+@jit
+def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
+    """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors (Φ_x = Jt):
+    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = Sc (Φ_x y − bb), dx = y − Y dλ."""
+    nb, nc, n = model.bi.shape[0], Jt.shape[0], a.size
+    nr = 3 if tag.ndim == 2 else 7
+    a2 = a.copy()
+    if tag.ndim != 2:
+        for b in range(nb):
+            c, rn = model.bi[b, 0], nc - nb + b
+            for i in range(4):
+                a2[c + 3 + i] += wts[b] * Jt[rn, c + 3 + i] * bb[rn]
+    y = np.empty(n)
+    for b in range(nb):
+        c, w = model.bi[b, 0], nr + model.bi[b, 1]
+        for i in range(w):
+            acc = 0.0
+            for j in range(w):
+                acc += Hinv[c + i, j] * a2[c + j]
+            y[c + i] = acc
+    z = mv(Jt, y)
+    for k in range(nc):
+        z[k] -= bb[k]
+    dl = mv(Sc, z)
+    dx = mv(Y, dl)
+    for i in range(n):
+        dx[i] = y[i] - dx[i]
+    return dx, dl
+
+
+@jit
+def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
+    """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
+    [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
+    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate. The switch
+    is tested here, not in the caller: numba prunes on it only in the function that takes it
+    as an argument, not in code inlined from elsewhere."""
+    if proj.ndim != 2:
+        return
+    n, nc = x.size, Jc.shape[0]
+    none = np.empty((0, n))
+    pp, pm = np.empty(nc), np.empty(nc)
+    eps = 1e-6
+    dp, dm = drive + eps * rate, drive - eps * rate
+    if tag.ndim == 2:
+        _joints2(model, x, dp, pp, none)
+        _joints2(model, x, dm, pm, none)
+    else:
+        As, Gs = _frames3(model, x)
+        _joints3(model, As, Gs, x, dp, pp, none)
+        _joints3(model, As, Gs, x, dm, pm, none)
+    A = np.zeros((n + nc, n + nc))
+    put(A, 0, 0, M, 1.0)
+    put_t(A, 0, n, Jc)
+    put(A, n, 0, Jc, 1.0)
+    rhs = np.zeros(n + nc)
+    c = mv(Jc, xd)
+    for i in range(nc):
+        rhs[n + i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
+    d = _solve(A, rhs.reshape(n + nc, 1))
+    for i in range(n):
+        xd[i] += d[i, 0]
+
+
+EVALUATE, STEPS = 0, 1
+
+
+@entry
+def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+        Sinv, state, its, last, M, f, phi, Jc, E, res):
+    """The one compiled entry of the solver (the switches: see above); `op` picks the work.
+    One entry instead of one per use: numba compiles every kernel below an entry into the
+    entry's own machine code, so each further entry would compile _evaluate again.
+
+    EVALUATE: N = len(X) states (rows of X, V, A = ẍ, L = λ, drives = θ_d): _evaluate of each
+    into M, f, phi and Jc (unless empty), so they hold the last row's; the energies into E[k]
+    (if E has 3 columns), max |Φ| into res[k]. Returns (N, 0).
+
+    STEPS: k = len(drives) steps t -> t + h (Arnold & Brüls) from (x0, ẋ0, ẍ0, a0, λ0): the state
+    after step i into rows i of X, V, L, its residual evaluations into its[i], the last ẍ and a
+    into last[0], last[1]. Returns (steps done, max |r| of the failed step or of the last one).
+    With proj ON (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
+    (_project_velocity; θ̇_d of the drives in `rates`): at ρ∞ = 1 the index-3 step leaves the
+    normal velocity alternating ±v (the trapezoidal rule on Φ = 0), which feeds a 2h mode of ẍ
+    and λ that grows until Newton fails; projected, the energy error stays at the O(h²) level
+    of the first period (README, "What happens at the extremes").
+
+    Tangent policy (state[0] = 0): the analytic S = [[M + KC + (γ'/β') ∂(−f)/∂ẋ, Φ_xᵀ], [Φ_x, 0]]
+    at the first iterate, KC = (γ'/β') D + K/β' of the modal blocks, factorised by bodies
+    (_block_tangent); if Newton needs more than SLOW updates, the finite-difference tangent at
+    the current iterate takes over (dense, inverted into Sinv) and is kept for the next steps
+    (state[0] = 1, modified Newton) until it too becomes slow. A failed step is retried once
+    from the predictor with a fresh finite-difference tangent."""
+    model = _model(I, F)
+    if op == EVALUATE:
+        for k in range(X.shape[0]):
+            _evaluate(tag, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            res[k] = _amax(phi)
+        return X.shape[0], 0.0
+    h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
+    n, nc = x0.size, lam0.size
+    M, f, phi, Jc = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+    S = np.empty((n + nc, n + nc))
+    rhs = np.empty(n + nc)
+    E, none = np.empty(0), np.empty((0, 0))
+    nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
+    Hinv, wts, Jt, Y, Sc = np.zeros((n, n)), np.zeros(nb), np.empty((nc, n)), np.empty((n, nc)), np.empty((nc, nc))
+    xn, xdn, xddn, an, lamn = x0.copy(), xd0.copy(), xdd0.copy(), a0.copy(), lam0.copy()
+    a, xd_p, x_p = np.empty(n), np.empty(n), np.empty(n)
+    res = np.nan
+    for step in range(drives.shape[0]):
+        drive = drives[step]
+        for i in range(n):                       # (1 − α_m) a_{n+1} + α_m a_n = (1 − α_f) ẍ_{n+1} + α_f ẍ_n
+            a[i] = (af * xddn[i] - am * an[i]) / (1 - am)
+            xd_p[i] = xdn[i] + h * (1 - gamma) * an[i] + h * gamma * a[i]
+            x_p[i] = xn[i] + h * xdn[i] + h * h * (0.5 - beta) * an[i] + h * h * beta * a[i]
+        converged = False
+        for attempt in range(2):
+            # Newton from ẍ_{n+1} = ẍ_n (x, ẋ slaved: x = x_p + ẍ/β', ẋ = ẋ_p + (γ'/β') ẍ); the retry
+            # from ẍ_{n+1} = 0, the predictor itself
+            x, xd, xdd, lam = x_p.copy(), xd_p.copy(), np.zeros(n), lamn.copy()
+            if attempt == 0:
+                for i in range(n):
+                    xdd[i] = xddn[i]
+                    x[i] += xddn[i] / bp
+                    xd[i] += gp / bp * xddn[i]
+            else:
+                state[0] = 1
+            have = attempt == 0 and state[0] == 1    # a kept finite-difference tangent
+            k0 = 0                                   # the iteration its tangent was formed at
+            small = False
+            for it in range(max_iter + 1):
+                r = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                res = _amax(r)
+                if not (res < np.inf and _amax(phi) < np.inf):
+                    res = np.nan
+                    break
+                done = small and _amax(phi) <= max(tol, 1e-12)
+                if done or it == max_iter:
+                    if not done:
+                        break
+                elif not have or (state[0] == 0 and it - k0 == SLOW):
+                    if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
+                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
+                        Jt[:] = Jc
+                    else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
+                        state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
+                        S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
+                        put(S, 0, 0, M, 1.0)
+                        put_t(S, 0, n, Jc)
+                        put(S, n, 0, Jc, 1.0)
+                        Mw, fw, pw, Jw = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+                        for i in range(n):
+                            xi, vi = x[i], xd[i]
+                            dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
+                            x[i] = xi + dx
+                            rp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            x[i] = xi - dx
+                            rm = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            x[i] = xi
+                            xd[i] = vi + dv
+                            vp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            xd[i] = vi - dv
+                            vn = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            xd[i] = vi
+                            for k in range(n):
+                                S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
+                        Sinv[:] = _inverse(S)
+                    have = True
+                    k0 = it
+                # Newton update; once converged, the residual at hand still buys one more (the
+                # analytic tangent converges linearly, so this takes the last error from tol·rate
+                # down to round-off at no extra evaluation)
+                for i in range(n):
+                    rhs[i] = -r[i] / bp
+                for i in range(nc):
+                    rhs[n + i] = -phi[i]
+                if state[0] == 0:
+                    ddx, ddl = _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, rhs[:n], rhs[n:])
+                else:
+                    d = mv(Sinv, rhs)
+                    ddx, ddl = d[:n], d[n:]
+                for i in range(n):
+                    x[i] += ddx[i]
+                    xd[i] += gp * ddx[i]
+                    xdd[i] += bp * ddx[i]
+                for i in range(nc):
+                    lam[i] += bp * ddl[i]
+                if done:
+                    if state[0] == 1 and it - k0 > SLOW:
+                        state[0] = 0                 # the kept tangent is stale: analytic again
+                    converged = True
+                    its[step] = it + 1
+                    break
+                small = _amax(ddx) <= tol * max(1.0, _amax(x))
+            if converged:
+                break
+        if not converged:
+            return step, res
+        _project_velocity(proj, tag, model, x, xd, drive, rates[step], M, Jc)
+        ca = (1 - af) / (1 - am)
+        for i in range(n):
+            xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
+            X[step, i], V[step, i] = x[i], xd[i]
+            last[0, i], last[1, i] = xddn[i], an[i]
+        for i in range(nc):
+            lamn[i] = lam[i]
+            L[step, i] = lam[i]
+    return drives.shape[0], res
+
+
+_NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
+
+
+def evaluate_args(sw, I, F, X, V, A, L, drives, M, f, phi, Jc, E, res):
+    """The arguments of run(EVALUATE) with the system's switches sw (`switches`); unused ones empty."""
+    return (*sw, EVALUATE, I, F, drives, _NONE2, X, V, A, L, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1,
+            0, _NONE2, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
+
+
+def evaluate(*args):
+    """run(EVALUATE) (arguments: evaluate_args)."""
+    return run(*evaluate_args(*args))
+
+
+def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC, Sinv, state, X, V, L, its, last):
+    """run(STEPS) with the system's switches sw (`switches`); unused arguments empty."""
+    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+               Sinv, state, its, last, _NONE2, _NONE1, _NONE1, _NONE2, _NONE2, _NONE1)

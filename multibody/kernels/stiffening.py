@@ -1,0 +1,131 @@
+"""Geometric stiffening: the load-case factors λ_c of a body's state and −(Σ λ_c K̂_G,c) q
+(multibody/flexible_body.py, docs/rom-format.md).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .core import _body_stiffening, _marker_record, _model, entry, jit
+from .algebra import G_bar, _cross3, _mv4, _tmv3, mv, rot2, rotation_matrix
+from .markers import _local3
+from .joints import _joint_rows
+from .loads import FORCE, SPRING
+
+
+@jit
+def _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, nc):
+    """λ_c of body b's load cases (contracts.rom.load_case_names order): Aᵀ(R̈ − g), ω̄̇, ω_iω_j, then
+    per interface the force and moment (body axes, about the marker point) of the joints there,
+    −Φ_xᵀλ on the body's coordinates (needs Φ_x: zero without it), and of the constant forces
+    and torques applied there (spring–dampers are left out)."""
+    c, m = model.bi[b, 0], model.bi[b, 1]
+    lc = np.zeros(max(nc, 12))                               # the 12 inertial ones are always written
+    g = model.g
+    if tag.ndim == 2:
+        A = rot2(x[c + 2])
+        for k in range(2):
+            lc[k] = A[0, k] * (xdd[c] - g[0]) + A[1, k] * (xdd[c + 1] - g[1])
+        lc[5] = xdd[c + 2]
+        lc[11] = xd[c + 2] * xd[c + 2]
+    else:
+        A, G, p = rotation_matrix(x[c + 3:c + 7]), G_bar(x[c + 3:c + 7]), x[c + 3:c + 7]
+        a = _tmv3(A, (xdd[c] - g[0], xdd[c + 1] - g[1], xdd[c + 2] - g[2]))
+        al, w = _mv4(G, xdd[c + 3:c + 7]), _mv4(G, xd[c + 3:c + 7])
+        for k in range(3):
+            lc[k], lc[3 + k] = a[k], 2.0 * al[k]
+        w0, w1, w2 = 2.0 * w[0], 2.0 * w[1], 2.0 * w[2]
+        lc[6], lc[7], lc[8], lc[9], lc[10], lc[11] = w0 * w0, w0 * w1, w0 * w2, w1 * w1, w1 * w2, w2 * w2
+    if nc <= 12:
+        return lc[:nc]
+    nr = 3 if tag.ndim == 2 else 7
+    for j in range(model.ji.shape[0] if Jc.shape[0] > 0 else 0):
+        for side in (2, 3):
+            k = model.ji[j, side]
+            grp = model.mi[k, 3]
+            if model.mi[k, 0] != b or grp < 0:
+                continue
+            r0, nrow = _joint_rows(tag, model, j)
+            Q = np.zeros(nr)                                  # −Φ_xᵀλ on (R, p) or (R, θ)
+            for r in range(r0, r0 + nrow):
+                for i in range(nr):
+                    Q[i] -= Jc[r, c + i] * lam[r]
+            o = 12 + 6 * grp
+            if tag.ndim == 2:
+                xl, Phi_t, phi_r = _marker_record(model.mf, model.mi[k, 2], m, 2, 1)
+                u = mv(Phi_t, x[c + 3:c + 3 + m])
+                u0, u1 = xl[0] + u[0], xl[1] + u[1]
+                F0 = A[0, 0] * Q[0] + A[1, 0] * Q[1]
+                F1 = A[0, 1] * Q[0] + A[1, 1] * Q[1]
+                lc[o] += F0
+                lc[o + 1] += F1
+                lc[o + 5] += Q[2] - (u0 * F1 - u1 * F0)      # Q_θ = (ū × F̄)_z + T_z
+            else:
+                xl, Phi_t, Phi_r = _marker_record(model.mf, model.mi[k, 2], m, 3, 3)
+                u = _local3(xl, Phi_t, x[c + 7:c + 7 + m])
+                F = _tmv3(A, (Q[0], Q[1], Q[2]))
+                s = 0.5 / (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3])
+                n = _mv4(G, Q[3:7])
+                uF = _cross3(u, F)
+                for i in range(3):                            # n̄ = ū × F̄ + T̄
+                    lc[o + i] += F[i]
+                    lc[o + 3 + i] += s * n[i] - uF[i]
+    for i in range(model.li.shape[0]):                      # constant forces and torques (world)
+        kind, k, o = model.li[i, 0], model.li[i, 1], model.li[i, 3]
+        grp = model.mi[k, 3]
+        if kind == SPRING or model.mi[k, 0] != b or grp < 0:
+            continue
+        v = model.lf[o:o + 3]
+        o = 12 + 6 * grp + (0 if kind == FORCE else 3)
+        if tag.ndim == 2:
+            if kind == FORCE:
+                lc[o] += A[0, 0] * v[0] + A[1, 0] * v[1]
+                lc[o + 1] += A[0, 1] * v[0] + A[1, 1] * v[1]
+            else:
+                lc[o + 2] += v[2]
+        else:
+            vb = _tmv3(A, v)
+            for j in range(3):
+                lc[o + j] += vb[j]
+    return lc
+
+
+@jit
+def _cases(tag, model, b):
+    """K̂_G (ncases, m, m) of body b's geometric stiffening cases (ncases = 0: none)."""
+    d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
+    return _body_stiffening(model.bf, model.bi[b, 2], model.bi[b, 1], d, nw)
+
+
+@jit
+def _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc):
+    """Σ_c λ_c K̂_G,c (m x m) of body b, whose cases KG are not empty."""
+    m = model.bi[b, 1]
+    S = np.zeros((m, m))
+    lc = _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, KG.shape[0])
+    for cs in range(KG.shape[0]):
+        if lc[cs] != 0.0:
+            for i in range(m):
+                for j in range(m):
+                    S[i, j] += lc[cs] * KG[cs, i, j]
+    return S
+
+
+@entry
+def load_factors(tag, I, F, b, x, xd, xdd, lam, Jc, nc):
+    """λ_c of body b's first nc load cases (12 inertial, then 6 per loaded interface) at
+    (x, ẋ, ẍ, λ) with the constraint Jacobian Jc."""
+    return _stiffening_factors(tag, _model(I, F), b, x, xd, xdd, lam, Jc, nc)
+
+
+@jit
+def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
+    """f_q −= (Σ_c λ_c K̂_G,c) q of every body with load cases."""
+    nr = 3 if tag.ndim == 2 else 7
+    for b in range(model.bi.shape[0]):
+        KG = _cases(tag, model, b)
+        if KG.shape[0]:
+            S = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+            c = model.bi[b, 0] + nr
+            Sq = mv(S, x[c:c + S.shape[0]])
+            for i in range(S.shape[0]):
+                f[c + i] -= Sq[i]
