@@ -108,3 +108,24 @@ def test_the_background_process_loads_from_the_cache_and_stops_cleanly(tmp_path)
     ahead.stop()
     assert cold.returncode is not None
     assert not list(cache.rglob("*.tmp.*"))                        # no half-written cache entry left
+
+
+def test_an_edit_to_any_kernel_source_starts_a_new_cache(tmp_path):
+    """numba checks only the file that defines a kernel, while a cached `run` holds the code of
+    every kernel it calls: the cache folder is named by the hash of all kernel sources."""
+    import shutil
+    shutil.copytree(ROOT / "multibody", tmp_path / "multibody", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "contracts", tmp_path / "contracts", ignore=shutil.ignore_patterns("__pycache__"))
+    probe = "import multibody.kernels as k; print(k.CACHE_KEY, k.run._cache._cache_path)"
+
+    def key():
+        p = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True, text=True,
+                           env={**os.environ, "PYTHONPATH": str(tmp_path)}, timeout=120)
+        assert p.returncode == 0, p.stderr
+        k, path = p.stdout.split()
+        assert f"kernels-{k}" in path and path.startswith(str(tmp_path))
+        return k
+    before = key()
+    with open(tmp_path / "multibody" / "kernels" / "algebra.py", "a") as f:
+        f.write("# an edit\n")
+    assert key() != before
