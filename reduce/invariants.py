@@ -11,7 +11,7 @@ component k of node i, Φ_k = Φ[k::3]) and the scalar consistent mass M_s (n x 
 These are the nine classical invariants (Adams/Simpack I1…I9, Shabana ch. 5) in compact form,
 because S_kl = M_s ⊗ e_k e_lᵀ and S̄_k = (1ᵀ M_s) ⊗ e_kᵀ for Lagrange bases.
 
-At run time, with u = x̄ + Φ q (`first_moment`, `second_moments`, `inertia_tensor`):
+At run time, with u = x̄ + Φ q (multibody/kernels/bodies.py _body3_moments):
   S(q) = s0 + I3 q,  P(q)[k,l] = P0 + P1[k,l] q + P1[l,k] q + qᵀ P2[k,l] q,  J = tr(P) I − P.
 """
 from __future__ import annotations
@@ -53,35 +53,11 @@ def invariants(M_s: sp.spmatrix, X: np.ndarray, Phi: np.ndarray) -> dict:
     return {"mass": mass, "s0": s0, "I3": I3, "P0": P0, "P1": P1, "P2": P2}
 
 
-def first_moment(inv: dict, q) -> np.ndarray:
-    """S(q) = s0 + I3 q = ∫ρ u dV (3,)."""
-    return inv["s0"] + inv["I3"] @ np.asarray(q, dtype=float)
-
-
-def second_moments(inv: dict, q) -> np.ndarray:
-    """P(q)[k,l] = ∫ρ u_k u_l dV = P0 + P1[k,l] q + P1[l,k] q + qᵀ P2[k,l] q (3, 3)."""
-    q = np.asarray(q, dtype=float)
-    P1q = inv["P1"] @ q
-    return inv["P0"] + P1q + P1q.T + np.einsum("a,klab,b->kl", q, inv["P2"], q)
-
-
-def inertia_tensor(inv: dict, q) -> np.ndarray:
-    """J(q) = tr(P) I − P about the body-frame origin (3, 3)."""
-    P = second_moments(inv, q)
-    return np.trace(P) * np.eye(3) - P
-
-
-def mass_properties_at(inv: dict, q) -> dict:
-    """mass, center_of_mass c = S/m and inertia about c, J_c = tr(P_c) I − P_c with
-    P_c = P − m c cᵀ, of the deformed configuration q (body frame, body axes).
-
-    The shift loses digits when |c|² m ≫ |J_c| (a frame far from the body)."""
+def mass_properties(inv: dict) -> dict:
+    """mass, center_of_mass c = s0/m and inertia about c, J_c = tr(P_c) I − P_c with
+    P_c = P0 − m c cᵀ, of the undeformed body (body frame, body axes). The shift loses digits
+    when |c|² m ≫ |J_c| (a frame far from the body)."""
     m = inv["mass"]
-    c = first_moment(inv, q) / m
-    Pc = second_moments(inv, q) - m * np.outer(c, c)
+    c = inv["s0"] / m
+    Pc = inv["P0"] - m * np.outer(c, c)
     return {"mass": m, "center_of_mass": c, "inertia": np.trace(Pc) * np.eye(3) - Pc}
-
-
-def modal_mass(inv: dict) -> np.ndarray:
-    """M_qq = Σ_k P2[k,k] = Φᵀ M Φ (m, m)."""
-    return np.einsum("kkab->ab", inv["P2"])

@@ -1,5 +1,8 @@
 """Reduced invariants (docs/theory.md section 3) against closed-form box mass properties, the FE
-body's mass properties, and a direct projection with the nine shape integrals S_kl."""
+body's mass properties, and a direct projection with the nine shape integrals S_kl; the
+deformed moments S(q), J(q) and M_qq as the solver's kernels compute them from the packed
+invariants (kernels/bodies.py _body3_moments, kernels/core.py pack_body) against the moments
+of the moved nodes."""
 import numpy as np
 import pytest
 import scipy.linalg as la
@@ -12,8 +15,47 @@ from contracts.scene import scene_from_dict
 from preprocess import build_body_model
 from preprocess.mass_properties import mass_properties
 from preprocess.shape_integrals import S_bar, S_kl, vector_mass
-from reduce.invariants import (first_moment, inertia_tensor, invariants, mass_properties_at, modal_mass,
-                               second_moments)
+from multibody.kernels import COMPILED, pack_body
+from multibody.kernels.bodies import _body3_moments
+from multibody.kernels.core import _body_record
+from reduce.invariants import invariants
+
+def _kernel(bf, m, q):
+    """S(q), J(q) and M_qq of the packed record bf, as the solver reads and computes them."""
+    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, 0, m, 3, 3)
+    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
+    return S, J, Mqq.copy()
+
+
+if COMPILED:                                 # kernels are compiled to be called by kernels: a wrapper
+    from numba import njit
+    _kernel = njit(_kernel)
+
+
+def kernel_terms(inv, q):
+    m = inv["I3"].shape[1]
+    bf = pack_body(inv["mass"], inv["s0"], inv["P0"], inv["I3"], inv["P1"], inv["P2"], np.zeros((m, m)),
+                   np.zeros((m, m)), False)
+    S, J, Mqq = _kernel(bf, m, np.asarray(q, float))
+    return np.array(S), J, Mqq
+
+
+def kernel_moments(inv, q):
+    """S(q) = ∫ρ u dV and J(q) = tr(P) I − P about the frame origin."""
+    return kernel_terms(inv, q)[:2]
+
+
+def modal_mass(inv):
+    return kernel_terms(inv, np.zeros(inv["I3"].shape[1]))[2]
+
+
+def mass_properties_at(inv, q):
+    """mass, centre of mass and inertia about it of the deformed body, from the kernel's S, J:
+    J_c = J − m (|c|² I − c cᵀ)."""
+    S, J = kernel_moments(inv, q)
+    m = inv["mass"]
+    c = S / m
+    return {"mass": m, "center_of_mass": c, "inertia": J - m * (c @ c * np.eye(3) - np.outer(c, c))}
 
 
 def rel(a, b):
@@ -115,10 +157,11 @@ def test_toy_deformed_moments_are_exact(toy):
     inv = invariants(M_s, X, Phi)
     q = np.random.default_rng(4).standard_normal(5) * 0.01
     Xq = X + (Phi @ q).reshape(-1, 3)
-    assert rel(first_moment(inv, q), Xq.T @ (M_s @ np.ones(len(X)))) < 1e-12
-    assert rel(second_moments(inv, q), Xq.T @ (M_s @ Xq)) < 1e-12
+    S, J = kernel_moments(inv, q)
+    P = Xq.T @ (M_s @ Xq)
+    assert rel(S, Xq.T @ (M_s @ np.ones(len(X)))) < 1e-12
+    assert rel(J, np.trace(P) * np.eye(3) - P) < 1e-12
     mp = mass_properties(M_s, Xq)
-    assert rel(inertia_tensor(inv, q), np.trace(Xq.T @ M_s @ Xq) * np.eye(3) - Xq.T @ M_s @ Xq) < 1e-12
     assert rel(mass_properties_at(inv, q)["inertia"], mp["inertia"]) < 1e-10
 
 

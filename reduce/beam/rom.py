@@ -25,7 +25,7 @@ from contracts.rom import ROM, load_case_names, write_rom
 from contracts.scene import Scene
 from preprocess.beam import build_beam_model
 
-from ..invariants import mass_properties_at
+from ..invariants import mass_properties
 from ..modal_basis import damping_matrix
 from . import geometric_stiffness as bgs
 from .invariants import beam_invariants
@@ -72,7 +72,7 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
             U = bgs.static_solution(model, F, B2, free, origin)
             stiffening = {"cases": load_case_names(loaded), "K_G": bgs.reduced_geometric_stiffness(model, U, Phi)}
             info["done"] = f"{F.shape[1]} load cases"
-    mp = mass_properties_at(inv, np.zeros(len(lam)))                      # undeformed, about the origin
+    mp = mass_properties(inv)                                               # undeformed
     rom = ROM(
         name=name, input_hash=rom_input_hash(beam_input_hash(scene, b), red),
         method="free-free" if free else "modes",
