@@ -12,7 +12,8 @@ the virtual work of the inertia forces ∫ρ δrᵀ r̈ dV gives M(q) v̇ + Q_v(
   Q_v,ω = ω×(Jω) + 2(ω tr(Q_uw) − Q_uwᵀ ω),        Q_uw[k,l] = B_kl·q̇
   Q_v,q = Σ_kl ω_k ω_l B_kl − |ω|² Σ_k B_kk + 2 Σ_a ω_a q̇ᵀ W_a,   W_a = ε_abc P2[b,c]
 (Shabana, Dynamics of Multibody Systems, ch. 5, written with the invariants.) The terms are
-evaluated by kernels.body3_terms, ∂Q_v/∂v for the Newton tangent by kernels.body3_velocity_tangent;
+evaluated by kernels.body3_terms (gravity Q_g by kernels/loads.py), ∂Q_v/∂v for the Newton
+tangent by kernels.body3_velocity_tangent;
 this module holds a body's invariants and packs them.
 
 Geometric stiffening (ROM load cases, docs/rom-format.md): the elastic force becomes

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from .core import _body_record, jit
-from .algebra import (G_bar, _a_skew, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, _tmv3, dot, mm, mv, put, rot2, rotation_matrix, vm)
+from .algebra import (G_bar, _a_skew, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, dot, mm, mv, put,
+                      rot2, rotation_matrix, vm)
 
 
 @jit
@@ -34,9 +35,9 @@ def _body3_moments(P0, I3, P1, P2q, s0, q):
 
 
 @jit
-def body3_terms(bf, o, m, A, q, w, qd, g):
+def body3_terms(bf, o, m, A, q, w, qd):
     """The body's mass matrix in blocks M = [[m I, M_Rω, M_Rq], [·, J, m_ωf], [·, ·, M_qq]] and
-    f = Q_g − Q_v − [0, 0, K q + D q̇] in v = [Ṙ, ω̄, q̇]."""
+    f = −Q_v − [0, 0, K q + D q̇] in v = [Ṙ, ω̄, q̇] (gravity: kernels/loads.py)."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D = _body_record(bf, o, m, 3, 3)
     S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
     mwf = np.empty((3, m))                                  # m_ωf[a] = ε_abc B_bc
@@ -56,13 +57,11 @@ def body3_terms(bf, o, m, A, q, w, qd, g):
     Quw = mv(B, qd)
     trQ = Quw[0] + Quw[4] + Quw[8]
     wJw = _cross3(w, _mv3(J, w))
-    gb = _tmv3(A, g)                                        # gravity: [m g, S × Aᵀg, I3ᵀ Aᵀg]
-    Sg = _cross3(S, gb)
     f = np.empty(6 + m)
     for l in range(3):
         Qvw = wJw[l] + 2.0 * (w[l] * trQ - (Quw[l] * w[0] + Quw[3 + l] * w[1] + Quw[6 + l] * w[2]))
-        f[l] = mass * g[l] - QvR[l]
-        f[3 + l] = Sg[l] - Qvw
+        f[l] = -QvR[l]
+        f[3 + l] = -Qvw
     # Q_v,q = Σ_kl ω_k ω_l B_kl − |ω|² Σ_k B_kk + 2 Σ_a ω_a q̇ᵀ W_a
     Wqd = vm(qd, Wq)
     w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
@@ -73,7 +72,7 @@ def body3_terms(bf, o, m, A, q, w, qd, g):
         el = 0.0                                            # K q + D q̇
         for i in range(m):
             el += K[j, i] * q[i] + D[j, i] * qd[i]
-        f[6 + j] = gb[0] * I3[0, j] + gb[1] * I3[1, j] + gb[2] * I3[2, j] - Qvq - el
+        f[6 + j] = -Qvq - el
     return mass, MRw, MRq, J, mwf, Mqq, f
 
 
@@ -156,8 +155,7 @@ def _bodies3(model, As, Gs, x, xd, M, f):
         w = (2.0 * (G[0, 0] * pd[0] + G[0, 1] * pd[1] + G[0, 2] * pd[2] + G[0, 3] * pd[3]),
              2.0 * (G[1, 0] * pd[0] + G[1, 1] * pd[1] + G[1, 2] * pd[2] + G[1, 3] * pd[3]),
              2.0 * (G[2, 0] * pd[0] + G[2, 1] * pd[1] + G[2, 2] * pd[2] + G[2, 3] * pd[3]))
-        mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e],
-                                                      model.g)
+        mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e])
         JG = mm(J, G)
         for i in range(3):
             M[c + i, c + i] = mass
@@ -197,8 +195,8 @@ def _body2_moments(I3, P1, P2q, s0, q):
 
 
 @jit
-def body2_terms(bf, o, m, A, q, thd, qd, g):
-    """M(q) (3+m) and f = gravity − Q_v − (K q + D q̇) in (R, θ, q)."""
+def body2_terms(bf, o, m, A, q, thd, qd):
+    """M(q) (3+m) and f = −Q_v − (K q + D q̇) in (R, θ, q) (gravity: kernels/loads.py)."""
     mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, o, m, 2, 1)
     S, B = _body2_moments(I3, P1, P2q, s0, q)
     Bq, P1q = mv(B, q), mv(P1, q)
@@ -224,12 +222,12 @@ def body2_terms(bf, o, m, A, q, thd, qd, g):
     for j in range(m):
         trB[j] = B[0, j] + B[3, j]
     f = np.empty(3 + m)
-    f[0] = mass * g[0] - QvR[0]
-    f[1] = mass * g[1] - QvR[1]
-    f[2] = dot(AJS, g) - 2 * thd * dot(trB, qd)
-    I3g, Wqd, Kq, Dqd = vm(vm(g, A), I3), mv(W, qd), mv(K, q), mv(D, qd)
+    f[0] = -QvR[0]
+    f[1] = -QvR[1]
+    f[2] = -2 * thd * dot(trB, qd)
+    Wqd, Kq, Dqd = mv(W, qd), mv(K, q), mv(D, qd)
     for j in range(m):
-        f[3 + j] = I3g[j] + thd * thd * trB[j] - 2 * thd * Wqd[j] - Kq[j] - Dqd[j]
+        f[3 + j] = thd * thd * trB[j] - 2 * thd * Wqd[j] - Kq[j] - Dqd[j]
     return M, f
 
 
@@ -261,8 +259,7 @@ def _bodies2(model, x, xd, M, f):
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
         e = c + 3 + m
-        Mb, fb = body2_terms(model.bf, model.bi[b, 2], m, rot2(x[c + 2]), x[c + 3:e], xd[c + 2], xd[c + 3:e],
-                             model.g)
+        Mb, fb = body2_terms(model.bf, model.bi[b, 2], m, rot2(x[c + 2]), x[c + 3:e], xd[c + 2], xd[c + 3:e])
         put(M, c, c, Mb, 1.0)
         for i in range(3 + m):
             f[c + i] = fb[i]

@@ -1,13 +1,14 @@
-"""Applied loads and gravity: forces, torques, spring–dampers and the potential energy
-(multibody/forces.py; gravity's potential −g·(m R + A S)).
+"""Applied loads and gravity: forces, torques, spring–dampers, gravity on every body, and the
+potential energy (multibody/forces.py; gravity's potential −g·(m R + A S)).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .core import _body_record, jit
-from .algebra import axpy, dot, mv, rot2, vm
-from .markers import (_jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_rotation_jacobian, _marker_point)
+from .algebra import _cross3, _mat3v, _perp, _tmv3, axpy, dot, mv, rot2, vm
+from .markers import (_jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_rotation_jacobian,
+                      _marker_point)
 
 
 FORCE, TORQUE, SPRING = 0, 1, 2                             # loads
@@ -121,3 +122,42 @@ def _loads2(loads, model, x, xd, f):
             b1, c1, r1 = _marker2_point(model, k1, x, J1)
             b2, c2, r2 = _marker2_point(model, k2, x, J2)
             _spring(model.lf[o:o + 3], xd, f, b1, c1, r1, J1, b2, c2, r2, J2)
+
+
+@jit
+def _gravity3(model, As, Gs, x, f):
+    """Gravity on every 3-D body, −∂V/∂x of V = −g·(m R + A S(q)), S = s0 + I3 q (docs/theory.md
+    (4.8)): in v = [Ṙ, ω̄, q̇] it is [m g, S × Aᵀg, I3ᵀ Aᵀg], and Lᵀ of it (L = diag(I, 2Ḡ, I)) in x."""
+    g = model.g
+    for b in range(model.bi.shape[0]):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 3, 3)
+        A, G = As[b], Gs[b]
+        gb = _tmv3(A, g)
+        Iq = _mat3v(I3, x[c + 7:c + 7 + m])
+        Sg = _cross3((s0[0] + Iq[0], s0[1] + Iq[1], s0[2] + Iq[2]), gb)
+        for k in range(3):
+            f[c + k] += mass * g[k]
+        for i in range(4):
+            f[c + 3 + i] += 2.0 * (G[0, i] * Sg[0] + G[1, i] * Sg[1] + G[2, i] * Sg[2])
+        for j in range(m):
+            f[c + 7 + j] += gb[0] * I3[0, j] + gb[1] * I3[1, j] + gb[2] * I3[2, j]
+
+
+@jit
+def _gravity2(model, x, f):
+    """Gravity on every planar body in (R, θ, q): [m g, (A J S)·g, (Aᵀg)ᵀ I3], as _gravity3."""
+    g = model.g
+    for b in range(model.bi.shape[0]):
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 2, 1)
+        A = rot2(x[c + 2])
+        S = mv(I3, x[c + 3:c + 3 + m])
+        S[0] += s0[0]
+        S[1] += s0[1]
+        f[c] += mass * g[0]
+        f[c + 1] += mass * g[1]
+        f[c + 2] += dot(mv(A, _perp(S)), g)
+        I3g = vm(vm(g, A), I3)
+        for j in range(m):
+            f[c + 3 + j] += I3g[j]

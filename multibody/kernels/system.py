@@ -10,7 +10,7 @@ from .algebra import dot, mv, put, rot2, rotation_matrix
 from .bodies import _bodies2, _bodies3, _frames3
 from .markers import marker_position
 from .joints import _joints2, _joints3
-from .loads import SPRING, _loads2, _loads3, _potential
+from .loads import SPRING, _gravity2, _gravity3, _loads2, _loads3, _potential
 from .stiffening import _stiffening
 
 
@@ -47,12 +47,14 @@ def _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
         Jc[:] = 0.0
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
+        _gravity2(model, x, f)
         if loads.ndim >= 2:
             _loads2(loads, model, x, xd, f)
         _joints2(model, x, drive, phi, Jc)
     else:
         As, Gs = _frames3(model, x)
         _bodies3(model, As, Gs, x, xd, M, f)
+        _gravity3(model, As, Gs, x, f)
         if loads.ndim >= 2:
             _loads3(loads, model, As, Gs, x, xd, f)
         _joints3(model, As, Gs, x, drive, phi, Jc)
