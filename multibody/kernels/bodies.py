@@ -38,7 +38,7 @@ def _body3_moments(P0, I3, P1, P2q, s0, q):
 def body3_terms(bf, o, m, A, q, w, qd):
     """The body's mass matrix in blocks M = [[m I, M_Rω, M_Rq], [·, J, m_ωf], [·, ·, M_qq]] and
     f = −Q_v − [0, 0, K q + D q̇] in v = [Ṙ, ω̄, q̇] (gravity: kernels/loads.py)."""
-    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D = _body_record(bf, o, m, 3, 3)
+    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
     S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
     mwf = np.empty((3, m))                                  # m_ωf[a] = ε_abc B_bc
     for j in range(m):
@@ -82,7 +82,7 @@ def body3_velocity_tangent(bf, o, m, A, q, w, qd):
       C_Rω = A(ω Sᵀ + (ω·S) I − 2 S ωᵀ − 2[I3 q̇]×),   C_Rq = 2 A [ω]× I3
       C_ωω = [ω]× J − [Jω]× + 2(tr(Q_uw) I − Q_uwᵀ),   C_ωq[:, j] = 2(ω Σ_k B_kk[j] − Σ_k ω_k B_k·[j])
       C_qω[j, a] = Σ_l ω_l (B_al + B_la)[j] − 2ω_a Σ_k B_kk[j] + 2 (q̇ᵀ W_a)[j],   C_qq = 2 Σ_a ω_a W_aᵀ."""
-    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D = _body_record(bf, o, m, 3, 3)
+    mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
     S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
     u = _mat3v(I3, qd)
     wS = _dot3(w, S)
@@ -197,7 +197,7 @@ def _body2_moments(I3, P1, P2q, s0, q):
 @jit
 def body2_terms(bf, o, m, A, q, thd, qd):
     """M(q) (3+m) and f = −Q_v − (K q + D q̇) in (R, θ, q) (gravity: kernels/loads.py)."""
-    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, o, m, 2, 1)
+    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(bf, o, m, 2, 1)
     S, B = _body2_moments(I3, P1, P2q, s0, q)
     Bq, P1q = mv(B, q), mv(P1, q)
     AJS = mv(A, _perp(S))                                   # A J S
@@ -235,7 +235,7 @@ def body2_terms(bf, o, m, A, q, thd, qd):
 def body2_velocity_tangent(bf, o, m, A, q, thd, qd):
     """∂Q_v/∂(Ṙ, θ̇, q̇) (3+m square, zero in Ṙ): ∂Q_v,R = [A(−2θ̇ S + 2 J I3 q̇), 2θ̇ A J I3],
     ∂Q_v,θ = [2 (B_xx + B_yy)·q̇, 2θ̇ (B_xx + B_yy)], ∂Q_v,q = [−2θ̇ (B_xx + B_yy) + 2 W q̇, 2θ̇ W]."""
-    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(bf, o, m, 2, 1)
+    mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(bf, o, m, 2, 1)
     S, B = _body2_moments(I3, P1, P2q, s0, q)
     C = np.zeros((3 + m, 3 + m))
     a = _perp(mv(I3, qd))

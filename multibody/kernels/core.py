@@ -110,7 +110,8 @@ def _model(I, F):
 
 @jit
 def _body_record(bf, o, m, d, nw):
-    """mass, s0, P0, I3, P1, P2q, M_qq, W, K, D of the record at o (d components; W: nw·m columns)."""
+    """mass, s0, P0, I3, P1, P2q, M_qq, W, K, D, K̂_G of the record at o (d components; W: nw·m
+    columns; K̂_G (ncases, m, m), ncases = 0 without geometric stiffening): the layout of pack_body."""
     mass = bf[o]
     o += 1
     s0 = bf[o:o + d]
@@ -127,16 +128,12 @@ def _body_record(bf, o, m, d, nw):
     W = bf[o:o + nw * m * m].reshape(m, nw * m)
     o += nw * m * m
     K = bf[o:o + m * m].reshape(m, m)
-    D = bf[o + m * m:o + 2 * m * m].reshape(m, m)
-    return mass, s0, P0, I3, P1, P2q, Mqq, W, K, D
-
-
-@jit
-def _body_stiffening(bf, o, m, d, nw):
-    """The geometric stiffening cases of the record at o: K̂_G (ncases, m, m), after D."""
-    o += 1 + d + d * d + d * m + d * d * m + d * d * m * m + m * m + nw * m * m + 2 * m * m
-    nc = int(bf[o])
-    return bf[o + 1:o + 1 + nc * m * m].reshape(nc, m, m)
+    o += m * m
+    D = bf[o:o + m * m].reshape(m, m)
+    o += m * m
+    nc = int(bf[o])                                          # geometric stiffening cases
+    KG = bf[o + 1:o + 1 + nc * m * m].reshape(nc, m, m)
+    return mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG
 
 
 @jit

@@ -85,7 +85,7 @@ def _potential(tag, loads, model, As, Gs, x):
     V, U = 0.0, 0.0
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
-        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(model.bf, model.bi[b, 2], m, d, nw)
         A = rot2(x[c + 2]) if tag.ndim == 2 else As[b]
         v, u = _body_potential(model.g, mass, s0, I3, K, x[c:c + d], A, x[c + nr:c + nr + m])
         V, U = V + v, U + u
@@ -131,7 +131,7 @@ def _gravity3(model, As, Gs, x, f):
     g = model.g
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
-        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 3, 3)
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(model.bf, model.bi[b, 2], m, 3, 3)
         A, G = As[b], Gs[b]
         gb = _tmv3(A, g)
         Iq = _mat3v(I3, x[c + 7:c + 7 + m])
@@ -150,7 +150,7 @@ def _gravity2(model, x, f):
     g = model.g
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
-        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D = _body_record(model.bf, model.bi[b, 2], m, 2, 1)
+        mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(model.bf, model.bi[b, 2], m, 2, 1)
         A = rot2(x[c + 2])
         S = mv(I3, x[c + 3:c + 3 + m])
         S[0] += s0[0]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_stiffening, _marker_record, _model, entry, jit
+from .core import _body_record, _marker_record, _model, entry, jit
 from .algebra import G_bar, _cross3, _mv4, _tmv3, mv, rot2, rotation_matrix
 from .markers import _local3
 from .joints import _joint_rows
@@ -93,7 +93,7 @@ def _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, nc):
 def _cases(tag, model, b):
     """K̂_G (ncases, m, m) of body b's geometric stiffening cases (ncases = 0: none)."""
     d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
-    return _body_stiffening(model.bf, model.bi[b, 2], model.bi[b, 1], d, nw)
+    return _body_record(model.bf, model.bi[b, 2], model.bi[b, 1], d, nw)[10]
 
 
 @jit
