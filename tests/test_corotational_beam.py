@@ -243,7 +243,14 @@ def test_released_bent_beam_conserves_energy_with_the_trapezoidal_rule():
 
 @pytest.fixture(scope="module")
 def spin_ups():
-    return {omega: spin_up(omega) for omega in (4.0, 6.0, 10.0)}
+    """spin_ups(omega): the nonlinear spin-up at that rate, computed once (~20 s each)."""
+    done = {}
+
+    def get(omega):
+        if omega not in done:
+            done[omega] = spin_up(omega)
+        return done[omega]
+    return get
 
 
 @pytest.mark.slow          # three 20 s nonlinear spin-ups (~50 s); Ω = 6 meets FFRF in the default suite
@@ -251,19 +258,20 @@ def spin_ups():
 def test_spin_up_stays_bounded_and_settles(spin_ups, omega):
     # once the hub rate is constant (t > T_s = 15 s) the Euler load is gone: the deflection is a
     # small free oscillation about the (centrifugally stretched, straight) steady state
-    t, w = spin_ups[omega]
+    t, w = spin_ups(omega)
     assert np.all(np.isfinite(w))
     peak = np.abs(w).max()
     assert peak < 0.1 * BEAM.L
     assert np.abs(w[t > 15.0]).max() < 0.05 * peak
 
 
-@pytest.mark.parametrize("omega", [4.0, 6.0, 10.0])
+@pytest.mark.parametrize("omega", [pytest.param(4.0, marks=pytest.mark.slow), 6.0,   # Ω = 4, 10: ~40 s more
+                                   pytest.param(10.0, marks=pytest.mark.slow)])
 def test_spin_up_follows_the_linearised_stiffened_beam(spin_ups, omega):
     # the linear Ritz model with centrifugal stiffening (what FFRF with geometric stiffening
     # solves) differs from the nonlinear beam by terms of order (w/L)^2 < 1 % of the peak, and
     # the reference by its n_el = 20 discretisation (0.2 %, convergence study): 2 % of the peak
-    t, w = spin_ups[omega]
+    t, w = spin_ups(omega)
     linear = RITZ.spin_up_tip(omega, 15.0, t)
     assert np.abs(w - linear).max() < 0.02 * np.abs(linear).max()
 
