@@ -22,17 +22,17 @@ from contracts.progress import Progress
 from contracts.scene import Scene
 
 from . import kernels
+from .forces import KINDS as LOAD_KINDS
 from .generalized_alpha import UNDAMPED_RHO_INF
 
 COMPILE_SECONDS = {"3-D": 55, "planar": 40}  # the first compile, quiet 2-core machine (bench/RESULTS.md)
-_LOAD_CODES = {"force": kernels.FORCE, "torque": kernels.TORQUE, "spring-damper": kernels.SPRING}
 
 
 def switch_args(scene: Scene) -> tuple:
     """(planar, load codes, project) of the system a run of `scene` builds, as kernels.switches
     takes them (System.use_projection)."""
     data, solver = scene.data, scene.data["solver"]
-    codes = tuple(sorted({_LOAD_CODES[f["type"]] for f in data["forces"]}))
+    codes = tuple(sorted({LOAD_KINDS[f["type"]].code for f in data["forces"]}))
     project = solver["method"] == "generalized-alpha" and solver["rho_inf"] > UNDAMPED_RHO_INF
     return bool(data["scene"]["planar"]), codes, project
 

@@ -55,6 +55,9 @@ class SpringDamper:
         return np.array([self.k, self.c, self.l0], float)
 
 
+KINDS = {"force": PointForce, "torque": Torque, "spring-damper": SpringDamper}   # scene forces[].type
+
+
 class ForcedSystem:
     """A system with applied loads; every attribute is that of the system rebuilt with the loads."""
 

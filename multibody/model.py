@@ -13,7 +13,7 @@ from contracts.scene import Scene
 
 from .drives import make_drive
 from .flexible_body import FlexibleBody
-from .forces import ForcedSystem, PointForce, SpringDamper, Torque
+from .forces import KINDS as LOAD_KINDS, ForcedSystem, SpringDamper
 from .joints import make_joint
 from .markers import Marker
 from .planar import PlanarBody, PlanarJoint, PlanarMarker, PlanarSystem, in_plane_modes
@@ -186,7 +186,7 @@ def _loads(specs: list, scene: Scene, index: dict, roms: list, make_marker, st) 
                 if key not in spec:
                     raise InputError(f"{where}.{key}", None, f"is required for a {spec['type']}")
             mk = make_marker(_site(spec["at"], scene, index, roms, f"{where}.at"))
-            loads.append((PointForce if spec["type"] == "force" else Torque)(mk, spec["value"]))
+            loads.append(LOAD_KINDS[spec["type"]](mk, spec["value"]))
         else:
             if "bodies" not in spec:
                 raise InputError(f"{where}.bodies", None, "a spring-damper needs bodies = [end 1, end 2]")
