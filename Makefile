@@ -15,7 +15,7 @@ setup: $(INSTALL_STAMP)
 
 # apt as root, through sudo otherwise; without apt, the list of Debian packages to install.
 # No recommended packages (documentation, the gmsh GUI, Sphinx); dpkg without fsync per file.
-# numba first: the demo's solver kernels (~1 min of compile, cached in multibody/__pycache__)
+# numba first: the demo's solver kernels (~1 min of compile, cached in multibody/kernels/__pycache__)
 # compile while apt installs the rest (multibody/compile_ahead.py; `ffrf demo`'s scene).
 SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
 APT_INSTALL := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
