@@ -74,7 +74,8 @@ def check_references(data: dict, resolve):
 
 def _check_accuracy(data: dict, bodies: dict):
     """The sensors an accuracy target names exist and sit on flexible bodies (a rigid body has
-    no elastic deflection to estimate)."""
+    no elastic deflection to estimate); step-size control, which watches those deflections,
+    has such a sensor and an implicit method."""
     acc = data["accuracy"]
     sensors = {s["name"]: s for s in data["sensors"]}
     flexible = [n for n, s in sensors.items() if bodies[s["body"]]["type"] == "flexible"]
@@ -88,6 +89,13 @@ def _check_accuracy(data: dict, bodies: dict):
     if "target" in acc and not flexible:
         raise InputError("accuracy.target", acc["target"], "needs a [[sensors]] entry on a flexible body (the "
                          "target is on its elastic deflection)")
+    solver = data["solver"]
+    if solver["adaptive"] and solver["method"] != "generalized-alpha":
+        raise InputError("solver.adaptive", True, f"allowed with solver.method = \"generalized-alpha\" only, "
+                                                  f"not \"{solver['method']}\"")
+    if solver["adaptive"] and not flexible:
+        raise InputError("solver.adaptive", True, "needs a [[sensors]] entry on a flexible body (the step is "
+                                                  "controlled on the sensors' elastic deflections)")
 
 
 def _check_reduction(b: dict):

@@ -211,6 +211,14 @@ SCENE = Table({
         "max_iterations": Field("int", 20, lambda v: None if v >= 1 else "must be >= 1"),
         # stop when an elastic deflection exceeds this fraction of its body's size
         "max_deflection": Field("float", 0.1, positive),
+        # step-size control on the flexible sensors' deflections (multibody/step_control.py), dt the
+        # first step; step_tolerance: the share of the deflection signal the local errors may sum to;
+        # dt_max (default t_end / 100) bounds the steps, and with them the rigid motion's step error,
+        # which the control does not watch
+        "adaptive": Field("bool", False),
+        "dt_max": Field("float", None, positive),
+        "step_tolerance": Field("float", 1e-3, lambda v: None if 0 < v < 1 else "must be > 0 and < 1 (a fraction "
+                                                                                 "of the deflection signal)"),
     }), {}),
     # error estimates of each run's elastic deflections (multibody/accuracy.py), and a target the
     # run refines its model to meet (ffrf/accuracy_target.py): the estimated error of every named

@@ -6,7 +6,8 @@ some target sensor's estimated total exceeds max(target x its deflection signal,
 refine the knob of the dominant source:
 
   time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; where
-              the step does not resolve the motion, e_dt is taken as the whole signal)
+              the step does not resolve the motion, e_dt is taken as the whole signal); with
+              step-size control its tolerance x the square of that
   modes       x MODES_FACTOR on every flexible body (that model's ROM is the one the estimate
               already built)
   model form  geometric stiffening on every flexible body
@@ -61,14 +62,19 @@ def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
     if e.unresolved:
         err = max(err, e.signal_m)
     factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / p))) if err > 0 else 0.5
-    data["solver"]["dt"] *= factor
+    if data["solver"]["adaptive"]:                  # its steps scale as √tolerance (multibody/step_control.py)
+        data["solver"]["step_tolerance"] *= factor ** 2
+    else:
+        data["solver"]["dt"] *= factor
     return scene_from_dict(data, scene.base_dir, scene.source)
 
 
 def _knobs(scene: Scene) -> dict:
     """What a path entry says of a model: dt, modes and stiffening of each flexible body."""
     flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b and "rom" not in b]
-    return {"dt": scene.data["solver"]["dt"], "modes": {b["name"]: b["reduction"]["modes"] for b in flex},
+    solver = scene.data["solver"]
+    return {"dt": solver["dt"], "step_tolerance": solver["step_tolerance"] if solver["adaptive"] else None,
+            "modes": {b["name"]: b["reduction"]["modes"] for b in flex},
             "geometric_stiffening": {b["name"]: b["reduction"].get("geometric_stiffening", False) for b in flex},
             "mesh": {b["name"]: f"{b['elements']} elements" if b["model"] == "beam" else b["mesh"]["size"]
                      for b in flex}}
@@ -77,7 +83,8 @@ def _knobs(scene: Scene) -> dict:
 def _label(k: dict) -> str:
     modes = ",".join(str(v) for v in k["modes"].values())
     mesh = ",".join(f"{v:g} m" if isinstance(v, float) else v for v in k["mesh"].values())
-    return (f"dt {k['dt']:.3g} s, {modes} modes, mesh {mesh}"
+    step = f"dt {k['dt']:.3g} s" if k["step_tolerance"] is None else f"step tolerance {k['step_tolerance']:.3g}"
+    return (f"{step}, {modes} modes, mesh {mesh}"
             + (", stiffened" if any(k["geometric_stiffening"].values()) else ""))
 
 

@@ -232,6 +232,9 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
            "max_constraint_violation": float(np.max(history.constraint_residual)),
            "accuracy": {name: e.summary() for name, e in run.estimates.items()},
            "outputs": {k: str(v) for k, v in outputs.items()}}
+    if run.scene.data["solver"]["adaptive"]:
+        h = np.diff(history.t)
+        out["step_control"] = {"rejected": history.rejected_steps, "h_min": float(h.min()), "h_max": float(h.max())}
     if target is not None:
         out["accuracy_target"] = target
     return out

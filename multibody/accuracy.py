@@ -113,9 +113,13 @@ def residual_deflection(residual: np.ndarray, factors: np.ndarray) -> np.ndarray
 
 def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
     """The share of the power of `signals` (S, k; means removed) at frequencies >= f_cut, from
-    their periodograms on the (uniform) sample times t; 0 when the sampling cannot resolve f_cut."""
+    their periodograms on the sample times t (resampled uniformly at the mean step where the steps
+    vary); 0 when the sampling cannot resolve f_cut."""
     if len(t) < 4 or f_cut <= 0:
         return 0.0
+    if np.ptp(np.diff(t)) > 1e-9 * (t[-1] - t[0]):
+        tu = np.linspace(t[0], t[-1], len(t))
+        signals, t = np.column_stack([np.interp(tu, t, c) for c in np.atleast_2d(signals.T)]), tu
     x = signals - signals.mean(axis=0)
     P = np.abs(np.fft.rfft(x, axis=0)) ** 2
     f = np.fft.rfftfreq(len(t), d=(t[-1] - t[0]) / (len(t) - 1))
@@ -148,10 +152,10 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
 
 
 def _same_step(companion: tuple, history: History, what: str, progress):
-    """The companion (scene, roms) run at the run's step."""
+    """The companion (scene, roms) run at the run's step (a variant: the same solver settings)."""
     if progress is not None:
         progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}")
-    return simulate(companion[0], companion[1], None, dt=float(history.t[1] - history.t[0]))
+    return simulate(companion[0], companion[1])
 
 
 def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress):
@@ -194,9 +198,8 @@ def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progre
     ratio, coarse = coarse
     if progress is not None:
         progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser")
-    dt = float(history.t[1] - history.t[0])
     try:
-        runs = [simulate(c[0], c[1], None, dt=dt) for c in coarse]
+        runs = [simulate(c[0], c[1]) for c in coarse]
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
@@ -224,18 +227,23 @@ def _ladder(fine: History, coarse: list, name: str) -> tuple:
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
-    """Richardson from the runs at 2·dt and 4·dt (module docstring)."""
+    """Richardson from the runs at 2·dt and 4·dt, or with the step-size control's steps 2× and 4×
+    longer (its tolerance × 4 and × 16) (module docstring)."""
     solver = scene.data["solver"]
-    dt = float(history.t[1] - history.t[0]) if len(history.t) > 1 else solver["dt"]
     order = 4 if solver["method"] == "explicit" else 2
+    if solver["adaptive"]:
+        tol = solver["step_tolerance"]
+        runs_at = {k: f"step_tolerance {k * k * tol:g}" for k in (2, 4)}
+    else:
+        runs_at = {k: f"{k}·dt = {k * solver['dt']:g} s" for k in (2, 4)}
     if progress is not None:
-        progress.say(f"  time step: the run again at 2·dt and 4·dt = {2 * dt:g}, {4 * dt:g} s")
+        progress.say(f"  time step: the run again at {runs_at[2]} and {runs_at[4]}")
     runs, why = [], ""
     for k in (2, 4):
         try:
-            runs.append(simulate(scene, roms, None, dt=k * dt))
+            runs.append(simulate(scene, roms, None, step_factor=k))
         except (SimulationError, InputError) as e:
-            why = f"the run at {k}·dt = {k * dt:g} s failed ({e})"
+            why = f"the run at {runs_at[k]} failed ({e})"
             break
     for name, est in out.items():
         if not runs:

@@ -54,20 +54,27 @@ UNDAMPED_RHO_INF = 0.99
 class GeneralizedAlpha:
     def __init__(self, system, h: float, rho_inf: float = 0.9, tol: float = 1e-10, max_iter: int = 20,
                  hint=None):
-        self.sys, self.h, self.tol, self.max_iter = system, h, tol, int(max_iter)
+        self.sys, self.tol, self.max_iter = system, tol, int(max_iter)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(rho_inf)
-        self.bp = (1 - self.am) / (h * h * self.beta * (1 - self.af))
-        self.gp = self.gamma / (h * self.beta)
         self.hint = hint or (lambda: "")
-        K, D = system.modal_stiffness_damping()
-        self._KC = (self.gp / self.bp) * D + K / self.bp          # the analytic part of K_t/β' + (γ'/β') C_t
+        self._K, self._D = system.modal_stiffness_damping()
         N = system.n + system.n_constraints
         self._Sinv = np.zeros((N, N))                            # inverse iteration matrix (kept between steps)
         self._state = np.zeros(1, dtype=np.int64)                # 0: analytic tangent, 1: finite differences
         self.project = rho_inf > UNDAMPED_RHO_INF                # see kernels.ga_steps
-        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, tol], float)
         self._model = system.model
         system.use_projection(self.project)
+        self.set_step(h)
+
+    def set_step(self, h: float):
+        """The step h of the steps that follow (step-size control changes it between steps).
+        A kept finite-difference tangent belongs to the old h (it holds β', γ'): dropped."""
+        self.h = h
+        self.bp = (1 - self.am) / (h * h * self.beta * (1 - self.af))
+        self.gp = self.gamma / (h * self.beta)
+        self._KC = (self.gp / self.bp) * self._D + self._K / self.bp   # the analytic part of K_t/β' + (γ'/β') C_t
+        self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, self.tol], float)
+        self._state[0] = 0
 
     def step(self, s: Step) -> Step:
         n, nc = self.sys.n, self.sys.n_constraints

@@ -39,6 +39,7 @@ class History:
     bodies: list                      # BodyTrack per body
     deflections: dict = field(default_factory=dict)   # sensor name -> (N, 3) elastic deflection, body
                                                       # axes (sensors on flexible bodies)
+    rejected_steps: int = 0           # steps the step-size control took again shorter (adaptive runs)
 
 
 # ---------------------------------------------------------------- checks

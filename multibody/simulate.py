@@ -17,6 +17,7 @@ from .history import BodyTrack, History
 from .initial_state import project_rigid
 from .markers import elastic_deflection
 from .model import Model, build_model
+from .step_control import MAX_FRACTION, MIN_FRACTION, DeflectionErrorControl, StepSizes, local_error_factor
 from .validity import DeflectionGuard, MultiplierGuard
 
 
@@ -53,14 +54,17 @@ def _check_explicit_step(system, x, dt: float):
                          f"or use solver.method = \"generalized-alpha\" or fewer modes")
 
 
-def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: float | None = None) -> History:
-    """Integrate `scene` with `roms` (body name -> contracts.rom.ROM), at the scene's step or `dt`.
+def simulate(scene: Scene, roms: dict, progress: Progress | None = None, step_factor: float = 1.0) -> History:
+    """Integrate `scene` with `roms` (body name -> contracts.rom.ROM), at the scene's step, or
+    with step-size control (solver.adaptive) at its tolerance; `step_factor` × longer steps (the
+    step, or the tolerance × step_factor², which scales the controlled steps alike: e ∝ h²).
     Raises InputError on bad input and SimulationError when the run cannot go on (the time, the
     residual and a likely cause)."""
     progress = progress or Progress(enabled=False)
-    dt_scene, t_end = _check_time(scene)
-    dt = dt_scene if dt is None else dt
+    dt, t_end = _check_time(scene)
     solver = scene.data["solver"]
+    if not solver["adaptive"]:
+        dt *= step_factor
     model = build_model(scene, roms)
     sys_ = model.system
     hint = _stiffness_hint(model, solver["rho_inf"])
@@ -74,9 +78,14 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: flo
     s = consistent_initial_state(sys_, x0, xd0, 0.0)
     if solver["method"] == "explicit":
         _check_explicit_step(sys_, s.x, dt)
+    deflection, multipliers = DeflectionGuard(model, solver["max_deflection"]), MultiplierGuard(solver["rho_inf"])
+    if solver["adaptive"]:
+        control = _deflection_control(model, integrator, solver["step_tolerance"] * step_factor ** 2, t_end)
+        sizes = StepSizes(dt, MIN_FRACTION * dt, max(dt, solver.get("dt_max") or MAX_FRACTION * t_end))
+        return _adaptive(integrator, control, sizes, s, _Recorder(model, s, int(round(t_end / dt))), t_end,
+                         deflection, multipliers, progress).history()
     n_steps = int(round(t_end / dt))
     rec = _Recorder(model, s, n_steps)
-    deflection, multipliers = DeflectionGuard(model, solver["max_deflection"]), MultiplierGuard(solver["rho_inf"])
     t0 = time.perf_counter()
     report = max(1, n_steps // 20)
     k = 0
@@ -97,6 +106,58 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, dt: flo
     return rec.history()
 
 
+def _deflection_control(model: Model, integrator, tolerance: float, t_end: float):
+    """The step-size control on the scene's flexible sensors (multibody/step_control.py; the scene's
+    check of references has made sure there is one, and an implicit method)."""
+    sys_ = model.system
+    sensors = [(sys_.modal_slice(mk.body), mk.Phi_t, model.roms[mk.body].K, model.roms[mk.body].M)
+               for mk in model.sensors.values() if mk.body is not None and mk.Phi_t.shape[1]]
+    if not sensors:
+        raise InputError("solver.adaptive", True, "needs a sensor on a body with elastic modes")
+    c = local_error_factor(integrator.am, integrator.af, integrator.beta)
+    return DeflectionErrorControl(sensors, c, tolerance, t_end)
+
+
+def _adaptive(integrator, control, sizes, s, rec, t_end: float, deflection, multipliers, progress):
+    """Steps from s to t_end, each as long as `control` and `sizes` allow (multibody/step_control.py);
+    a step that fails to converge is taken again shorter, like one that is too inaccurate."""
+    n, nc = len(s.x), len(s.lam)
+    control.start(s.a)
+    t0, k, checked, said = time.perf_counter(), 0, 0, 0.0
+    while s.t < t_end * (1 - 1e-12):
+        step = min(sizes.h, t_end - s.t)
+        integrator.set_step(step)
+        T, X, V, L = np.empty(1), np.empty((1, n)), np.empty((1, n)), np.empty((1, nc))   # new's own rows
+        try:
+            new = integrator.advance(s, 1, T, X, V, L)
+            ratio = control.ratio(step, new.x, new.a)
+        except SimulationError:
+            if step <= sizes.h_min:
+                raise
+            ratio = np.inf
+        if not sizes.after(ratio):
+            continue
+        k += 1
+        rec.put(k, T[0], X[0], V[0], L[0])
+        control.accept(step, new.x, new.a)
+        s = new
+        if k - checked >= CHECK_EVERY // 10 or s.t >= t_end * (1 - 1e-12):
+            deflection.check(integrator.sys, *rec.rows(checked + 1, k - checked)[:3])
+            multipliers.check(rec.t[max(checked - 1, 0):k + 1], rec.L[max(checked - 1, 0):k + 1])
+            checked = k
+        if s.t >= said + t_end / 20 * (1 - 1e-9) or s.t >= t_end * (1 - 1e-12):
+            said = s.t
+            el = time.perf_counter() - t0
+            progress.say(f"  t = {s.t:.4g} / {t_end:.4g} s, step {k} (h = {step:.3g} s, {sizes.rejected} taken "
+                         f"again), {el:.1f} s elapsed, ~{el / s.t * (t_end - s.t):.1f} s to go")
+    if sizes.forced:
+        progress.warn(f"step-size control: {sizes.forced} step(s) at the shortest step allowed ({sizes.h_min:.3g} s, "
+                      f"{MIN_FRACTION:g} x solver.dt) were above the tolerance: a smaller solver.dt starts lower")
+    rec.rejected = sizes.rejected
+    rec.trim(k)
+    return rec
+
+
 def _compile_kernels(sys_, progress: Progress):
     """Compile the kernels the run calls before its time loop (or load them from numba's cache),
     so that the loop's progress lines and its estimate of the time to go measure steps alone."""
@@ -112,7 +173,7 @@ class _Recorder:
     """The run as arrays: times, coordinates, velocities and multipliers of every step."""
 
     def __init__(self, model: Model, s, n_steps: int):
-        self.model = model
+        self.model, self.rejected = model, 0
         N = n_steps + 1
         self.t, self.X, self.V = np.empty(N), np.empty((N, len(s.x))), np.empty((N, len(s.x)))
         self.L = np.empty((N, len(s.lam)))
@@ -120,6 +181,16 @@ class _Recorder:
 
     def rows(self, i: int, m: int):
         return self.t[i:i + m], self.X[i:i + m], self.V[i:i + m], self.L[i:i + m]
+
+    def put(self, i: int, t, x, xd, lam):
+        """Row i (adaptive runs, whose step count is not known ahead): the arrays double when full."""
+        if i == len(self.t):
+            self.t, self.X, self.V, self.L = (np.concatenate([a, np.empty_like(a)]) for a in
+                                              (self.t, self.X, self.V, self.L))
+        self.t[i], self.X[i], self.V[i], self.L[i] = t, x, xd, lam
+
+    def trim(self, k: int):
+        self.t, self.X, self.V, self.L = self.t[:k + 1], self.X[:k + 1], self.V[:k + 1], self.L[:k + 1]
 
     def history(self) -> History:
         """Energies, constraint residuals, frames and sensors of all steps at once (compiled loops)."""
@@ -136,4 +207,5 @@ class _Recorder:
         return History(t=t, coordinates=X, velocities=V, multipliers=L, coordinate_names=model.coordinate_names,
                        energy={"kinetic": energies[:, 0], "potential": energies[:, 1], "elastic": energies[:, 2],
                                "total": energies.sum(axis=1)},
-                       constraint_residual=residual, sensors=sensors, bodies=tracks, deflections=deflections)
+                       constraint_residual=residual, sensors=sensors, bodies=tracks, deflections=deflections,
+                       rejected_steps=self.rejected)

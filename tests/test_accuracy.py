@@ -86,7 +86,7 @@ def test_time_step_estimate_is_within_a_factor_3(build, dt):
     roms = body_roms(scene, build)
     h = simulate(scene, roms)
     est = estimate_errors(scene, roms, h)["tip"]
-    ref = simulate(scene, roms, dt=dt / 16)
+    ref = simulate(scene, roms, step_factor=1 / 16)
     true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
     assert true > 1e-3 * est.signal_m
     assert 1 / 3 <= est.sources["time_step"] / true <= 3
