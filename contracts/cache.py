@@ -110,9 +110,14 @@ def remove(paths: list, progress=None, why: str = "") -> list:
     return removed
 
 
+UNBOUNDED = ".unbounded"     # a file of this name in a build folder: every entry there is in use (a study's)
+
+
 def bound(build_dir, name: str, progress=None, keep: int = KEEP) -> list:
     """After a build: remove body `name`'s entries beyond the `keep` most recently used of each
-    kind; returns the removed files."""
+    kind (none in a folder marked UNBOUNDED); returns the removed files."""
+    if (Path(build_dir) / UNBOUNDED).exists():
+        return []
     old = [e for e in stale(entries(build_dir), keep) if e.name == name]
     return remove([p for e in old for p in e.files], progress, f" (cache keeps {keep} per body and kind)")
 

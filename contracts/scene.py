@@ -120,7 +120,10 @@ ROTATION = Table({"axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector), "angle
 
 REDUCTION = Table({
     "method": Field("str", "craig-bampton", choices=("craig-bampton", "free-free", "modes")),
-    "modes": Field("int", 8, lambda v: None if v >= 0 else "must be >= 0"),
+    # an integer, or "auto": the fewest modes that carry the body's loads to modes_tolerance
+    # (default 0.01; reduce/mode_selection.py)
+    "modes": Field("modes", 8, lambda v: None if v == "auto" or v >= 0 else "must be >= 0"),
+    "modes_tolerance": Field("float", None, lambda v: None if 0 < v < 1 else "must be > 0 and < 1"),
     "frame": Field("str"),
     "geometric_stiffening": Field("bool", False),
     "rayleigh": Field("vec2", None, lambda v: None if min(v) >= 0 else "alpha and beta must be >= 0"),
@@ -252,6 +255,8 @@ _SIMPLE = {
     "float": ("a finite number", _is_number, float),
     "int": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool), int),
     "bool": ("true or false", lambda v: isinstance(v, bool), bool),
+    "modes": ('an integer or "auto"', lambda v: v == "auto" or isinstance(v, int) and not isinstance(v, bool),
+              lambda v: v),
     "str": ("a string", lambda v: isinstance(v, str), str),
     "path": ("a file path (string)", lambda v: isinstance(v, str) and v != "", str),
     "vec2": ("a list of 2 numbers", lambda v: _numbers(v, 2), lambda v: [float(c) for c in v]),

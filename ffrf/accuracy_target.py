@@ -15,9 +15,10 @@ refine the knob of the dominant source:
 
 Models are reused through the build cache. It stops with a diagnosis naming the limiting
 source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
-after `max_models`. "Met" is met for the sources estimated (a stiffened model's model form is
-not), and the report says which those were. Raises TargetNotMet (an InputError: exit 2) with the
-diagnosis.
+after `max_models`, or when a stiffened model's model form (the geometric nonlinearity FFRF
+leaves out) dominates, which no knob of this model class refines. "Met" is met for the sources
+estimated, and the report says which those were. Raises TargetNotMet (an InputError: exit 2)
+with the diagnosis.
 """
 from __future__ import annotations
 
@@ -128,6 +129,11 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
         refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
             variant(current, {"modes": more_modes, "model_form": stiffened, "mesh": finer}[dominant])
+        if refined is None and dominant == "model_form":
+            raise TargetNotMet("accuracy.target", target, f"not reached: the stiffened model's model form dominates "
+                               f"({100 * e.relative(e.total_m):.3g} % of the deflection of {name}: "
+                               f"{e.notes.get('model_form', '')}); the deformation is too large for linear "
+                               "modes on a floating frame, even stiffened: a geometrically nonlinear FE model")
         if refined is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "

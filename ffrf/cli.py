@@ -88,6 +88,9 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--sensor", help="the sensor compared (default: the scene's first)")
     st.add_argument("--target", type=float, metavar="X",
                     help="name the cheapest run whose error (relative to the deflection signal) is at most X")
+    st.add_argument("--estimate", action="store_true",
+                    help="also each run's own error estimate (its companion models built in the study's cache), "
+                         "beside its measured error: columns est_*_rel and est_over_true")
     st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores, runs of a stage))")
     st.add_argument("--out", required=True, help="study folder (study.csv, study.md, pareto.png, runs/, build/)")
     common(st)
@@ -194,7 +197,8 @@ def _study(args, progress):
     from .study import parse_vary
     from .study_runner import run_study
     knobs = [parse_vary(v) for v in args.vary]
-    return run_study(args.scene, knobs, args.out, args.reference, args.sensor, args.jobs, progress, args.target), 0
+    return run_study(args.scene, knobs, args.out, args.reference, args.sensor, args.jobs, progress, args.target,
+                     args.estimate), 0
 
 
 def _human_study(s: dict) -> str:
@@ -205,8 +209,9 @@ def _human_study(s: dict) -> str:
         if r["status"] != "ok":
             lines.append(f"  run {r['run']:3d} {knobs}: {r['diagnosis']}")
         elif r.get("max_defl_err_rel") is not None:
+            est = (f" (its own estimate {r['est_total_rel']:.3g})" if r.get("est_total_rel") is not None else "")
             lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, deflection error "
-                         f"{r['max_defl_err_rel']:.3g} of the deflection signal, {r['max_err_m']:.3g} m in "
+                         f"{r['max_defl_err_rel']:.3g} of the deflection signal{est}, {r['max_err_m']:.3g} m in "
                          f"position{'  (Pareto)' if r['pareto'] else ''}")
         elif r.get("max_err_rel") is not None:
             lines.append(f"  run {r['run']:3d} {knobs}: {r['total_s']:.3g} s, max error {r['max_err_m']:.3g} m, "

@@ -249,7 +249,8 @@ def knob_lines(rows: list, knobs: list, err_key: str = "max_err_rel", cost_key: 
 
 COLUMNS = ("run", "status", "preprocess_s", "reduce_s", "simulate_s", "total_s", "peak_rss_mb",
            "steps", "max_defl_err_rel", "max_defl_err_m", "max_err_m", "rms_err_m", "final_err_m", "max_err_rel",
-           "rms_err_rel", "final_err_rel", "reference", "pareto", "diagnosis")
+           "rms_err_rel", "final_err_rel", "est_total_rel", "est_time_step_rel", "est_modes_rel", "est_mesh_rel",
+           "est_model_form_rel", "est_over_true", "estimate_s", "reference", "pareto", "diagnosis")
 
 
 def table_rows(rows: list, knobs: list) -> tuple[list, list]:
@@ -282,6 +283,8 @@ def markdown(rows: list, knobs: list, meta: dict, alone: list) -> str:
     """The study as Markdown: what was run and how it was counted, the table, each knob on its own."""
     show = ["run"] + [k.key for k in knobs] + ["status", "preprocess_s", "reduce_s", "simulate_s", "total_s",
                                              "peak_rss_mb", "max_defl_err_rel", "max_err_m", "max_err_rel", "pareto"]
+    if any("est_total_rel" in r for r in rows):              # the runs' own estimates beside the measured error
+        show[show.index("max_err_m"):show.index("max_err_m")] = ["est_total_rel", "est_over_true"]
     header, cells = table_rows(rows, knobs)
     cols = [header.index(c) for c in show]
     lines = [f"# Study of `{meta['scene']}`", ""]
@@ -330,9 +333,6 @@ def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_e
         o = np.argsort(cost[front])
         ax.loglog(cost[front][o], y[front][o], "-", color="k", lw=1.0, drawstyle="steps-post")
         ax.loglog(cost[front], y[front], "o", mfc="none", mec="k", ms=11, mew=1.2, label="Pareto front")
-    for r, xc, yc in zip(ok, cost, y):
-        ax.annotate("/".join(_fmt(r["settings"][k.key]) for k in knobs), (xc, yc),
-                    textcoords="offset points", xytext=(4, 3), fontsize=6)
     n_failed = len(rows) - len(ok)
     ax.set_title(title + (f"  ({n_failed} failed run{'s' * (n_failed > 1)} not shown)" if n_failed else "")
                  + "\npoints labelled " + " / ".join(k.label for k in knobs), fontsize="medium")
@@ -346,4 +346,35 @@ def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_e
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")   # outside: never on a point
     else:
         ax.text(0.5, 0.5, "no run with an error to show", transform=ax.transAxes, ha="center")
+    labels = ["/".join(_fmt(r["settings"][k.key]) for k in knobs) for r in ok]
+    hidden = _place_labels(fig, ax, cost, y, labels, front)
+    if hidden:
+        ax.text(0.99, 0.01, f"{hidden} label(s) left off where they would overlap (study.md lists every run)",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.35")
     fig.savefig(path, format="png", dpi=120)
+
+
+LABEL_OFFSETS = ((4, 3), (4, -9), (-4, 3), (-4, -9), (0, 8), (0, -13), (8, -3), (-8, -3))   # points; right, left
+
+
+def _place_labels(fig, ax, x, y, labels: list, front) -> int:
+    """Label the points, the Pareto front first and then by cost, each at the first of
+    LABEL_OFFSETS where it stays inside the axes and overlaps no label placed before it (greedy);
+    returns how many found no place and were left off."""
+    fig.canvas.draw()                              # fixes the layout and the axes' limits
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    placed, hidden = [], 0
+    for i in sorted(range(len(labels)), key=lambda i: (not front[i], x[i])):
+        for dx, dy in LABEL_OFFSETS:
+            a = ax.annotate(labels[i], (x[i], y[i]), textcoords="offset points", xytext=(dx, dy),
+                            ha="left" if dx >= 0 else "right", fontsize=7 if front[i] else 6)
+            box = a.get_window_extent(renderer)
+            inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
+            if inside and not any(box.overlaps(b) for b in placed):
+                placed.append(box)
+                break
+            a.remove()
+        else:
+            hidden += 1
+    return hidden

@@ -34,14 +34,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from contracts.cache import cache_path
+from contracts.cache import UNBOUNDED, cache_path
 from contracts.errors import InputError
 from contracts.files import atomic_path
 from contracts.progress import Progress
 from .study import (expand_grid, finest_index, headline, knob_lines, markdown, pareto_mask, plot_pareto,
                     sensor_error, write_csv)
 
-STAGES = ("preprocess", "reduce", "simulate")
+STAGES = ("preprocess", "reduce", "simulate")   # the cost of a run; "estimate" tasks are counted apart
+ESTIMATE_SOURCES = ("time_step", "modes", "mesh", "model_form")
 REPEATS = 3                   # simulate runs per grid point; its cost is their median
 
 
@@ -63,12 +64,13 @@ def _cores() -> int:
 
 # ---------------------------------------------------------------- planning
 
-def plan_tasks(points: list, knobs: list, out_dir: Path) -> tuple[dict, list]:
-    """The processes of a study: one per distinct FE model, one per distinct ROM, one per run.
-    Returns (tasks by id in a runnable order, per run {"build": [task ids], "simulate": id})."""
+def plan_tasks(points: list, knobs: list, out_dir: Path, estimate: bool = False) -> tuple[dict, list]:
+    """The processes of a study: one per distinct FE model, one per distinct ROM, one per run, and
+    with `estimate` one per run for its error estimate after it. Returns (tasks by id in a
+    runnable order, per run {"build": [task ids], "simulate": id, "estimate": id or None})."""
     from .pipeline import built_inputs
 
-    fe_tasks, rom_tasks, sims, runs = {}, {}, {}, []
+    fe_tasks, rom_tasks, sims, ests, runs = {}, {}, {}, {}, []
     build = out_dir / "build"                 # the study's own build cache; each task logs in a folder of its own
     for i, p in enumerate(points):
         scene = p.scene
@@ -98,8 +100,12 @@ def plan_tasks(points: list, knobs: list, out_dir: Path) -> tuple[dict, list]:
         sim_id = f"run-{i:03d}"
         sims[sim_id] = Task(sim_id, "simulate", dict(spec, build_dir=str(build), out=str(run_dir / "sensors.csv")),
                             list(used), run_dir, f"run {i} ({p.label(knobs)})")
-        runs.append({"build": used, "simulate": sim_id})
-    return {**fe_tasks, **rom_tasks, **sims}, runs
+        est_id = f"est-{i:03d}" if estimate else None
+        if estimate:
+            ests[est_id] = Task(est_id, "estimate", dict(spec, build_dir=str(build)), [sim_id], run_dir,
+                                f"error estimate of run {i} ({p.label(knobs)})")
+        runs.append({"build": used, "simulate": sim_id, "estimate": est_id})
+    return {**fe_tasks, **rom_tasks, **sims, **ests}, runs
 
 
 # ---------------------------------------------------------------- processes
@@ -186,11 +192,14 @@ def run_tasks(tasks: dict, jobs: int, progress: Progress):
 # ---------------------------------------------------------------- the study
 
 def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", sensor: str | None = None,
-              jobs: int | None = None, progress: Progress | None = None, target: float | None = None) -> dict:
+              jobs: int | None = None, progress: Progress | None = None, target: float | None = None,
+              estimate: bool = False) -> dict:
     """Run the grid of `knobs` over the scene file, measure each run's error against the
     reference (the finest grid point, or a sensors.csv file) and its cost, write DIR/study.csv,
     DIR/study.md and DIR/pareto.png; return the summary, with `target` the cheapest run whose
-    headline error meets it. Bad input raises InputError before anything is written."""
+    headline error meets it. With `estimate`, each run's own error estimate (multibody/accuracy.py)
+    beside its measured error: est_*_rel per source and in total, relative to the run's deflection
+    signal, and est_over_true. Bad input raises InputError before anything is written."""
     from multibody.results import read_sensors_csv
 
     from contracts.scene import read_scene_file
@@ -224,14 +233,17 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("--out", str(out_dir), "is a file; allowed: a folder (created if missing)")
-    tasks, runs = plan_tasks(points, knobs, out_dir.resolve())     # the processes run in their own folders
+    tasks, runs = plan_tasks(points, knobs, out_dir.resolve(), estimate)   # the processes run in their own folders
     width = max(sum(t.kind == k for t in tasks.values()) for k in STAGES)
     jobs = jobs or max(1, min(_cores(), width))
     progress.say(f"study of {scene_path}: {len(points)} runs ({' x '.join(str(len(k.values)) for k in knobs)}), "
                  f"{sum(t.kind == 'preprocess' for t in tasks.values())} FE models, "
                  f"{sum(t.kind == 'reduce' for t in tasks.values())} ROMs, {jobs} processes at a time")
+    build = out_dir.resolve() / "build"              # every entry is in use: never bounded (contracts/cache.py)
+    build.mkdir(parents=True, exist_ok=True)
+    (build / UNBOUNDED).touch()
     run_tasks(tasks, jobs, progress)
-    rows = _rows(points, tasks, runs)
+    rows = _rows(points, tasks, runs, sensor)
     if ref_track is None:
         ref = rows[ref_index]
         if ref["status"] == "ok":
@@ -245,6 +257,8 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
             continue
         t, tracks, defl = read_sensors_csv(r["sensors_csv"])
         r.update(sensor_error(ref_track[0], ref_track[1], t, tracks[sensor], ref_track[2], defl.get(sensor)))
+        if r.get("est_total_rel") is not None and r.get("max_defl_err_rel"):
+            r["est_over_true"] = r["est_total_rel"] / r["max_defl_err_rel"]
     err_key = headline(rows)
     for r in rows:
         r["reference"] = r["run"] == ref_index
@@ -298,8 +312,9 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
             "knobs_alone": [{k: clean(v) for k, v in t.items()} for t in alone]}
 
 
-def _rows(points: list, tasks: dict, runs: list) -> list:
-    """One row per run: its settings, status, stage costs (see the module docstring) and diagnosis."""
+def _rows(points: list, tasks: dict, runs: list, sensor: str) -> list:
+    """One row per run: its settings, status, stage costs (see the module docstring), diagnosis,
+    and its error estimate at `sensor` where one was made."""
     rows = []
     for i, (p, run) in enumerate(zip(points, runs)):
         sim = tasks[run["simulate"]]
@@ -313,6 +328,15 @@ def _rows(points: list, tasks: dict, runs: list) -> list:
             if any(not math.isnan(t.rss_mb) for t in used) else math.nan
         if not sim.result["ok"]:
             row["diagnosis"] = f"{sim.result.get('stage', 'simulate')}: {sim.result['error']}"
+        est = tasks[run["estimate"]].result if run.get("estimate") else {}
+        if est.get("ok") and sensor in est["estimates"]:
+            e = est["estimates"][sensor]
+            row["estimate_s"] = est["work_s"]
+            row["est_total_rel"] = e["total_rel"]
+            for source in ESTIMATE_SOURCES:
+                row[f"est_{source}_rel"] = e[source]["rel"]
+        elif est and not est.get("ok") and sim.result["ok"]:
+            row["diagnosis"] = f"estimate: {est['error']}"
         rows.append(row)
     return rows
 
@@ -344,7 +368,14 @@ def _work(spec: dict) -> dict:
     from multibody.results import write_sensors_csv
     from multibody.simulate import simulate
 
-    from .pipeline import body_roms
+    from .pipeline import body_roms, companions
+    if kind == "estimate":                    # the run again, its companion models (built here), the estimate
+        from multibody.accuracy import estimate_errors
+        t0 = time.perf_counter()
+        roms = body_roms(scene, spec["build_dir"], progress, build=False)
+        history = simulate(scene, roms)
+        estimates = estimate_errors(scene, roms, history, progress, companions(scene, spec["build_dir"], progress))
+        return {"work_s": time.perf_counter() - t0, "estimates": {k: e.summary() for k, e in estimates.items()}}
     t0 = time.perf_counter()
     roms = body_roms(scene, spec["build_dir"], progress, build=False)
     load_s = time.perf_counter() - t0

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 
 from contracts.scene import Scene, scene_from_dict
+from reduce.mode_selection import AUTO_TOL
 
 MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
 
@@ -20,7 +21,13 @@ def variant(scene: Scene, change) -> Scene | None:
 
 
 def more_modes(body: dict) -> bool:
-    body["reduction"]["modes"] *= MODES_FACTOR
+    """MODES_FACTOR x the modes; for "auto" modes a tolerance MODES_FACTOR⁴ smaller (a bending
+    mode's static participation goes with 1/ω_k² ∝ k⁻⁴, k its index)."""
+    red = body["reduction"]
+    if red["modes"] == "auto":
+        red["modes_tolerance"] = red.get("modes_tolerance", AUTO_TOL) / MODES_FACTOR ** 4
+    else:
+        red["modes"] *= MODES_FACTOR
     return True
 
 

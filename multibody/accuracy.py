@@ -158,14 +158,33 @@ def _same_step(companion: tuple, history: History, what: str, progress):
     return simulate(companion[0], companion[1])
 
 
+def body_sizes(scene: Scene, history: History) -> dict:
+    """sensor -> the size ℓ of its body (the bounding-box diagonal of its ROM's nodes; 0 without)."""
+    roms = {b.name: b.rom for b in history.bodies}
+    out = {}
+    for s in scene.data["sensors"]:
+        rom = roms.get(s["body"])
+        out[s["name"]] = float(np.linalg.norm(np.ptp(rom.nodes, axis=0))) if rom is not None and rom.n_nodes else 0.0
+    return out
+
+
 def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress):
-    """First order in the axial stress: the difference to the same run with geometric stiffening."""
+    """First order in the axial stress: the difference to the same run with geometric stiffening.
+    A stiffened model's remainder, the geometric nonlinearity of the deformation itself: Green's
+    strain drops ½ ∇uᵀ∇u against ∇u, of relative size |∇u| ~ S/ℓ (S the deflection signal, ℓ the
+    body's size), so e_mf ≈ S²/ℓ."""
     if stiffened is None:
         if all(b.get("reduction", {}).get("geometric_stiffening", False) for b in scene.bodies
                if b["type"] == "flexible"):
-            for est in out.values():
-                est.notes["model_form"] = ("not estimated: the model is stiffened (what it still leaves out, "
-                                           "beyond first order in the axial stress, is not estimated)")
+            sizes = body_sizes(scene, history)
+            for name, est in out.items():
+                if sizes.get(name, 0.0) > 0:
+                    est.sources["model_form"] = est.signal_m ** 2 / sizes[name]
+                    bands[name].append((history.t, np.full(len(history.t), est.sources["model_form"])))
+                    est.notes["model_form"] = (f"the model is stiffened: the order of the geometric nonlinearity it "
+                                               f"leaves out, S²/ℓ with ℓ = {sizes[name]:.3g} m the body's size")
+                else:
+                    est.notes["model_form"] = "not estimated: the model is stiffened and its body has no size"
         return
     try:
         run = _same_step(stiffened, history, "model form", progress)

@@ -29,6 +29,7 @@ from .geometric_stiffness import reduced_geometric_stiffness
 from .invariants import invariants
 from .load_cases import solid_inertial_loads
 from .modal_basis import damping_matrix
+from .mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes
 from .reference_conditions import check_reference_conditions
 from .stress_modes import nodal_stress_modes
 
@@ -97,20 +98,24 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     plan = on_root(comm, lambda: _plan(body, fe, where))
     K, M = (fe.K, fe.M) if root else (None, None)
     stiffen = bool(red.get("geometric_stiffening", False))
+    auto = red["modes"] == "auto"
+    n_modes = AUTO_MAX if auto else red["modes"]
     cases = on_root(comm, lambda: _loaded_interfaces(body, fe))     # static load cases: always (residual
     with progress.stage("modes", f"{red['method']} modes of {name}"):   # flexibility), K_G when stiffened
         if red["method"] == "free-free":
             loads = _nodal_loads(fe, plan, cases) if root else None
             lam, Phi, U = free_free_modes(K, M, fe.nodes if root else None, plan.origin if root else None,
-                                          red["modes"], comm, progress, where + ".reduction", loads)
+                                          n_modes, comm, progress, where + ".reduction", loads)
         else:
             tr = on_root(comm, lambda: build_transform(fe.nodes, plan.condensed, fe.nodal_masses, plan.fixed))
             boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
                 if root else None
             loads = _condensed_loads(fe, plan, tr, cases) if root else None
             held = "frame" if red["method"] == "craig-bampton" else "fix"     # what holds the body
-            lam, Phi, U = craig_bampton(K, M, tr.T if root else None, boundary, red["modes"], comm, progress,
+            lam, Phi, U = craig_bampton(K, M, tr.T if root else None, boundary, n_modes, comm, progress,
                                         where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
+        if auto and root:
+            lam, Phi = _excited(fe, red, lam, Phi, U, load_case_names(cases), progress, where)
     K_G = None
     if stiffen:
         with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
@@ -125,13 +130,28 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
         out = Path(out) if out else cache_path(build_dir, name, rom.input_hash, "rom")
         with progress.stage("output", f"writing {out}"):
             write_rom(out, rom)
+        normal = rom.n_modes if auto else red["modes"]         # "auto" keeps leading modes of the whole basis
         summary = {"body": name, "rom": str(out), "method": red["method"], "modes": rom.n_modes,
-                   "normal_modes": red["modes"], "constraint_modes": rom.n_modes - red["modes"],
+                   "normal_modes": normal, "constraint_modes": rom.n_modes - normal,
                    "frequencies_hz": rom.frequencies_hz.tolist(), "dofs": int(3 * len(fe.nodes)),
                    "load_cases": len(rom.geometric_stiffness.get("cases", [])),
                    "stage_s": {k: round(v, 3) for k, v in progress.times.items()},
                    "mpi_ranks": comm.size, "wall_s": time.perf_counter() - t0}
     return share(comm, summary)
+
+
+def _excited(fe, red: dict, lam, Phi, U, cases: list, progress, where: str):
+    """The leading modes "auto" keeps (reduce/mode_selection.py)."""
+    tol = red.get("modes_tolerance", AUTO_TOL)
+    mp = fe.mass_properties()
+    size = float(np.linalg.norm(np.ptp(fe.nodes, axis=0)))
+    k, worst = excited_modes(fe.K, lam, Phi, U, case_weights(cases, size, mp["mass"]), tol)
+    if worst > 1.0:
+        progress.warn(f"{where}.reduction.modes = \"auto\": the {len(lam)} modes computed carry the loads only to "
+                      f"{worst * tol:.2g} of their static deflection (modes_tolerance = {tol:g}); all are kept")
+    progress.say(f"  modes = auto: {k} of {len(lam)} modes carry every load case to {tol:g} of the largest "
+                 f"static deflection")
+    return lam[:k], Phi[:, :k]
 
 
 def _loaded_interfaces(body: dict, fe) -> list:

@@ -125,14 +125,17 @@ def test_richardson_with_the_observed_order():
 
 def test_simulate_reports_the_estimate_everywhere(tmp_path, build):
     """The JSON summary, results.h5, sensors.csv and deflection.png carry the deflection and its
-    estimate; a source not estimated (a stiffened model's model form) is named, not counted."""
+    estimate; a stiffened model's model form is the order of its geometric nonlinearity, S²/ℓ
+    (ℓ the bar's bounding-box diagonal)."""
     scene = tmp_path / "p.toml"
     scene.write_text(PENDULUM.read_text().replace("t_end = 1.0", "t_end = 0.1")
                      .replace('frame = "pin" }', 'frame = "pin", geometric_stiffening = true }'))
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, cwd=tmp_path)
     a = s["accuracy"]["tip"]
-    assert a["complete"] is False and a["model_form"]["m"] is None and "not estimated" in a["model_form"]["note"]
-    assert a["total_m"] == pytest.approx(a["time_step"]["m"] + a["modes"]["m"] + a["mesh"]["m"], rel=1e-12)
+    size = math.sqrt(L**2 + 2 * B**2)
+    assert a["complete"] is True and a["model_form"]["m"] == pytest.approx(a["signal_m"] ** 2 / size, rel=1e-6)
+    assert a["total_m"] == pytest.approx(sum(a[k]["m"] for k in ("time_step", "modes", "mesh", "model_form")),
+                                         rel=1e-12)
     assert a["total_rel"] == pytest.approx(a["total_m"] / a["signal_m"], rel=1e-12)
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,tip.x,tip.y,tip.z,tip.dx,tip.dy,tip.dz"
@@ -140,7 +143,8 @@ def test_simulate_reports_the_estimate_everywhere(tmp_path, build):
         d = f["deflections/tip"][()]
         g = f["estimates/tip"]
         assert np.linalg.norm(d, axis=1).max() == pytest.approx(a["signal_m"], rel=1e-12)
-        assert math.isnan(g.attrs["model_form_m"]) and g["band"][-1] == pytest.approx(a["total_m"], rel=1e-9)
+        assert g.attrs["model_form_m"] == pytest.approx(a["model_form"]["m"]) and \
+            g["band"][-1] == pytest.approx(a["total_m"], rel=1e-9)
     assert (tmp_path / "out" / "deflection.png").stat().st_size > 10_000
 
 
@@ -161,8 +165,7 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     s = run_json("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, "--accuracy", "0.1",
                  cwd=tmp_path, timeout=900)                  # the models of the tests above are reused
     t = s["accuracy_target"]
-    assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == (
-        ["model_form"] if any(t["models"][-1]["geometric_stiffening"].values()) else [])
+    assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == []
     assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
     final = t["models"][-1]
     raw = read_scene_file(scene)

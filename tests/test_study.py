@@ -226,6 +226,28 @@ def test_beam_study_has_no_preprocess_stage(tmp_path):
     assert len(list((out / "build").glob("rod-*.rom.h5"))) == 2 and not list((out / "build").glob("*.fe.h5"))
 
 
+def test_study_estimates_beside_measured_errors(tmp_path):
+    """`--estimate`: each run's own estimate beside its measured error. In a dt study of the beam
+    slider-crank the measured error is against the finest step, h/4 and h/2 of the two coarser
+    runs, so at second order it is 15/16 and 3/4 of the error against the converged step that the
+    time-step estimate estimates: their ratio lies in [1/3, 3] (the effectivity band), near 16/15
+    and 4/3. The columns are in study.csv and study.md."""
+    text = (ROOT / "scenes" / "slider_crank_beam.toml").read_text().replace("t_end = 0.1", "t_end = 0.02")
+    scene = tmp_path / "beam.toml"
+    scene.write_text(text)
+    out = tmp_path / "study"
+    _study(scene, "--vary", "solver.dt=4e-5,2e-5,1e-5", "--estimate", "--out", out)
+    rows = _read(out / "study.csv")
+    assert [r["status"] for r in rows] == ["ok"] * 3 and all(r["diagnosis"] == "" for r in rows)
+    for r in rows[:2]:
+        ratio = float(r["est_time_step_rel"]) / float(r["max_defl_err_rel"])
+        assert 1 / 3 <= ratio <= 3
+        assert float(r["est_over_true"]) == pytest.approx(float(r["est_total_rel"]) / float(r["max_defl_err_rel"]),
+                                                         rel=1e-5)
+        assert all(math.isfinite(float(r[f"est_{k}_rel"])) for k in ("modes", "mesh", "model_form"))
+    assert "est_total_rel" in (out / "study.md").read_text()
+
+
 @pytest.mark.parametrize("vary, field", [
     ("solver.dtt=1e-3,1e-4", "solver.dtt"),
     ("solver.dt=abc", "solver.dt"),
