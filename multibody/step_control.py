@@ -18,10 +18,10 @@ body's present elastic load, |Φ_t (q + K⁻¹ M q̈)| (from M q̈ + K q = f_q),
 first steps of a body loaded at rest are measured against the deflection the load will cause,
 not against the little the body has moved.
 
-Step sizes. Steps that vary from step to step pump the parasitic root (a step alternating
-between 4 and 6 ms gained 0.019 J on the damped pendulum, where constant steps lose 3.6e-5 J):
-h is held for HOLD accepted steps, then changed by Gustafsson's PI controller (ACM TOMS 20
-(1994)) within [1/GROW, GROW]. A rejected step is taken again from the same state, shorter by
+Step sizes. Steps that change from one step to the next pump the parasitic root and with it
+the energy (bench/RESULTS.md, "Step-size control against fixed steps"): h is held for HOLD
+accepted steps, then changed by Gustafsson's PI controller (ACM TOMS 20 (1994)) within
+[1/GROW, GROW]. A rejected step is taken again from the same state, shorter by
 (SAFETY / ratio)^½ within [SHRINK, 0.9]. Steps stay within [h_min, h_max]; one at h_min is
 accepted whatever its error, and counted.
 """
