@@ -319,6 +319,7 @@ def save(path: Path, result: dict, sha: str):
     header = cache_header(sha, result["dofs"], result["seconds"], len(table)) + "\n" + ",".join(COLUMNS)
     with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as f:
         np.savetxt(f, table, delimiter=",", fmt="%.17g", header=header)
+    os.chmod(f.name, 0o644)                                 # NamedTemporaryFile makes it 0600
     os.replace(f.name, path)
 
 
