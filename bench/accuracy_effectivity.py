@@ -1,20 +1,26 @@
-"""Effectivity of the run's own error estimates (multibody/accuracy.py): over a grid of dt x modes,
-the estimate of the elastic deflection's error at a sensor against its true error, measured
-against a reference at least 2x finer in both knobs than the finest grid point (same mesh:
-the reference has the same physics, linear FFRF, so the estimate compared is time step + modes;
-the model-form estimate, the difference to the stiffened model, is listed beside it).
+#!/usr/bin/env python3
+"""Effectivity of the run's own error estimates (multibody/accuracy.py) over a grid of
+dt x modes x mesh: the estimate of the elastic deflection's error at a sensor against its true
+error, measured against a reference at least 2x finer in every knob than the finest grid point.
 
-    .venv/bin/python bench/accuracy_effectivity.py pendulum        # scenes/flexible_pendulum.toml
-    .venv/bin/python bench/accuracy_effectivity.py slider-crank    # scenes/slider_crank.toml
-    .venv/bin/python bench/accuracy_effectivity.py pendulum-mesh   # the mesh estimate alone
+The reference has the same physics (the same FFRF model class: linear, or stiffened where the
+scene is), so the estimate compared is that of the three discretisation sources, time step +
+modes + mesh; the model-form estimate is listed beside it (its check against independent
+nonlinear models: tests/test_accuracy.py, bench/soft_pendulum.py).
 
-Prints Markdown tables for bench/RESULTS.md (the reference's own convergence, then per grid
-point: true error, the estimate by source, their ratio) and writes
-docs/accuracy/effectivity_<case>.png (estimate against true error, log-log, with the [1/3, 3]
-band). True error and estimate are max over t of |d(t) − d_ref(t)|, relative to the reference's
-deflection signal max_t |d_ref(t)|. The criterion: estimate / true in [1/3, 3] for at least 90 %
-of the points whose true error exceeds 1e-3 of the signal, and never below 1/3 where it exceeds
-10 %.
+    .venv/bin/python bench/accuracy_effectivity.py pendulum            # scenes/flexible_pendulum.toml
+    .venv/bin/python bench/accuracy_effectivity.py slider-crank        # scenes/slider_crank.toml (solid rod)
+    .venv/bin/python bench/accuracy_effectivity.py slider-crank-beam   # scenes/slider_crank_beam.toml
+    .venv/bin/python bench/accuracy_effectivity.py spin-up-stiffened   # scenes/spin_up_beam_stiffened.toml
+
+The mesh knob is a refinement factor f of the scene's own mesh: element size / f on a solid
+(its interfaces' local sizes too), elements x f on a beam. Prints Markdown tables for
+bench/RESULTS.md (the reference's own convergence in each knob, then per grid point: true
+error, the estimate by source, their ratio) and writes docs/accuracy/effectivity_<case>.png
+(estimate against true error, log-log, with the [1/3, 3] band). True error and estimate are
+max over t of |d(t) − d_ref(t)|, relative to the reference's deflection signal max_t |d_ref(t)|.
+The criterion: estimate / true in [1/3, 3] for at least 90 % of the points whose true error
+exceeds 1e-3 of the signal, and never below 1/3 where it exceeds 10 %.
 """
 from __future__ import annotations
 
@@ -23,6 +29,7 @@ import copy
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,62 +39,55 @@ from harness import ROOT, command_line, loadavg, md_head, md_row
 sys.path.insert(0, str(ROOT))
 
 from contracts.progress import Progress  # noqa: E402
-from contracts.scene import read_scene_file, scene_from_dict  # noqa: E402
+from contracts.scene import load_scene, scene_from_dict  # noqa: E402
 from ffrf.pipeline import body_roms, companions  # noqa: E402
+from ffrf.variants import mesh_scaled  # noqa: E402
 from multibody.accuracy import difference, estimate_errors  # noqa: E402
 from multibody.simulate import simulate  # noqa: E402
 
-CASES = {   # scene, sensor, flexible body, grid dt, grid modes, reference (dt, modes), t_end
-    "pendulum": ("flexible_pendulum.toml", "tip", "rod", (1e-3, 2.5e-4, 1.25e-4, 6.25e-5), (2, 4, 8), (7.8125e-6, 32),
-                 1.0),
-    "slider-crank": ("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (6.25e-7, 32), 0.1),
-}
-MESH_CASES = {   # scene, sensor, body, grid mesh sizes, reference size, dt, modes, t_end
-    "pendulum-mesh": ("flexible_pendulum.toml", "tip", "rod", (0.02, 0.01, 0.005), 0.0025, 1e-4, 8, 0.3),
+DISCRETISATION = ("time_step", "modes", "mesh")
+
+
+@dataclass(frozen=True)
+class Case:
+    scene: str
+    sensor: str
+    body: str
+    dts: tuple            # s
+    modes: tuple
+    meshes: tuple         # refinement factors f of the scene's mesh
+    reference: tuple      # (dt, modes, f): at least 2x finer than the grid in each
+    t_end: float          # s
+
+
+CASES = {
+    "pendulum": Case("flexible_pendulum.toml", "tip", "rod", (1e-3, 2.5e-4, 1.25e-4, 6.25e-5), (2, 4, 8),
+                     (0.5, 1.0), (7.8125e-6, 32, 2.0), 1.0),
+    "slider-crank": Case("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (0.5, 1.0),
+                         (6.25e-7, 32, 2.0), 0.1),
+    "slider-crank-beam": Case("slider_crank_beam.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (1, 2),
+                              (0.5, 1.0), (7.8125e-7, 64, 8.0), 0.1),
+    "spin-up-stiffened": Case("spin_up_beam_stiffened.toml", "tip", "beam", (4e-3, 2e-3, 1e-3, 5e-4), (2, 4),
+                              (0.5, 1.0), (1.25e-4, 8, 2.0), 20.0),
 }
 OUT = ROOT / "docs" / "accuracy"
 
 
-def variant(raw: dict, body: str, dt: float, modes: int, t_end: float, path: Path):
-    r = copy.deepcopy(raw)
-    r["solver"]["dt"] = dt
-    r["scene"]["t_end"] = t_end
-    next(b for b in r["bodies"] if b["name"] == body)["reduction"]["modes"] = modes
-    return scene_from_dict(r, path.parent, str(path))
+def model(base, case: Case, dt: float, modes: int, f: float):
+    """The case's scene at step dt, `modes` modes of its body and mesh refinement f."""
+    data = copy.deepcopy(base.data)
+    data["solver"]["dt"] = dt
+    data["scene"]["t_end"] = case.t_end
+    body = next(b for b in data["bodies"] if b["name"] == case.body)
+    body["reduction"]["modes"] = modes
+    if f != 1.0:
+        mesh_scaled(body, 1.0 / f)
+    return scene_from_dict(data, base.base_dir, base.source)
 
 
-def mesh_variant(raw: dict, body: str, size: float, dt: float, modes: int, t_end: float, path: Path):
-    """The scene with element size `size` (interfaces at half of it, as the pendulum's pin)."""
-    r = copy.deepcopy(raw)
-    b = next(b for b in r["bodies"] if b["name"] == body)
-    b["mesh"]["size"] = size
-    for itf in b.get("interfaces", {}).values():
-        itf["mesh_size"] = size / 2
-    return variant(r, body, dt, modes, t_end, path)
-
-
-def main_mesh(case: str):
-    """The mesh estimate alone: same dt and modes, the true error against a finer mesh."""
-    name, sensor, body, sizes, h_ref, dt, modes, t_end = MESH_CASES[case]
-    path = ROOT / "scenes" / name
-    raw = read_scene_file(path)
-    build = Path(tempfile.mkdtemp(prefix="ffrf-effectivity-"))
-    quiet = Progress(enabled=False)
-    print(f"`{command_line('bench/accuracy_effectivity.py', [case])}`; load average at the start {loadavg()}")
-    ref_scene = mesh_variant(raw, body, h_ref, dt, modes, t_end, path)
-    ref = simulate(ref_scene, body_roms(ref_scene, build, quiet))
-    signal = float(np.linalg.norm(ref.deflections[sensor], axis=1).max())
-    print(f"\nreference: element size {h_ref:g} m (interfaces {h_ref / 2:g}), dt {dt:g} s, {modes} modes, "
-          f"t_end {t_end:g} s; deflection signal {signal:.4g} m\n")
-    print("\n".join(md_head(["element size (m)", "true", "mesh estimate", "estimate / true", "note"])))
-    for h in sizes:
-        s = mesh_variant(raw, body, h, dt, modes, t_end, path)
-        roms = body_roms(s, build, quiet)
-        run = simulate(s, roms)
-        est = estimate_errors(s, roms, run, companions=companions(s, build, quiet))[sensor]
-        true = max_error(ref, run, sensor)
-        print(md_row([f"{h:g}", f"{true / signal:.3g}", f"{est.sources['mesh'] / signal:.3g}",
-                      f"{est.sources['mesh'] / true:.3g}", est.notes["mesh"]]), flush=True)
+def mesh_label(scene, case: Case) -> str:
+    body = next(b for b in scene.bodies if b["name"] == case.body)
+    return f"{body['elements']} el." if body["model"] == "beam" else f"h {body['mesh']['size']:.3g} m"
 
 
 def max_error(ref, h, sensor: str) -> float:
@@ -97,52 +97,56 @@ def max_error(ref, h, sensor: str) -> float:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=list(CASES) + list(MESH_CASES))
+    ap.add_argument("case", choices=list(CASES))
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    if args.case in MESH_CASES:
-        return main_mesh(args.case)
-    name, sensor, body, dts, modes, (dt_ref, m_ref), t_end = CASES[args.case]
-    path = ROOT / "scenes" / name
-    raw = read_scene_file(path)
+    case = CASES[args.case]
+    base = load_scene(ROOT / "scenes" / case.scene)
     build = Path(tempfile.mkdtemp(prefix="ffrf-effectivity-"))
     quiet = Progress(enabled=False)
     print(f"`{command_line('bench/accuracy_effectivity.py', [args.case])}`; load average at the start {loadavg()}")
     t0 = time.perf_counter()
-    ref_scene = variant(raw, body, dt_ref, m_ref, t_end, path)
+    dt_ref, m_ref, f_ref = case.reference
+    ref_scene = model(base, case, dt_ref, m_ref, f_ref)
     ref = simulate(ref_scene, body_roms(ref_scene, build, quiet))
-    signal = float(np.linalg.norm(ref.deflections[sensor], axis=1).max())
-    print(f"\nreference: dt {dt_ref:g} s, {m_ref} modes; deflection signal max|d_ref| = {signal:.4g} m\n")
+    signal = float(np.linalg.norm(ref.deflections[case.sensor], axis=1).max())
+    print(f"\nreference: dt {dt_ref:g} s, {m_ref} modes, mesh {mesh_label(ref_scene, case)}, t_end {case.t_end:g} s; "
+          f"deflection signal max|d_ref| = {signal:.4g} m\n")
     print("\n".join(md_head(["reference check", "max |d − d_ref| / signal"])))
-    for label, (dt, m) in (("dt x 2", (2 * dt_ref, m_ref)), ("modes / 2", (dt_ref, m_ref // 2))):
-        s = variant(raw, body, dt, m, t_end, path)
-        print(md_row([f"{label} (dt {dt:g}, {m} modes)", f"{max_error(ref, simulate(s, body_roms(s, build, quiet)), sensor) / signal:.3g}"]))
+    for label, knobs in (("dt x 2", (2 * dt_ref, m_ref, f_ref)), ("modes / 2", (dt_ref, m_ref // 2, f_ref)),
+                         ("mesh 2x coarser", (dt_ref, m_ref, f_ref / 2))):
+        s = model(base, case, *knobs)
+        err = max_error(ref, simulate(s, body_roms(s, build, quiet)), case.sensor)
+        print(md_row([f"{label} (dt {knobs[0]:g}, {knobs[1]} modes, {mesh_label(s, case)})", f"{err / signal:.3g}"]))
     rows = []
     print()
-    print("\n".join(md_head(["dt (s)", "modes", "true", "estimate", "time step", "modes est.", "estimate / true",
-                              "model form est."])))
-    for m in modes:
-        for dt in dts:
-            s = variant(raw, body, dt, m, t_end, path)
-            roms = body_roms(s, build, quiet)
-            h = simulate(s, roms)
-            est = estimate_errors(s, roms, h, companions=companions(s, build, quiet))[sensor]
-            true = max_error(ref, h, sensor)
-            total = est.sources["time_step"] + est.sources["modes"]
-            rows.append((dt, m, true / signal, total / signal))
-            mf = est.sources["model_form"]
-            print(md_row([f"{dt:g}", m, f"{true / signal:.3g}", f"{total / signal:.3g}",
-                          f"{est.sources['time_step'] / signal:.3g}", f"{est.sources['modes'] / signal:.3g}",
-                          f"{total / true:.3g}", "" if mf is None else f"{mf / signal:.3g}"]), flush=True)
-    true, est = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+    print("\n".join(md_head(["mesh", "modes", "dt (s)", "true", "estimate", "time step", "modes est.",
+                              "mesh est.", "estimate / true", "model form est."])))
+    for f in case.meshes:
+        for m in case.modes:
+            for dt in case.dts:
+                s = model(base, case, dt, m, f)
+                roms = body_roms(s, build, quiet)
+                h = simulate(s, roms)
+                est = estimate_errors(s, roms, h, companions=companions(s, build, quiet))[case.sensor]
+                true = max_error(ref, h, case.sensor)
+                parts = [est.sources[k] for k in DISCRETISATION]
+                total = sum(p for p in parts if p is not None)
+                rows.append((mesh_label(s, case), m, dt, true / signal, total / signal))
+                mf = est.sources["model_form"]
+                print(md_row([mesh_label(s, case), m, f"{dt:g}", f"{true / signal:.3g}", f"{total / signal:.3g}"]
+                             + ["–" if p is None else f"{p / signal:.3g}" for p in parts]
+                             + [f"{total / true:.3g}", "–" if mf is None else f"{mf / signal:.3g}"]), flush=True)
+    true, est = np.array([r[3] for r in rows]), np.array([r[4] for r in rows])
     counted = true > 1e-3
     inside = (est >= true / 3) & (est <= 3 * true)
     print(f"\n{int(inside[counted].sum())} of {int(counted.sum())} points with a true error above 1e-3 of the signal "
           f"have estimate / true in [1/3, 3]; below 1/3 where the true error exceeds 10 %: "
           f"{int(((est < true / 3) & (true > 0.1)).sum())}. {time.perf_counter() - t0:.0f} s; load average at the "
           f"end {loadavg()}")
-    plot(args.out / f"effectivity_{args.case}.png", rows, f"{name}: sensor {sensor}, reference dt {dt_ref:g} s, "
-         f"{m_ref} modes")
+    plot(args.out / f"effectivity_{args.case}.png", rows,
+         f"{case.scene}: sensor {case.sensor}, {case.t_end:g} s; reference dt {dt_ref:g} s, {m_ref} modes, "
+         f"mesh {mesh_label(ref_scene, case)}")
 
 
 def plot(path: Path, rows: list, title: str):
@@ -150,23 +154,28 @@ def plot(path: Path, rows: list, title: str):
     from matplotlib.figure import Figure
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    fig = Figure(figsize=(7.5, 6.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    true, est = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+    true, est = np.array([r[3] for r in rows]), np.array([r[4] for r in rows])
     lo, hi = min(true.min(), est.min()) / 2, max(true.max(), est.max()) * 2
     line = np.array([lo, hi])
-    ax.fill_between(line, line / 3, line * 3, color="0.85", label="estimate / true in [1/3, 3]")
+    ax.fill_between(line, line / 3, line * 3, color="0.88", label="estimate / true in [1/3, 3]")
     ax.loglog(line, line, "k-", lw=0.8)
-    for j, m in enumerate(sorted({r[1] for r in rows})):
-        sel = [i for i, r in enumerate(rows) if r[1] == m]
-        ax.loglog(true[sel], est[sel], "o", color=f"C{j}", label=f"{m} modes")
-        for i in sel:
-            ax.annotate(f"dt {rows[i][0]:g}", (true[i], est[i]), textcoords="offset points", xytext=(4, 3), fontsize=7)
+    ax.axvline(1e-3, color="0.5", ls=":", lw=0.8)
+    meshes = list(dict.fromkeys(r[0] for r in rows))
+    modes = sorted({r[1] for r in rows})
+    for i, r in enumerate(rows):
+        ax.loglog(true[i], est[i], "os^Dv"[meshes.index(r[0]) % 5], color=f"C{modes.index(r[1])}",
+                  mfc="none" if meshes.index(r[0]) else None, ms=6)
+    for j, m in enumerate(modes):
+        ax.plot([], [], "o", color=f"C{j}", label=f"{m} modes")
+    for k, mesh in enumerate(meshes):
+        ax.plot([], [], "os^Dv"[k % 5], color="0.3", mfc="none" if k else None, label=f"mesh {mesh}")
     ax.set_xlim(lo, hi)
     ax.set_ylim(lo, hi)
-    ax.set_xlabel("true error of the deflection / deflection signal")
-    ax.set_ylabel("estimated error (time step + modes) / deflection signal")
+    ax.set_xlabel("true error of the deflection / deflection signal (dotted: 1e-3, below it not counted)")
+    ax.set_ylabel("estimated error (time step + modes + mesh) / deflection signal")
     ax.set_title(title, fontsize="small")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="upper left", fontsize="small")

@@ -99,15 +99,9 @@ def _check_accuracy(data: dict, bodies: dict):
 
 
 def _check_reduction(b: dict):
-    """A solid's Craig–Bampton frame and reference conditions name its interfaces; "auto" modes
-    are chosen from a solid's static load cases (a beam has an integer)."""
+    """A solid's Craig–Bampton frame and reference conditions name its interfaces."""
     red = b.get("reduction")
-    if red is None or "rom" in b or b["type"] != "flexible":
-        return
-    if b["model"] != "solid":
-        if red.get("modes") == "auto":
-            raise InputError(f"bodies.{b['name']}.reduction.modes", "auto", "allowed on solid bodies; a beam body "
-                             "needs an integer")
+    if red is None or "rom" in b or b["type"] != "flexible" or b["model"] != "solid":
         return
     where, interfaces = f"bodies.{b['name']}.reduction", b.get("interfaces", {})
     if red["method"] == "craig-bampton" and red.get("frame") not in interfaces:

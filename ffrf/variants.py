@@ -37,7 +37,7 @@ def stiffened(body: dict) -> bool:
     return not was
 
 
-def _mesh_scaled(body: dict, factor: float) -> bool:
+def mesh_scaled(body: dict, factor: float) -> bool:
     """Element size x factor (solid: the mesh and every interface's local size; beam: the element
     count / factor); False when a beam cannot be coarser."""
     if body["model"] == "beam":
@@ -57,8 +57,8 @@ MESH_RATIO = 2 ** 0.5       # the mesh estimate's coarser meshes: element size x
 
 
 def coarser(body: dict) -> bool:
-    return _mesh_scaled(body, MESH_RATIO)
+    return mesh_scaled(body, MESH_RATIO)
 
 
 def finer(body: dict) -> bool:
-    return _mesh_scaled(body, 0.5)
+    return mesh_scaled(body, 0.5)

@@ -40,13 +40,28 @@ def nodal_max(U: np.ndarray) -> np.ndarray:
     return np.linalg.norm(U.reshape(-1, 3, U.shape[1]), axis=1).max(axis=0)
 
 
+def participations(K, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """The modes' static participations Λ⁻¹ Φᵀ K U (m x cases) in the static displacements U
+    (Φ K-orthogonal: Φᵀ K Φ = Λ)."""
+    return (Phi.T @ (K @ U)) / lam[:, None]
+
+
+def residual_flexibility(K, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """U − Φ Λ⁻¹ Φᵀ K U: what the modes miss of the static displacements U, their K-orthogonal
+    complement (MacNeal 1971)."""
+    return U - Phi @ participations(K, lam, Phi, U)
+
+
 def excited_modes(K, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray, weights: np.ndarray,
-                  tolerance: float) -> tuple[int, float]:
+                  tolerance: float, rows=None) -> tuple[int, float]:
     """(k, the worst residual over the allowed) for the leading modes of (λ, Φ) (K-orthogonal,
-    ascending) and the static displacements U of the weighted cases."""
+    ascending) and the static displacements U of the weighted cases; `rows` (3n x N) takes the
+    nodal translations from the coordinates where they are not U's own (beams: slopes too)."""
     U = U * weights
+    P = participations(K, lam, Phi, U)
+    if rows is not None:
+        U, Phi = rows @ U, rows @ Phi
     allowed = tolerance * float(nodal_max(U).max())
-    P = (Phi.T @ (K @ U)) / lam[:, None]              # modal static participations, (m, cases)
     R = U.copy()
     k, worst = 0, float(nodal_max(R).max()) / allowed if allowed > 0 else 0.0
     while worst > 1.0 and k < len(lam):

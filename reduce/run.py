@@ -29,7 +29,7 @@ from .geometric_stiffness import reduced_geometric_stiffness
 from .invariants import invariants
 from .load_cases import solid_inertial_loads
 from .modal_basis import damping_matrix
-from .mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes
+from .mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes, residual_flexibility
 from .reference_conditions import check_reference_conditions
 from .stress_modes import nodal_stress_modes
 
@@ -167,7 +167,7 @@ def _residual_flexibility(fe, plan: Plan, lam: np.ndarray, Phi: np.ndarray, U: n
     body's free coordinates: relieved for a free body, held at its frame for Craig–Bampton):
     the static part of mode truncation (residual flexibility, MacNeal 1971). At each interface
     centre: the rigid fit of its nodes, as for its Phi_t rows."""
-    Rc = U - Phi @ ((Phi.T @ (fe.K @ U)) / lam[:, None])
+    Rc = residual_flexibility(fe.K, lam, Phi, U)
     X = fe.nodes - plan.origin
     rows = {k: rigid_fit(X[itf.nodes], itf.center - plan.origin, fe.nodal_masses[itf.nodes])[:3]
             @ Rc[interface_dofs(itf.nodes)] for k, itf in fe.interfaces.items()}

@@ -4,7 +4,9 @@
   bending pair at 5 % and the first two at 1 %; their static tip deflection under a uniform
   transverse body force is within the tolerance of Euler–Bernoulli's ρAL⁴/(8EI).
 - Degenerate pairs are kept whole; a load the modes cannot carry ends at the modes computed.
-- "auto" on a beam body, or a word that is not "auto", is a one-line error at load.
+- On the spin-up beam (beam elements clamped at the hub: a cantilever), "auto" meets the same
+  closed form within its tolerance, and the residual flexibility the ROM stores completes it.
+- A word that is not "auto" is a one-line error at load.
 """
 import copy
 
@@ -56,11 +58,27 @@ def test_pairs_whole_and_the_limit():
     assert k == 2 and worst == pytest.approx(20.0)    # ... which was not computed: said, all kept
 
 
+@pytest.mark.parametrize("tolerance", [0.05, 0.01, 0.001])
+def test_auto_modes_of_a_beam(tmp_path, tolerance):
+    """Cubic Euler–Bernoulli elements are exact at their nodes under a uniform load, so the kept
+    modes' static tip deflection under a uniform transverse body force lies within the tolerance
+    of ρAL⁴/(8EI); with the ROM's residual flexibility added it is the closed form to round-off
+    (1e-9)."""
+    beam = ROOT / "scenes" / "spin_up_beam_stiffened.toml"
+    scene = _scene(beam, modes="auto", modes_tolerance=tolerance)
+    rom = body_roms(scene, tmp_path)["beam"]
+    body = scene.bodies[0]
+    EI = body["material"]["E"] * body["section"]["Iz"]
+    w = -body["material"]["rho"] * body["section"]["A"] * 10.0 ** 4 / (8 * EI)
+    tip = rom.interfaces["end"]["Phi_t"][1]
+    static = tip @ (-rom.invariants["I3"][1] / np.diag(rom.K))
+    assert abs(static - w) <= tolerance * abs(w)
+    rf = rom.residual_flexibility
+    assert static + rf["interfaces"]["end"][1, rf["cases"].index("acc_y")] == pytest.approx(w, rel=1e-9)
+
+
 def test_bad_modes():
     with pytest.raises(InputError, match='reduction.modes.*an integer or "auto"'):
         _scene(modes="many")
-    beam = ROOT / "scenes" / "spin_up_beam_stiffened.toml"
-    with pytest.raises(InputError, match="reduction.modes.*solid bodies"):
-        _scene(beam, modes="auto")
     with pytest.raises(InputError, match="modes_tolerance.*> 0 and < 1"):
         _scene(modes="auto", modes_tolerance=0.0)

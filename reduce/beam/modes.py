@@ -19,6 +19,12 @@ from ..modal_basis import rayleigh_ritz
 DENSE_BELOW = 3000               # constrained coordinates: dense eigensolver below, sparse above
 
 
+def available_modes(n: int, rigid: int = 0) -> int:
+    """The most elastic modes of n constrained coordinates with `rigid` rigid motions dropped:
+    all of them densely, one fewer for the sparse Lanczos (it cannot compute all)."""
+    return n - rigid - (1 if n > DENSE_BELOW else 0)
+
+
 def constrained_modes(K, M, B2, n_modes: int, rigid=None, field: str = "reduction.modes"):
     """(λ (m,), Φ (N, m), solver): the lowest modes of the constrained system, Φ = B2 V
     M-orthonormal, and which eigensolver found them ("dense", "sparse", "none").
@@ -31,8 +37,8 @@ def constrained_modes(K, M, B2, n_modes: int, rigid=None, field: str = "reductio
     n = Kc.shape[0]
     nr = 0 if rigid is None else rigid.shape[1]
     k = n_modes + nr
-    if k > n or (n > DENSE_BELOW and k >= n - 1):
-        raise InputError(field, n_modes, f"allowed: at most {n - nr - (1 if n > DENSE_BELOW else 0)} "
+    if n_modes > available_modes(n, nr):
+        raise InputError(field, n_modes, f"allowed: at most {available_modes(n, nr)} "
                          f"for this many elements ({n} constrained coordinates); use more elements")
     if n <= DENSE_BELOW:
         lam, V = la.eigh(Kc.toarray(), Mc.toarray(), subset_by_index=[0, k - 1])

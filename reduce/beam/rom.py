@@ -27,9 +27,10 @@ from preprocess.beam import build_beam_model
 
 from ..invariants import mass_properties
 from ..modal_basis import damping_matrix
+from ..mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes, residual_flexibility
 from . import geometric_stiffness as bgs
 from .invariants import beam_invariants
-from .modes import constrained_modes
+from .modes import available_modes, constrained_modes
 from .reference_conditions import reference_matrix, rigid_modes, scene_conditions, translated
 
 
@@ -48,30 +49,38 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
         info["done"] = f"{len(model.elements)} {model.kind} elements, {model.n_dofs} nodal coordinates"
     free, conds, comps, text = scene_conditions(b, model, where)
     origin = model.center_of_mass if free else np.zeros(3)
+    if free:
+        B2, R = sp.identity(model.n_dofs, format="csr"), rigid_modes(model.kind, model.nodes - origin)
+    else:
+        B2, R = reference_matrix(model.n_dofs, model.dofs_per_node, conds), None
+    rows = {itf: (site.T, site.R) for itf, site in model.interfaces.items()}
+    loaded = {k: v for k, v in rows.items() if k not in bgs.frame_points(comps, model.kind)}
+    cases = load_case_names(loaded)        # unit load cases: residual flexibility, "auto", K_G
+    F = np.hstack([bgs.inertial_loads(model, origin), bgs.interface_loads(loaded, model.n_dofs)])
+    U = bgs.static_solution(model, F, B2, free, origin)
+    auto = red["modes"] == "auto"
     with progress.stage("modes", f"modes of {name}") as info:
-        if free:
-            B2, R = sp.identity(model.n_dofs, format="csr"), rigid_modes(model.kind, model.nodes - origin)
-        else:
-            B2, R = reference_matrix(model.n_dofs, model.dofs_per_node, conds), None
-        lam, Phi, solver = constrained_modes(model.K, model.M, B2, red["modes"], R, f"{where}.reduction.modes")
+        wanted = min(AUTO_MAX, available_modes(B2.shape[1], 0 if R is None else R.shape[1])) if auto \
+            else red["modes"]
+        lam, Phi, solver = constrained_modes(model.K, model.M, B2, wanted, R, f"{where}.reduction.modes")
         info["done"] = f"{solver}, {B2.shape[1]} constrained coordinates"
+    if auto:
+        lam, Phi = _excited(model, red, lam, Phi, U, cases, progress, where)
     omega = np.sqrt(lam)
     q0 = translated(model.q0, model.kind, model.nodes, -origin)            # about the frame origin
     inv = beam_invariants(model.S_bar, model.S_kl, q0, Phi, model.mass, model.P0_section, model.P1_section)
     modes = model.sample_rows @ Phi                                        # dof 3*i+k: component k of node i
-    interfaces, rows = {}, {}
-    for itf, site in model.interfaces.items():
-        rows[itf] = (site.T, site.R)
-        interfaces[itf] = {"center": site.center - origin, "coupling": "rigid",
-                           "Phi_t": site.T @ Phi, "Phi_r": site.R @ Phi}
+    interfaces = {itf: {"center": site.center - origin, "coupling": "rigid", "Phi_t": site.T @ Phi,
+                        "Phi_r": site.R @ Phi} for itf, site in model.interfaces.items()}
     stiffening = {}
     if red.get("geometric_stiffening"):
         with progress.stage("stiffening", f"geometric stiffness of {name}") as info:
-            loaded = {k: v for k, v in rows.items() if k not in bgs.frame_points(comps, model.kind)}
-            F = np.hstack([bgs.inertial_loads(model, origin), bgs.interface_loads(loaded, model.n_dofs)])
-            U = bgs.static_solution(model, F, B2, free, origin)
-            stiffening = {"cases": load_case_names(loaded), "K_G": bgs.reduced_geometric_stiffness(model, U, Phi)}
+            stiffening = {"cases": cases, "K_G": bgs.reduced_geometric_stiffness(model, U, Phi)}
             info["done"] = f"{F.shape[1]} load cases"
+    Rc = residual_flexibility(model.K, lam, Phi, U)
+    if free:                                           # elastic: relative to the mean axes, as Φ
+        MR = np.asarray(model.M @ R)
+        Rc = Rc - R @ np.linalg.solve(R.T @ MR, MR.T @ Rc)
     mp = mass_properties(inv)                                               # undeformed
     rom = ROM(
         name=name, input_hash=rom_input_hash(beam_input_hash(scene, b), red),
@@ -84,9 +93,25 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
         D=damping_matrix(omega, red.get("rayleigh"), red.get("damping_ratio")),
         invariants=inv, interfaces=interfaces, stress_modes=None,
         mass_properties={"mass": mp["mass"], "center_of_mass": mp["center_of_mass"], "inertia": mp["inertia"]},
-        geometric_stiffness=stiffening, units="SI")
+        geometric_stiffness=stiffening, units="SI",
+        residual_flexibility={"cases": cases, "U": model.sample_rows @ Rc,
+                              "interfaces": {k: site.T @ Rc for k, site in model.interfaces.items()}})
     info = {"model": model, "Phi": Phi, "B2": B2, "eigensolver": solver, "conditions": conds}
     return rom, info
+
+
+def _excited(model, red: dict, lam, Phi, U, cases: list, progress, where: str):
+    """The leading modes "auto" keeps (reduce/mode_selection.py), judged on the sampled centreline
+    points' translations."""
+    tol = red.get("modes_tolerance", AUTO_TOL)
+    size = float(np.linalg.norm(np.ptp(model.nodes, axis=0)))
+    k, worst = excited_modes(model.K, lam, Phi, U, case_weights(cases, size, model.mass), tol, model.sample_rows)
+    if worst > 1.0:
+        progress.warn(f"{where}.reduction.modes = \"auto\": the {len(lam)} modes computed carry the loads only to "
+                      f"{worst * tol:.2g} of their static deflection (modes_tolerance = {tol:g}); all are kept")
+    progress.say(f"  modes = auto: {k} of {len(lam)} modes carry every load case to {tol:g} of the largest "
+                 f"static deflection")
+    return lam[:k], Phi[:, :k]
 
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
