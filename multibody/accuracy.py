@@ -313,7 +313,7 @@ def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands:
                      f"{100 * share:.2g} % of its power at or above {CUTOFF_SHARE:g} x the highest "
                      f"kept frequency ({f_top:.4g} Hz)")
         elif richer is None:
-            note += "; the ROM holds no residual flexibility (a ROM file of an earlier version)"
+            note += "; the ROM holds no residual flexibility (a ROM file written without it)"
         est.notes["modes"] = note
         if parts:
             est.sources["modes"] = float(sum(np.max(p) for _, p in parts))
