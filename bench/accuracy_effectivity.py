@@ -65,10 +65,10 @@ CASES = {
                      (0.5, 1.0), (7.8125e-6, 32, 2.0), 1.0),
     "slider-crank": Case("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (2, 4), (0.5, 1.0),
                          (6.25e-7, 32, 2.0), 0.1),
-    "slider-crank-beam": Case("slider_crank_beam.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (1, 2),
+    "slider-crank-beam": Case("slider_crank_beam.toml", "rod_mid", "rod", (1.6e-4, 8e-5, 4e-5, 2e-5, 1e-5, 5e-6), (1, 2),
                               (0.5, 1.0), (7.8125e-7, 64, 8.0), 0.1),
-    "spin-up-stiffened": Case("spin_up_beam_stiffened.toml", "tip", "beam", (4e-3, 2e-3, 1e-3, 5e-4), (2, 4),
-                              (0.5, 1.0), (1.25e-4, 8, 2.0), 20.0),
+    "spin-up-stiffened": Case("spin_up_beam_stiffened.toml", "tip", "beam", (3.2e-2, 1.6e-2, 8e-3, 4e-3), (2, 4),
+                              (0.5, 1.0), (1e-3, 8, 2.0), 20.0),
 }
 OUT = ROOT / "docs" / "accuracy"
 
@@ -169,7 +169,7 @@ def plot(path: Path, rows: list, title: str):
         ax.loglog(true[i], est[i], "os^Dv"[meshes.index(r[0]) % 5], color=f"C{modes.index(r[1])}",
                   mfc="none" if meshes.index(r[0]) else None, ms=6)
     for j, m in enumerate(modes):
-        ax.plot([], [], "o", color=f"C{j}", label=f"{m} modes")
+        ax.plot([], [], "o", color=f"C{j}", label=f"{m} mode{'s' if m != 1 else ''}")
     for k, mesh in enumerate(meshes):
         ax.plot([], [], "os^Dv"[k % 5], color="0.3", mfc="none" if k else None, label=f"mesh {mesh}")
     ax.set_xlim(lo, hi)

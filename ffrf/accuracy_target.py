@@ -6,14 +6,16 @@ some target sensor's estimated total exceeds max(target x its deflection signal,
 refine the knob of the dominant source:
 
   time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; where
-              the step does not resolve the motion, e_dt is taken as the whole signal); with
-              step-size control its tolerance x the square of that
+              the step does not resolve the motion, e_dt is taken as the whole signal), rounded
+              down to a power of 2 so that the model's runs at 2·dt and 4·dt are earlier ones;
+              with step-size control its tolerance x the square of that
   modes       x MODES_FACTOR on every flexible body (that model's ROM is the one the estimate
               already built)
   model form  geometric stiffening on every flexible body
   mesh        half the element size (beams: twice the elements)
 
-Models are reused through the build cache. It stops with a diagnosis naming the limiting
+Models are reused through the build cache, and runs through a memo (multibody/runs.py): a
+refined model's companion that an earlier model ran is not run again. It stops with a diagnosis naming the limiting
 source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
 after `max_models`, or when a stiffened model's model form (the geometric nonlinearity FFRF
 leaves out) dominates, which no knob of this model class refines. "Met" is met for the sources
@@ -23,11 +25,13 @@ with the diagnosis.
 from __future__ import annotations
 
 import copy
+import math
 import time
 
 from contracts.errors import InputError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
+from multibody.runs import Runs
 
 from .pipeline import Run, run_scene
 from .variants import finer, more_modes, stiffened, variant
@@ -63,6 +67,7 @@ def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
     if e.unresolved:
         err = max(err, e.signal_m)
     factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / p))) if err > 0 else 0.5
+    factor = 2.0 ** math.floor(math.log2(factor))          # 1/2, 1/4, 1/8
     if data["solver"]["adaptive"]:                  # its steps scale as √tolerance (multibody/step_control.py)
         data["solver"]["step_tolerance"] *= factor ** 2
     else:
@@ -98,10 +103,11 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     data = copy.deepcopy(scene.data)
     data["accuracy"]["estimate"] = True
     current = scene_from_dict(data, scene.base_dir, scene.source)
-    path, totals, t0 = [], [], time.perf_counter()
+    path, totals, t0, runs = [], [], time.perf_counter(), Runs()
     while True:
         progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
-        run = run_scene(current, build_dir, progress)
+        reused = runs.reused
+        run = run_scene(current, build_dir, progress, runs)
         sensors = acc.get("sensors") or list(run.estimates)
         name, ratio, allowed, e = _worst(run, sensors, target, floor)
         dominant = _dominant(e)
@@ -110,7 +116,8 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"estimated ({'; '.join(f'{k}: {v}' for k, v in e.notes.items())})")
         path.append({**_knobs(current), "worst_sensor": name, "total_rel": e.relative(e.total_m),
                      "sources_rel": {s: e.relative(v) for s, v in e.sources.items()}, "dominant": dominant,
-                     "simulate_s": run.simulate_s, "estimate_s": run.estimate_s})
+                     "simulate_s": run.simulate_s, "estimate_s": run.estimate_s,
+                     "runs_reused": runs.reused - reused})
         progress.say(f"  estimated error {e.total_m:.3g} m = {100 * e.relative(e.total_m):.3g} % of the deflection "
                      f"of {name} (allowed {allowed:.3g} m); dominant: {dominant.replace('_', ' ')}")
         report = {"target": target, "floor_m": floor, "met": ratio <= 1.0,

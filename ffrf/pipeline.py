@@ -158,13 +158,15 @@ class Run:
     estimate_s: float                 # the error estimate's runs (and its models, built once)
 
 
-def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None) -> Run:
-    """Build what is missing, integrate, and estimate the errors of the sensors' deflections."""
+def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None) -> Run:
+    """Build what is missing, integrate, and estimate the errors of the sensors' deflections.
+    `runs` (multibody.runs.Runs): the runs of earlier models, reused where one is asked again."""
     from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
-    from multibody.simulate import simulate
+    from multibody.runs import Runs
 
     progress = progress or Progress(enabled=False)
+    runs = runs or Runs()
     t0 = time.perf_counter()
     estimate = _estimated(scene)
     models = None
@@ -180,13 +182,13 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None)
         if ahead is not None:
             ahead.stop()
     with progress.stage("simulate", "time integration"):
-        history = simulate(scene, roms, progress)
+        history = runs.simulate(scene, roms, progress)
     t_sim = time.perf_counter() - t0
     estimates, t_est = {}, 0.0
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
             models = models or companions(scene, build_dir, progress)
-            estimates = estimate_errors(scene, roms, history, progress, models)
+            estimates = estimate_errors(scene, roms, history, progress, models, runs)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est)
 

@@ -43,7 +43,7 @@ from contracts.scene import Scene
 from .generalized_alpha import SimulationError
 from .history import History
 from .model import Model, build_model
-from .simulate import simulate
+from .runs import Runs
 
 SOURCES = ("time_step", "modes", "mesh", "model_form")
 NOT_ESTIMATED = {"mesh": "not estimated (no coarser meshes to compare with)",
@@ -129,21 +129,24 @@ def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
 
 # ---------------------------------------------------------------- a run's estimate
 
-def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None) -> dict:
+def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None,
+                    runs: Runs | None = None) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
     `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
     (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²])},
-    each None where there is none (the application layer builds them: ffrf.pipeline.companions)."""
+    each None where there is none (the application layer builds them: ffrf.pipeline.companions).
+    `runs`: the runs already done (multibody/runs.py), reused where a companion run is one."""
     if not history.deflections:
         return {}
     companions = companions or {}
+    runs = runs or Runs()
     out = {name: SensorEstimate(deflection_signal(d), {s: None for s in SOURCES}, dict(NOT_ESTIMATED))
            for name, d in history.deflections.items()}
     bands = {name: [] for name in out}
-    _time_step(scene, roms, history, out, bands, progress)
-    _modes(scene, roms, history, companions.get("modes"), out, bands, progress)
-    _model_form(scene, history, companions.get("model_form"), out, bands, progress)
-    _mesh(scene, history, companions.get("mesh"), out, bands, progress)
+    _time_step(scene, roms, history, out, bands, progress, runs)
+    _modes(scene, roms, history, companions.get("modes"), out, bands, progress, runs)
+    _model_form(scene, history, companions.get("model_form"), out, bands, progress, runs)
+    _mesh(scene, history, companions.get("mesh"), out, bands, progress, runs)
     for name, est in out.items():
         est.t = history.t
         est.band = sum((np.maximum.accumulate(np.interp(history.t, ts, e)) for ts, e in bands[name]),
@@ -151,11 +154,11 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     return out
 
 
-def _same_step(companion: tuple, history: History, what: str, progress):
+def _same_step(companion: tuple, history: History, what: str, progress, runs: Runs):
     """The companion (scene, roms) run at the run's step (a variant: the same solver settings)."""
     if progress is not None:
         progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}")
-    return simulate(companion[0], companion[1])
+    return runs.simulate(companion[0], companion[1])
 
 
 def body_sizes(scene: Scene, history: History) -> dict:
@@ -168,7 +171,7 @@ def body_sizes(scene: Scene, history: History) -> dict:
     return out
 
 
-def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress):
+def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress, runs: Runs):
     """First order in the axial stress: the difference to the same run with geometric stiffening.
     A stiffened model's remainder, the geometric nonlinearity of the deformation itself: Green's
     strain drops ½ ∇uᵀ∇u against ∇u, of relative size |∇u| ~ S/ℓ (S the deflection signal, ℓ the
@@ -187,7 +190,7 @@ def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dic
                     est.notes["model_form"] = "not estimated: the model is stiffened and its body has no size"
         return
     try:
-        run = _same_step(stiffened, history, "model form", progress)
+        run = _same_step(stiffened, history, "model form", progress, runs)
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["model_form"] = f"not estimated: the run with geometric stiffening failed ({e})"
@@ -209,7 +212,7 @@ def mesh_factor(D1: float, D2: float, ratio: float, order: int) -> float:
     return 1.0 / (min(max(rho, MIN_RHO), ratio ** order) - 1.0)
 
 
-def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progress):
+def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progress, runs: Runs):
     """Richardson over the element size: the same run on two coarser meshes, (ratio, [(scene,
     roms), (scene, roms)]) with element sizes x ratio and x ratio²."""
     if not coarse:
@@ -218,13 +221,13 @@ def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progre
     if progress is not None:
         progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser")
     try:
-        runs = [simulate(c[0], c[1]) for c in coarse]
+        coarse_runs = [runs.simulate(c[0], c[1]) for c in coarse]
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
         return
     for name, est in out.items():
-        t2, dist, D1, D2 = _ladder(history, runs, name)
+        t2, dist, D1, D2 = _ladder(history, coarse_runs, name)
         f = mesh_factor(D1, D2, ratio, MESH_ORDER)
         est.sources["mesh"] = f * D1
         est.notes["mesh"] = (f"max|d_h − d_rh| = {D1:.3g} m, max|d_rh − d_r²h| = {D2:.3g} m (h the element size, "
@@ -245,7 +248,7 @@ def _ladder(fine: History, coarse: list, name: str) -> tuple:
     return t2, dist, float(dist.max()), D2
 
 
-def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress):
+def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress, runs: Runs):
     """Richardson from the runs at 2·dt and 4·dt, or with the step-size control's steps 2× and 4×
     longer (its tolerance × 4 and × 16) (module docstring)."""
     solver = scene.data["solver"]
@@ -257,18 +260,18 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         runs_at = {k: f"{k}·dt = {k * solver['dt']:g} s" for k in (2, 4)}
     if progress is not None:
         progress.say(f"  time step: the run again at {runs_at[2]} and {runs_at[4]}")
-    runs, why = [], ""
+    longer, why = [], ""
     for k in (2, 4):
         try:
-            runs.append(simulate(scene, roms, None, step_factor=k))
+            longer.append(runs.simulate(scene, roms, None, step_factor=k))
         except (SimulationError, InputError) as e:
             why = f"the run at {runs_at[k]} failed ({e})"
             break
     for name, est in out.items():
-        if not runs:
+        if not longer:
             est.notes["time_step"] = f"{why}: dt is too large to estimate"
             continue
-        t2, dist, D1, D2 = _ladder(history, runs, name)
+        t2, dist, D1, D2 = _ladder(history, longer, name)
         f = richardson_factor(D1, D2, order, est.signal_m)
         est.unresolved = f == 1.0
         est.sources["time_step"] = f * D1
@@ -278,13 +281,13 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         bands[name].append((t2, f * dist))
 
 
-def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress):
+def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress, runs: Runs):
     """The difference to the run with more modes (`richer`), plus the quasi-static part that the
     richer model still misses; without it, the quasi-static part of this model alone."""
     base = (scene, roms, history)
     if richer is not None:
         try:
-            base = (richer[0], richer[1], _same_step(richer, history, "modes", progress))
+            base = (richer[0], richer[1], _same_step(richer, history, "modes", progress, runs))
         except (SimulationError, InputError) as e:
             for est in out.values():
                 est.notes["modes"] = f"the run with more modes failed ({e}); quasi-static part only"

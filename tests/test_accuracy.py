@@ -167,6 +167,7 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     t = s["accuracy_target"]
     assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == []
     assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
+    assert t["models"][0]["runs_reused"] == 0 and all(m["runs_reused"] >= 0 for m in t["models"])
     final = t["models"][-1]
     raw = read_scene_file(scene)
     raw["solver"]["dt"] = final["dt"] / 4
@@ -178,6 +179,36 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     t_run, _, defl = read_sensors_csv(tmp_path / "out" / "sensors.csv")
     true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], t_run, defl["tip"])[1], axis=1).max()
     assert true <= 0.1 * np.linalg.norm(ref.deflections["tip"], axis=1).max()
+
+
+def test_a_run_is_known_by_what_determines_it(build):
+    """multibody/runs.py: the model at dt/2 run with 2x longer steps is the model at dt (fixed
+    steps; with step-size control, tolerance / 4 at 2x is tolerance at 1x); the [accuracy] table
+    does not change a run, another ROM does; a second call returns the first's history."""
+    from multibody.runs import Runs, run_key
+
+    raw = read_scene_file(PENDULUM)
+    roms = body_roms(scene_from_dict(copy.deepcopy(raw), PENDULUM.parent, str(PENDULUM)), build)
+
+    def at(**solver):
+        r = copy.deepcopy(raw)
+        r["solver"].update(solver)
+        r["accuracy"] = {"target": 0.05} if solver.get("dt") == 5e-4 else {}
+        return scene_from_dict(r, PENDULUM.parent, str(PENDULUM))
+
+    assert run_key(at(dt=5e-4), roms, 2) == run_key(at(dt=1e-3), roms)
+    assert run_key(at(dt=5e-4), roms, 4) != run_key(at(dt=1e-3), roms)
+    adaptive = dict(adaptive=True, step_tolerance=1e-3)
+    assert run_key(at(**{**adaptive, "step_tolerance": 2.5e-4}), roms, 2) == run_key(at(**adaptive), roms)
+    other = {"rod": copy.copy(roms["rod"])}
+    other["rod"].input_hash = "0" * 64
+    assert run_key(at(dt=1e-3), other) != run_key(at(dt=1e-3), roms)
+    short = copy.deepcopy(raw)
+    short["scene"]["t_end"] = 0.01
+    scene = scene_from_dict(short, PENDULUM.parent, str(PENDULUM))
+    runs = Runs()
+    first = runs.simulate(scene, roms)
+    assert runs.simulate(scene, roms) is first and runs.reused == 1
 
 
 @pytest.mark.parametrize("args, extra, field", [
