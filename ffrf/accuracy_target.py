@@ -14,8 +14,12 @@ refine the knob of the dominant source:
   model form  geometric stiffening on every flexible body
   mesh        half the element size (beams: twice the elements)
 
-Models are reused through the build cache, and runs through a memo (multibody/runs.py): a
-refined model's companion that an earlier model ran is not run again. It stops with a diagnosis naming the limiting
+Each model after the first estimates only the source whose knob was refined; the others are
+carried over from the model that last estimated them (their knobs are unchanged, and the
+effectivity grids of bench/RESULTS.md show a source's estimate nearly independent of the other
+knobs). Models are reused through the build cache, and runs through a memo
+(multibody/runs.py): a refined model's companion that an earlier model ran is not run again.
+It stops with a diagnosis naming the limiting
 source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
 after `max_models`, or when a stiffened model's model form (the geometric nonlinearity FFRF
 leaves out) dominates, which no knob of this model class refines. "Met" is met for the sources
@@ -31,6 +35,7 @@ import time
 from contracts.errors import InputError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
+from multibody.accuracy import SOURCES
 from multibody.runs import Runs
 
 from .pipeline import Run, run_scene
@@ -94,6 +99,23 @@ def _label(k: dict) -> str:
             + (", stiffened" if any(k["geometric_stiffening"].values()) else ""))
 
 
+def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
+    """Fill each sensor's sources not `asked` of this model from the previous model's estimate
+    (its band raised by them); their notes name the model that estimated them."""
+    for name, e in estimates.items():
+        p = previous.get(name)
+        if p is None:
+            continue
+        for s in SOURCES:
+            if s in asked:
+                continue
+            e.sources[s] = p.sources[s]
+            note = p.notes.get(s, "").split(" [model ")[0]
+            e.notes[s] = f"{note} [model {origin[s]}'s estimate: its knob is unchanged since]"
+            if p.sources[s] is not None:
+                e.band = e.band + p.sources[s]
+
+
 def meet_target(scene: Scene, build_dir="build", progress: Progress | None = None) -> tuple:
     """(the final Run, the report: target, met, sources estimated, path of models tried with their
     estimates and costs, total cost). Raises TargetNotMet when the estimate stalls."""
@@ -104,10 +126,14 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     data["accuracy"]["estimate"] = True
     current = scene_from_dict(data, scene.base_dir, scene.source)
     path, totals, t0, runs = [], [], time.perf_counter(), Runs()
+    asked, previous, origin = SOURCES, {}, {}
     while True:
         progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
         reused = runs.reused
-        run = run_scene(current, build_dir, progress, runs)
+        run = run_scene(current, build_dir, progress, runs, asked)
+        origin.update({s: len(path) + 1 for s in asked})
+        _carry_over(run.estimates, previous, asked, origin)
+        previous = run.estimates
         sensors = acc.get("sensors") or list(run.estimates)
         name, ratio, allowed, e = _worst(run, sensors, target, floor)
         dominant = _dominant(e)
@@ -117,7 +143,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
         path.append({**_knobs(current), "worst_sensor": name, "total_rel": e.relative(e.total_m),
                      "sources_rel": {s: e.relative(v) for s, v in e.sources.items()}, "dominant": dominant,
                      "simulate_s": run.simulate_s, "estimate_s": run.estimate_s,
-                     "runs_reused": runs.reused - reused})
+                     "runs_reused": runs.reused - reused, "estimated": list(asked)})
         progress.say(f"  estimated error {e.total_m:.3g} m = {100 * e.relative(e.total_m):.3g} % of the deflection "
                      f"of {name} (allowed {allowed:.3g} m); dominant: {dominant.replace('_', ' ')}")
         report = {"target": target, "floor_m": floor, "met": ratio <= 1.0,
@@ -145,4 +171,4 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
                                "no body of the scene can be refined in it (ROM files given)")
-        current = refined
+        current, asked = refined, (dominant,)

@@ -122,15 +122,15 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
                      interfaces={k: v.center for k, v in fe.interfaces.items()})
 
 
-def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dict:
+def companions(scene: Scene, build_dir, progress: Progress | None = None, sources=None) -> dict:
     """The models the error estimate compares with (multibody.accuracy.estimate_errors), as
     (scene, ROMs) built or from the cache (ffrf/variants.py): "modes" with MODES_FACTOR x the
     modes, "model_form" with geometric stiffening, "mesh" (MESH_RATIO, the two with MESH_RATIO
     and MESH_RATIO² x the element size). None where the scene has no such variant or a body
-    cannot have it (said as a warning)."""
+    cannot have it (said as a warning). `sources`: only those (default: all)."""
     progress = progress or Progress(enabled=False)
     out = {}
-    for source, variants in _estimate_variants(scene).items():
+    for source, variants in _estimate_variants(scene, sources).items():
         said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
         try:
             built = [(v, body_roms(v, build_dir, said)) for v in variants] if all(variants) else None
@@ -141,11 +141,14 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None) -> dic
     return out
 
 
-def _estimate_variants(scene: Scene) -> dict:
-    """source -> the variants of `scene` its estimate runs (None: the scene has no such variant)."""
-    coarse = variant(scene, coarser)
-    return {"modes": [variant(scene, more_modes)], "model_form": [variant(scene, stiffened)],
-            "mesh": [coarse, coarse and variant(coarse, coarser)]}
+def _estimate_variants(scene: Scene, sources=None) -> dict:
+    """source -> the variants of `scene` its estimate runs (None: the scene has no such variant),
+    for `sources` (default: all)."""
+    sources = set(sources or ("modes", "model_form", "mesh"))
+    coarse = variant(scene, coarser) if "mesh" in sources else None
+    out = {"modes": lambda: [variant(scene, more_modes)], "model_form": lambda: [variant(scene, stiffened)],
+           "mesh": lambda: [coarse, coarse and variant(coarse, coarser)]}
+    return {s: make() for s, make in out.items() if s in sources}
 
 
 @dataclass
@@ -158,9 +161,10 @@ class Run:
     estimate_s: float                 # the error estimate's runs (and its models, built once)
 
 
-def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None) -> Run:
-    """Build what is missing, integrate, and estimate the errors of the sensors' deflections.
-    `runs` (multibody.runs.Runs): the runs of earlier models, reused where one is asked again."""
+def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None) -> Run:
+    """Build what is missing, integrate, and estimate the errors of the sensors' deflections
+    (`sources`: only those, multibody.accuracy.SOURCES by default). `runs`
+    (multibody.runs.Runs): the runs of earlier models, reused where one is asked again."""
     from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
     from multibody.runs import Runs
@@ -170,12 +174,12 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     t0 = time.perf_counter()
     estimate = _estimated(scene)
     models = None
-    variants = [v for vs in _estimate_variants(scene).values() for v in vs] if estimate else []
+    variants = [v for vs in _estimate_variants(scene, sources).values() for v in vs] if estimate else []
     ahead = compile_ahead.start(scene, progress) if _fe_work([scene, *variants], build_dir) else None
     try:
         roms = body_roms(scene, build_dir, progress)
         if ahead is not None and ahead.running() and estimate:   # the estimate's models, while numba compiles
-            models = companions(scene, build_dir, progress)
+            models = companions(scene, build_dir, progress, sources)
         if ahead is not None:
             ahead.wait(progress)
     finally:
@@ -187,8 +191,8 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     estimates, t_est = {}, 0.0
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
-            models = models or companions(scene, build_dir, progress)
-            estimates = estimate_errors(scene, roms, history, progress, models, runs)
+            models = models or companions(scene, build_dir, progress, sources)
+            estimates = estimate_errors(scene, roms, history, progress, models, runs, sources)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est)
 

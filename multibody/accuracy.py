@@ -130,12 +130,13 @@ def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
 # ---------------------------------------------------------------- a run's estimate
 
 def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None,
-                    runs: Runs | None = None) -> dict:
+                    runs: Runs | None = None, sources=SOURCES) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
     `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
     (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²])},
     each None where there is none (the application layer builds them: ffrf.pipeline.companions).
-    `runs`: the runs already done (multibody/runs.py), reused where a companion run is one."""
+    `runs`: the runs already done (multibody/runs.py), reused where a companion run is one.
+    `sources`: those to estimate (the others stay None, noted "not asked")."""
     if not history.deflections:
         return {}
     companions = companions or {}
@@ -143,10 +144,17 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     out = {name: SensorEstimate(deflection_signal(d), {s: None for s in SOURCES}, dict(NOT_ESTIMATED))
            for name, d in history.deflections.items()}
     bands = {name: [] for name in out}
-    _time_step(scene, roms, history, out, bands, progress, runs)
-    _modes(scene, roms, history, companions.get("modes"), out, bands, progress, runs)
-    _model_form(scene, history, companions.get("model_form"), out, bands, progress, runs)
-    _mesh(scene, history, companions.get("mesh"), out, bands, progress, runs)
+    sources = set(sources or SOURCES)
+    if "time_step" in sources:
+        _time_step(scene, roms, history, out, bands, progress, runs)
+    if "modes" in sources:
+        _modes(scene, roms, history, companions.get("modes"), out, bands, progress, runs)
+    if "model_form" in sources:
+        _model_form(scene, history, companions.get("model_form"), out, bands, progress, runs)
+    if "mesh" in sources:
+        _mesh(scene, history, companions.get("mesh"), out, bands, progress, runs)
+    for est in out.values():
+        est.notes.update({s: "not asked" for s in SOURCES if s not in sources})
     for name, est in out.items():
         est.t = history.t
         est.band = sum((np.maximum.accumulate(np.interp(history.t, ts, e)) for ts, e in bands[name]),

@@ -157,8 +157,9 @@ def short_pendulum(tmp_path, extra=""):
 
 
 def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
-    """--accuracy 0.1 on 0.1 s of the pendulum: the final model's estimate is within the target,
-    and so is its true error against a model refined past it in dt (/ 4), modes (x 2) and model
+    """--accuracy 0.1 on 0.1 s of the pendulum: the final model's estimate is within the target
+    (each model after the first estimates the source it refined, the others carried over), and so
+    is its true error against a model refined past it in dt (/ 4), modes (x 2) and model
     form (stiffened), on the final model's mesh (a finer one would cost minutes here; the mesh
     estimate has its own check in bench/accuracy_effectivity.py)."""
     scene = short_pendulum(tmp_path)
@@ -167,7 +168,9 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     t = s["accuracy_target"]
     assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == []
     assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
-    assert t["models"][0]["runs_reused"] == 0 and all(m["runs_reused"] >= 0 for m in t["models"])
+    models = t["models"]                             # later models estimate only the refined source
+    assert models[0]["estimated"] == ["time_step", "modes", "mesh", "model_form"] and models[0]["runs_reused"] == 0
+    assert all(m["estimated"] == [before["dominant"]] for before, m in zip(models, models[1:]))
     final = t["models"][-1]
     raw = read_scene_file(scene)
     raw["solver"]["dt"] = final["dt"] / 4
