@@ -153,7 +153,7 @@ def main(argv=None):
                 s = model(base, case, dt, m, f)
                 h, cost = cold_run(s)
                 err = max_error(ref, h, case.sensor) / signal
-                grid.append((err, cost, f"{mesh_label(s, case)}, {m} modes, dt {dt:g}"))
+                grid.append((err, cost, f"{mesh_label(s, case)}, {m} mode{'s' if m != 1 else ''}, dt {dt:g}"))
                 print(md_row([mesh_label(s, case), m, f"{dt:g}", f"{err:.3g}", f"{cost:.2f}"]
                              + ([f"{physics_error(physics, h, case.sensor):.3g}"] if physics else [])), flush=True)
     print("\n" + "\n".join(md_head(["target", "met (estimate)", "models", "final model", "its estimate",

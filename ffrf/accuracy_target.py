@@ -15,16 +15,16 @@ refine the knob of the dominant source:
   mesh        half the element size (beams: twice the elements)
 
 Each model after the first estimates only the source whose knob was refined; the others are
-carried over from the model that last estimated them (their knobs are unchanged, and the
-effectivity grids of bench/RESULTS.md show a source's estimate nearly independent of the other
-knobs). Models are reused through the build cache, and runs through a memo
-(multibody/runs.py): a refined model's companion that an earlier model ran is not run again.
-It stops with a diagnosis naming the limiting
-source when the estimate stalls (the total not STALL_RATIO smaller than two models before) or
-after `max_models`, or when a stiffened model's model form (the geometric nonlinearity FFRF
-leaves out) dominates, which no knob of this model class refines. "Met" is met for the sources
-estimated, and the report says which those were. Raises TargetNotMet (an InputError: exit 2)
-with the diagnosis.
+carried over from the model that last estimated them (their knobs are unchanged; in the
+effectivity grids of bench/RESULTS.md a source's estimate mostly moves by a few per cent with
+the other knobs, by up to 2.3x in the worst case seen: the pendulum's mesh estimate between
+dt 1.25e-4 and 6.25e-5 s). Models are reused through the build cache, and runs through a memo (multibody/runs.py):
+a refined model's companion that an earlier model ran is not run again. It stops with a
+diagnosis naming the limiting source when the estimate stalls (the total not STALL_RATIO
+smaller than two models before) or after `max_models`, or when a stiffened model's model form
+(the geometric nonlinearity FFRF leaves out) dominates, which no knob of this model class
+refines. "Met" is met for the sources estimated, and the report says which those were. Raises
+TargetNotMet (an InputError: exit 2) with the diagnosis.
 """
 from __future__ import annotations
 
