@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -354,26 +355,66 @@ class Scene:
         return p if p.is_absolute() else (self.base_dir / p)
 
 
+# Names of bodies, their interfaces and points, and sensors: they name files in the build cache
+# and columns of the results, so a small safe set.
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]{0,63}\Z")
+NAME_RULE = "1 to 64 letters, digits, '_' or '-', not starting with '-'"
+MAX_STEPS = 10 ** 7          # t_end / dt: every step is recorded (a row of the history each)
+
+
+def _check_names(where: str, names: list, reserved=(), keys: bool = False):
+    """Each name of the list (entries' `name`, or with `keys` a table's keys) is of the NAME set,
+    unique, and not reserved."""
+    for i, n in enumerate(names):
+        ok = isinstance(n, str) and NAME.match(n)
+        field = where if keys else f"{where}.{n}.name" if ok else f"{where}[{i}].name"
+        if not ok:
+            raise InputError(field, n, f"allowed: {NAME_RULE}")
+        if n in reserved:
+            raise InputError(field, n, f"is reserved ({', '.join(reserved)}); choose another")
+        if names.count(n) > 1:
+            raise InputError(field, n, "must be unique")
+
+
 def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
     """Validate a scene given as a dict (the Python API's entry point)."""
     checked = _validate(SCENE, data, "")
     names = [b["name"] for b in checked["bodies"]]
     if not names:
         raise InputError("bodies", [], "needs at least one [[bodies]] entry")
-    for n in names:
-        if names.count(n) > 1:
-            raise InputError(f"bodies.{n}.name", n, "must be unique")
-        if n in ("", "ground") or "." in n or "/" in n:      # it names the body's files in the build cache
-            raise InputError(f"bodies.{n}.name", n, "must not be empty nor 'ground' nor contain '.' or '/'")
+    _check_names("bodies", names, reserved=("ground",))
+    _check_names("sensors", [s["name"] for s in checked["sensors"]])
     for b in checked["bodies"]:
-        _check_body(b)
+        _check_body(b, checked["scene"]["planar"])
+    _check_steps(checked)
     scene = Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)
     check_references(checked, scene.resolve)
     return scene
 
 
-def _check_body(b: dict):
+def _check_steps(data: dict):
+    """Fixed steps reach t_end exactly (dt divides it); no run records more than MAX_STEPS."""
+    t_end, dt = data["scene"]["t_end"], data["solver"]["dt"]
+    n = t_end / dt
+    if not n <= MAX_STEPS:
+        raise InputError("solver.dt", dt, f"with scene.t_end = {t_end:g} s makes {n:.3g} steps; allowed: at most "
+                                          f"{MAX_STEPS:.0e} (every step is recorded): a larger dt or a shorter t_end")
+    if not data["solver"]["adaptive"] and abs(n - round(n)) > 1e-9 * max(n, 1.0):
+        near = t_end / max(round(n), 1)
+        raise InputError("solver.dt", dt, f"must divide scene.t_end = {t_end:g} s (the run ends at t_end exactly): "
+                                          f"for example {near:.6g} s ({max(round(n), 1)} steps)")
+
+
+def _check_body(b: dict, planar: bool):
     where = f"bodies.{b['name']}"
+    _check_names(f"{where}.interfaces", list(b.get("interfaces", {})), keys=True)
+    _check_names(f"{where}.points", list(b.get("points", {})), keys=True)
+    both = sorted(set(b.get("interfaces", {})) & set(b.get("points", {})))
+    if both:
+        raise InputError(f"{where}.points.{both[0]}", both[0], "is also an interface's name: a body's interfaces "
+                                                               "and points need distinct names")
+    if "inertia" in b:
+        _check_inertia(f"{where}.inertia", b["inertia"], planar)
     if b["type"] == "flexible" and b["model"] == "solid" and "rom" not in b:
         for key in ("geometry", "material", "mesh"):
             if key not in b:
@@ -384,6 +425,22 @@ def _check_body(b: dict):
         raise InputError(f"{where}.material", None, "is required with geometry")
     if "geometry" in b and "mesh" not in b:
         raise InputError(f"{where}.mesh", None, "is required with geometry (mesh = { size = ... })")
+
+
+def _check_inertia(where: str, inertia, planar: bool):
+    """A physical inertia tensor: symmetric, positive definite, each principal moment at most the
+    sum of the other two (the triangle inequality of a mass distribution's moments). A planar
+    scene uses only the moment about z; the others need only be positive there."""
+    import numpy as np
+
+    J = np.asarray(inertia, float)
+    scale = float(np.abs(J).max()) if np.isfinite(J).all() else float("nan")
+    if not scale > 0 or np.abs(J - J.T).max() > 1e-9 * scale:
+        raise InputError(where, inertia, "must be a symmetric 3x3 matrix (kg m², about the centre of mass)")
+    m = np.linalg.eigvalsh(J)
+    if m[0] <= 0 or not planar and m[2] > (m[0] + m[1]) * (1 + 1e-9):
+        raise InputError(where, inertia, f"principal moments {', '.join(f'{v:.4g}' for v in m)} kg m²: must be "
+                                         "positive" + ("" if planar else ", each at most the sum of the other two"))
 
 
 def read_scene_file(path) -> dict:

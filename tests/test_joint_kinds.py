@@ -21,7 +21,7 @@ from multibody.model import build_model
 from multibody.simulate import simulate
 
 M, L, G = 1.0, 0.5, 9.81                     # the bob: mass, pivot to centre of mass, gravity
-I_C = np.diag([0.02, 0.08, 0.05])            # about its centre of mass
+I_C = np.diag([0.03, 0.08, 0.06])            # about its centre of mass (a physical tensor)
 
 
 def bob(**kw):

@@ -193,7 +193,8 @@ def test_too_large_explicit_step_is_refused_naming_the_limit(roms):
         run(s, roms["soft"])
     limit = float(str(e.value).split("<= ")[1].split(" s")[0])
     assert limit < 2 * np.sqrt(2) / (2 * np.pi * f_rom)
-    h = run(pendulum_scene(flexible_rod(), t_end=0.05, dt=0.95 * limit, method="explicit"), roms["soft"])
+    dt = 0.05 / np.ceil(0.05 / (0.95 * limit))           # at most 0.95 x the limit, dividing t_end
+    h = run(pendulum_scene(flexible_rod(), t_end=0.05, dt=dt, method="explicit"), roms["soft"])
     E = h.energy["total"]
     assert np.abs(E - E[0]).max() < 1e-3 * np.abs(h.energy["potential"]).max()
 

@@ -1,6 +1,8 @@
 """Everything a scene refers to, and every output path, is checked when the scene is loaded,
-before anything is meshed, assembled or reduced; and the CLI's basics (usage, version,
-"did you mean", Ctrl-C).
+before anything is meshed, assembled or reduced; so are names (a small set: they name files and
+result columns, unique within their kind), inertia tensors (symmetric positive definite, the
+triangle inequality), and steps (dt divides t_end, at most MAX_STEPS); and the CLI's basics
+(usage, version, "did you mean", Ctrl-C).
 
 Each bad case runs `ffrf simulate` on a scene whose body is a solid that would be meshed first,
 and asserts without a timer that nothing was built: the build folder stays empty. A case that
@@ -65,6 +67,36 @@ def run_bad(tmp_path, text, *extra, out="out"):
     ('type = "revolute"', 'type = "planar-revolute"', "joints[0].type", "scene.planar = true"),
 ])
 def test_a_bad_reference_is_refused_before_meshing(tmp_path, old, new, field, hint):
+    assert old in SCENE
+    line = run_bad(tmp_path, SCENE.replace(old, new, 1))
+    assert field in line and hint in line, line
+
+
+RIGID = '[[bodies]]\nname = "ball"\ntype = "rigid"\nmass = 1.0\ncenter_of_mass = [0.0, 0.0, 0.0]\n'
+SYMMETRIC_TOP = "inertia = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.15]]"
+
+
+@pytest.mark.parametrize("old, new, field, hint", [
+    ('name = "rod"', 'name = "/tmp/x/evil"', "bodies[0].name", "letters, digits"),
+    ('name = "rod"', 'name = ""', "bodies[0].name", "letters, digits"),
+    ('name = "rod"', 'name = "' + "r" * 65 + '"', "bodies[0].name", "1 to 64"),
+    ('name = "end"', 'name = "a/b"', "sensors[0].name", "letters, digits"),
+    ('[[sensors]]', '[[sensors]]\nname = "end"\nbody = "rod"\npoint = "tip"\n[[sensors]]', "sensors.end.name",
+     "must be unique"),
+    ('[bodies.interfaces.pin]', '[bodies.interfaces."p/n"]', "bodies.rod.interfaces = 'p/n'", "letters"),
+    ('points = { tip = [0.5, 0.0, 0.0] }', 'points = { tip = [0.5, 0.0, 0.0], pin = [-0.5, 0.0, 0.0] }',
+     "bodies.rod.points.pin", "distinct names"),
+    ('[[joints]]', RIGID + SYMMETRIC_TOP.replace("0.15", "0.25") + '\n[[joints]]', "bodies.ball.inertia",
+     "at most the sum of the other two"),
+    ('[[joints]]', RIGID + SYMMETRIC_TOP.replace("0.15", "-0.15") + '\n[[joints]]', "bodies.ball.inertia",
+     "must be positive"),
+    ('[[joints]]', RIGID + SYMMETRIC_TOP.replace("[0.1, 0.0, 0.0]", "[0.1, 0.02, 0.0]") + '\n[[joints]]',
+     "bodies.ball.inertia", "symmetric"),
+    ('t_end = 0.002', 't_end = 0.0025', "solver.dt", "must divide scene.t_end"),
+    ('t_end = 0.002', 't_end = 1e300', "solver.dt", "at most 1e+07"),
+    ('dt = 1e-3', 'dt = 1e-300', "solver.dt", "at most 1e+07"),
+])
+def test_names_inertia_and_steps_are_checked_at_load(tmp_path, old, new, field, hint):
     assert old in SCENE
     line = run_bad(tmp_path, SCENE.replace(old, new, 1))
     assert field in line and hint in line, line
