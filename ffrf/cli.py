@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -281,6 +282,17 @@ def _check_outputs(args):
         check_output_dir(args.build_dir, "--build-dir")
 
 
+def _keep_traceback() -> str:
+    """Write the current exception's traceback to a new file in the temporary folder; its path."""
+    import tempfile
+    import traceback
+
+    fd, path = tempfile.mkstemp(prefix="ffrf-traceback-", suffix=".txt")
+    with os.fdopen(fd, "w") as f:
+        f.write(traceback.format_exc())
+    return path
+
+
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -318,6 +330,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:                        # atomic writes have removed their temporary files
         interrupt.report()
         return interrupt.EXIT_CODE
+    except OSError as e:                             # the file system said no: a path and why
+        print(f"ffrf: error: {e.filename or e.filename2 or ''}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except Exception as e:                           # a defect: one line, the traceback kept for the report
+        log = _keep_traceback()
+        print(f"ffrf: internal error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''} "
+              f"(please report it with {log})", file=sys.stderr)
+        return 1
     if rank == 0:
         print(json.dumps(summary) if args.json else text(summary), flush=True)
     return 0

@@ -188,3 +188,26 @@ def test_ctrl_c_while_gmsh_meshes(tmp_path):
     code, last = interrupt_when(["preprocess", scene, "--body", "rod", "-o", out], "meshing rod ...", tmp_path)
     assert code == 130 and last == MESSAGE, last
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+
+
+@pytest.mark.parametrize("fault, code, words", [
+    (PermissionError(13, "Permission denied", "/no/such/place"), 2, ["/no/such/place", "Permission denied"]),
+    (ZeroDivisionError("float division by zero"), 1, ["internal error: ZeroDivisionError", "please report"]),
+])
+def test_any_other_failure_is_one_line(tmp_path, monkeypatch, capsys, fault, code, words):
+    """A fault from the file system or a defect, raised where the scene is run: one line on
+    stderr and the exit code (2: the path and why; 1: a defect, its traceback kept in a file)."""
+    from ffrf import cli
+
+    def run(*args, **kw):
+        raise fault
+
+    monkeypatch.setattr(cli, "_simulate", run)
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE)
+    assert cli.main(["simulate", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == code
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+    if code == 1:
+        log = err.rsplit("with ", 1)[1].rstrip(")\n")
+        assert "ZeroDivisionError" in open(log).read()
