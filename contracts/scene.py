@@ -163,7 +163,8 @@ BODY = Table({
     "inertia": Field("mat3"),
     "centerline": Field("points"),
     "section": Field(SECTION),
-    "elements": Field("int", None, lambda v: None if v >= 1 else "must be >= 1"),
+    # a beam's elements: the dense eigensolver is for up to ~500, the sparse one far beyond
+    "elements": Field("int", None, lambda v: None if 1 <= v <= 100_000 else "must be >= 1 and <= 100000"),
     "reference_conditions": Field("str", None, choices=("clamped", "pinned-sliding", "free")),
     "initial_modes": Field("floats"),             # modal coordinates q at t = 0
     "initial_mode_rates": Field("floats"),        # q̇ at t = 0

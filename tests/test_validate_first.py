@@ -211,3 +211,13 @@ def test_any_other_failure_is_one_line(tmp_path, monkeypatch, capsys, fault, cod
     if code == 1:
         log = err.rsplit("with ", 1)[1].rstrip(")\n")
         assert "ZeroDivisionError" in open(log).read()
+
+
+def test_a_beam_of_a_trillion_elements_is_refused_at_load():
+    from contracts.errors import InputError
+    from contracts.scene import read_scene_file, scene_from_dict
+
+    raw = read_scene_file(ROOT / "scenes" / "spin_up_beam_stiffened.toml")
+    raw["bodies"][0]["elements"] = 10 ** 12
+    with pytest.raises(InputError, match=r"bodies.beam.elements = 1000000000000: must be >= 1 and <= 100000"):
+        scene_from_dict(raw)
