@@ -34,7 +34,10 @@ What is returned, per output time t (every increment, *NODE PRINT of U of three 
   sees of the tip; |d| is of order 3e-3 m (the bar sags under its weight and vibrates).
 
 Results are cached under work/ as CSV named by the sha256 of the deck text (the deck includes
-the mesh), reused only if its header and rows check.
+the mesh), reused only if its header, the checksum of its data lines and its rows check. The
+runs of the ladder are kept in bench/data/calculix/ too (same names, same checks), so that
+the comparison does not need hours of CalculiX on a new machine; a deck that differs (another
+gmsh mesh) finds none there and runs.
 
     .venv/bin/python bench/calculix_pendulum.py                     # dt 1e-3, 5e-4, 2.5e-4
     .venv/bin/python bench/calculix_pendulum.py --dt 1e-3 --t-end 0.1
@@ -45,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import io
 import math
 import os
 import re
@@ -59,6 +63,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 PLOT = ROOT / "docs" / "accuracy" / "calculix_pendulum.png"
+SHIPPED = ROOT / "bench" / "data" / "calculix"      # results kept in the repository (their README)
 
 LENGTH, WIDTH = 1.0, 0.02                  # m: the bar is LENGTH x WIDTH x WIDTH
 E, NU, RHO, GRAVITY = 7.0e9, 0.33, 2700.0, 9.81
@@ -309,30 +314,39 @@ def kinematics(u_tip: np.ndarray, u_rot: np.ndarray) -> dict:
 
 # ------------------------------------------------------------------ cache
 
-def cache_header(sha: str, dofs: int, seconds: float, rows: int) -> str:
-    return f"calculix_pendulum deck_sha256={sha} dofs={dofs} seconds={seconds:.3f} rows={rows}"
+def cache_header(sha: str, dofs: int, seconds: float, rows: int, data_sha: str) -> str:
+    return (f"calculix_pendulum deck_sha256={sha} dofs={dofs} seconds={seconds:.3f} rows={rows} "
+            f"data_sha256={data_sha}")
 
 
 def save(path: Path, result: dict, sha: str):
-    """The arrays as CSV, written atomically (a temporary file, then os.replace)."""
+    """The arrays as CSV, written atomically (a temporary file, then os.replace); the header holds
+    the deck's sha256 and that of the data lines."""
     table = np.column_stack([result["t"], result["x_tip"], result["theta"], result["deflection"]])
-    header = cache_header(sha, result["dofs"], result["seconds"], len(table)) + "\n" + ",".join(COLUMNS)
+    body = io.StringIO()
+    np.savetxt(body, table, delimiter=",", fmt="%.17g")
+    data = body.getvalue()
+    header = cache_header(sha, result["dofs"], result["seconds"], len(table), hashlib.sha256(data.encode()).hexdigest())
     with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as f:
-        np.savetxt(f, table, delimiter=",", fmt="%.17g", header=header)
+        f.write(f"# {header}\n# {','.join(COLUMNS)}\n{data}")
     os.chmod(f.name, 0o644)                                 # NamedTemporaryFile makes it 0600
     os.replace(f.name, path)
 
 
 def load(path: Path, sha: str, rows: int) -> dict | None:
-    """The cached arrays if the file is there, of this deck, with `rows` finite rows; else None."""
+    """The cached arrays if the file is there, of this deck, its data lines those its header's
+    checksum names, with `rows` finite rows; else None."""
     try:
-        with open(path) as f:
-            meta = dict(item.split("=", 1) for item in f.readline().lstrip("# ").split()[1:])
-        table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        text = path.read_text()
+        first, _, rest = text.partition("\n")
+        meta = dict(item.split("=", 1) for item in first.lstrip("# ").split()[1:])
+        data = rest.partition("\n")[2]
+        if meta.get("deck_sha256") != sha or meta.get("data_sha256") != hashlib.sha256(data.encode()).hexdigest():
+            return None
+        table = np.loadtxt(io.StringIO(data), delimiter=",", ndmin=2)
     except (OSError, ValueError):
         return None
-    if meta.get("deck_sha256") != sha or int(meta.get("rows", -1)) != rows \
-            or table.shape != (rows, len(COLUMNS)) or not np.isfinite(table).all():
+    if int(meta.get("rows", -1)) != rows or table.shape != (rows, len(COLUMNS)) or not np.isfinite(table).all():
         return None
     return {"t": table[:, 0], "x_tip": table[:, 1:4], "theta": table[:, 4], "deflection": table[:, 5:8],
             "dofs": int(meta["dofs"]), "seconds": float(meta["seconds"])}
@@ -354,10 +368,11 @@ def solve(dt: float, t_end: float = 0.6, size: float = 0.01, work: Path = Path("
     deck, info = dynamic_deck(mesh(size), dt, t_end, alpha)
     sha = hashlib.sha256(deck.encode()).hexdigest()
     cache = work / f"pendulum-{sha[:16]}.csv"
-    cached = load(cache, sha, n + 1)
-    if cached is not None:
-        say(f"dt={dt:g}: cached {cache.relative_to(ROOT) if cache.is_relative_to(ROOT) else cache}")
-        return cached
+    for place in (SHIPPED / cache.name, cache):
+        cached = load(place, sha, n + 1)
+        if cached is not None:
+            say(f"dt={dt:g}: cached {place.relative_to(ROOT) if place.is_relative_to(ROOT) else place}")
+            return cached
     ccx_executable()
     say(f"running ccx, dt={dt:g}, {n} increments, {info['dofs']} DOFs, alpha={alpha:g} "
         f"(in {work / sha[:16]})")

@@ -46,26 +46,20 @@ def scene(t_end: float, stiffened: bool, target: float | None = None):
     return scene_from_dict(raw, SCENE.parent, str(SCENE))
 
 
-def reference(t_end: float, dts: list) -> tuple[dict, float, str, dict | None]:
-    """(the finest CalculiX run, its own time-step error estimate (m), how it was estimated, the
-    Richardson extrapolation of the two finest runs with the order observed over the last three:
-    d_h + (d_h − d_2h) / (2^p − 1) on the 2h run's times, or None with fewer than three runs)."""
+def reference(t_end: float, dts: list) -> tuple[dict, float, str, list]:
+    """(the finest CalculiX run, its own time-step error estimate (m), how it was estimated, all
+    the runs, coarsest first)."""
     runs = [solve(dt, t_end) for dt in sorted(dts, reverse=True)]
     fine = runs[-1]
     if len(runs) < 2:
-        return fine, float("nan"), "a single step: not estimated", None
+        return fine, float("nan"), "a single step: not estimated", runs
     D = [float(np.linalg.norm(difference(a["t"], a["deflection"], b["t"], b["deflection"])[1], axis=1).max())
          for a, b in zip(runs[1:], runs[:-1])]                     # |d_h − d_2h| on the coarser times
     order = np.log2(D[-2] / D[-1]) if len(D) > 1 and D[-1] > 0 else 2.0
     p = float(np.clip(order, 0.5, 4.0))
     how = (f"Richardson over dt {', '.join(f'{d:g}' for d in sorted(dts, reverse=True))} s: differences "
            f"{', '.join(f'{x:.3g}' for x in D)} m, order {p:.2f}")
-    extrapolated = None
-    if len(runs) > 2:
-        t2, e = difference(fine["t"], fine["deflection"], runs[-2]["t"], runs[-2]["deflection"])
-        dh = runs[-2]["deflection"][:len(t2)] + e
-        extrapolated = {"t": t2, "deflection": dh + e / (2 ** p - 1)}
-    return fine, D[-1] / (2 ** p - 1), how, extrapolated
+    return fine, D[-1] / (2 ** p - 1), how, runs
 
 
 def true_error(run, ref: dict) -> np.ndarray:
@@ -80,20 +74,16 @@ def main(argv=None):
     ap.add_argument("--ccx-dt", type=float, nargs="+", default=[1e-3, 5e-4, 2.5e-4])
     ap.add_argument("--target", type=float, default=None, help="also run --accuracy TARGET and check it")
     args = ap.parse_args(argv)
-    ref, ref_err, how, ext = reference(args.t_end, args.ccx_dt)
+    ref, ref_err, how, ladder = reference(args.t_end, args.ccx_dt)
+    steps = sorted(args.ccx_dt, reverse=True)
     signal = deflection_signal(ref["deflection"])
     lines = [f"`{command_line(__file__, argv)}` (load {loadavg()})", "",
              f"CalculiX reference: dt {min(args.ccx_dt):g} s, {ref['dofs']} DOFs, {ref['seconds']:.0f} s; deflection "
              f"signal {signal:.4g} m; its own time-step error {ref_err:.3g} m ({100 * ref_err / signal:.2g} % of the "
              f"signal; {how}).", ""]
-    if ext is not None:
-        lines += [f"Its Richardson extrapolation (the two finest runs, that order): max |d_ext − d_finest| = "
-                  f"{float(np.linalg.norm(difference(ref['t'], ref['deflection'], ext['t'], ext['deflection'])[1], axis=1).max()):.3g} m; "
-                  "the columns \"vs extrapolated\" measure against it.", ""]
     lines += md_head(["ffrf model", "true error (m)", "true / signal", "estimate total / signal",
                       *[f"{s.replace('_', ' ')} / signal" for s in SOURCES], "estimate / true"]
-                     + (["true vs extrapolated / signal", "estimate / that"] if ext is not None else [])
-                     + ["simulate + estimate (s)"])
+                     + [f"vs CalculiX at dt {dt:g} / signal" for dt in steps[:-1]] + ["simulate + estimate (s)"])
     curves = {}
     progress = Progress(enabled=True)
     for stiff in (False, True):
@@ -103,13 +93,10 @@ def main(argv=None):
         true = float(e.max())
         curves["stiffened" if stiff else "linear"] = (run, t2, e, est)
         rel = lambda v: "–" if v is None else f"{v / signal:.3g}"   # noqa: E731
-        vs_ext = []
-        if ext is not None:
-            true_ext = float(true_error(run, ext)[1].max())
-            vs_ext = [f"{true_ext / signal:.3g}", f"{est.total_m / true_ext:.2f}"]
+        vs_coarser = [f"{true_error(run, r)[1].max() / signal:.3g}" for r in ladder[:-1]]
         lines.append(md_row(["stiffened" if stiff else "linear", f"{true:.3g}", f"{true / signal:.3g}",
                              rel(est.total_m), *[rel(est.sources.get(s)) for s in SOURCES],
-                             f"{est.total_m / true:.2f}", *vs_ext, f"{run.simulate_s:.1f} + {run.estimate_s:.1f}"]))
+                             f"{est.total_m / true:.2f}", *vs_coarser, f"{run.simulate_s:.1f} + {run.estimate_s:.1f}"]))
     if args.target:
         t0 = time.perf_counter()
         try:
@@ -118,9 +105,7 @@ def main(argv=None):
             path = "; ".join(f"{m['total_rel']:.3g}" for m in report["models"])
             lines += ["", f"`--accuracy {args.target:g}`: {len(report['models'])} models (estimates {path}), "
                           f"{time.perf_counter() - t0:.0f} s; the final model's true error {e.max():.3g} m = "
-                          f"{e.max() / signal:.3g} of the signal"
-                          + (f", {true_error(run, ext)[1].max() / signal:.3g} against the extrapolation"
-                             if ext is not None else "") + f" (target {args.target:g})."]
+                          f"{e.max() / signal:.3g} of the signal (target {args.target:g})."]
             same = next((k for k, c in curves.items() if np.array_equal(c[0].history.deflections["tip"],
                                                                       run.history.deflections["tip"])), None)
             if same:                              # the target ended at one of the models above
