@@ -5,6 +5,7 @@ the same target.
 
     .venv/bin/python bench/accuracy_target.py spin-up-stiffened     # scenes/spin_up_beam_stiffened.toml
     .venv/bin/python bench/accuracy_target.py slider-crank-beam     # scenes/slider_crank_beam.toml
+    .venv/bin/python bench/accuracy_target.py slider-crank          # scenes/slider_crank.toml (solid rod)
     .venv/bin/python bench/accuracy_target.py pendulum              # scenes/flexible_pendulum.toml
     .venv/bin/python bench/accuracy_target.py pendulum --targets 0.1 0.02
 
@@ -65,6 +66,8 @@ CASES = {
                               (2, 4, 8), (0.5, 1.0, 2.0), (1e-3, 16, 4.0), "corotational"),
     "slider-crank-beam": Case("slider_crank_beam.toml", "rod_mid", "rod", (8e-5, 4e-5, 2e-5, 1e-5, 5e-6),
                               (1, 2, 4), (0.5, 1.0, 2.0), (7.8125e-7, 64, 8.0)),
+    "slider-crank": Case("slider_crank.toml", "rod_mid", "rod", (4e-5, 2e-5, 1e-5, 5e-6), (4, 8), (1.0, 2.0),
+                         (1.5625e-6, 32, 4.0)),
     "pendulum": Case("flexible_pendulum.toml", "tip", "rod", (2.5e-4, 1.25e-4, 6.25e-5, 3.125e-5, 1.5625e-5),
                      (8, 16), (1.0, 2.0), (7.8125e-6, 32, 4.0)),
 }

@@ -448,9 +448,11 @@ def read_scene_file(path) -> dict:
     """The TOML scene file as written (not validated, no defaults): what `ffrf study` varies."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
-        raise InputError("SCENE", str(path), f"cannot be read ({e.strerror.lower()})") from None
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:                     # missing, a folder, no permission, a symlink loop, ...
+        raise InputError("SCENE", str(path), f"cannot be read ({(e.strerror or str(e)).lower()})") from None
+    except UnicodeDecodeError as e:
+        raise InputError("SCENE", str(path), f"is not UTF-8 text (byte {e.start}): TOML files are UTF-8") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -221,3 +221,15 @@ def test_a_beam_of_a_trillion_elements_is_refused_at_load():
     raw["bodies"][0]["elements"] = 10 ** 12
     with pytest.raises(InputError, match=r"bodies.beam.elements = 1000000000000: must be >= 1 and <= 100000"):
         scene_from_dict(raw)
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda path: path.write_bytes(SCENE.encode("utf-16")), "is not UTF-8 text"),
+    (lambda path: path.symlink_to(path), "cannot be read"),
+])
+def test_a_scene_file_that_cannot_be_read_is_one_line(tmp_path, make, words):
+    scene = tmp_path / "scene.toml"
+    make(scene)
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--quiet", cwd=tmp_path)
+    assert p.returncode == 2 and len(p.stderr.splitlines()) == 1 and words in p.stderr, p.stderr
+    assert not (tmp_path / "out").exists()
