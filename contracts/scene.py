@@ -67,10 +67,15 @@ def nonzero_vector(v):
     return None if any(abs(c) > 0 for c in v) else "must be a nonzero vector"
 
 
+def up_to(limit: float, why: str):
+    """> 0 and at most `limit` (finite arithmetic downstream: eigenvalues ~ E/ρ, stresses ~ E)."""
+    return lambda v: "must be > 0" if not v > 0 else None if v <= limit else f"must be <= {limit:g} ({why})"
+
+
 MATERIAL = Table({
-    "E": Field("float", REQUIRED, positive),
+    "E": Field("float", REQUIRED, up_to(1e13, "Pa: ten times diamond's")),
     "nu": Field("float", REQUIRED, poisson),
-    "rho": Field("float", REQUIRED, positive),
+    "rho": Field("float", REQUIRED, up_to(1e5, "kg/m³: four times osmium's")),
 })
 
 CYLINDER = Table({
@@ -212,7 +217,9 @@ SCENE = Table({
         "method": Field("str", "generalized-alpha", choices=("generalized-alpha", "explicit")),
         "dt": Field("float", 1e-3, positive),
         "rho_inf": Field("float", 0.9, unit_interval),
-        "tol": Field("float", 1e-12, positive),       # Newton: max |Δx| <= tol · max(1, |x|)
+        # Newton: max |Δx| <= tol · max(1, |x|); below ~1e-15 double precision cannot meet it
+        "tol": Field("float", 1e-12, lambda v: None if 1e-15 <= v <= 1e-2 else
+                     "must lie in [1e-15, 1e-2] (a relative Newton tolerance; doubles resolve ~1e-16)"),
         "max_iterations": Field("int", 20, lambda v: None if v >= 1 else "must be >= 1"),
         # stop when an elastic deflection exceeds this fraction of its body's size
         "max_deflection": Field("float", 0.1, positive),

@@ -168,16 +168,18 @@ def test_step_without_solid(user, kind):
 
 # --- material ------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("E", [0.0, -2.1e11], ids=["zero", "negative"])
-def test_bad_young_modulus(user, E):
+@pytest.mark.parametrize("E, allowed", [(0.0, "must be > 0"), (-2.1e11, "must be > 0"), (1e300, "must be <= 1e+13")],
+                         ids=["zero", "negative", "1e300"])
+def test_bad_young_modulus(user, E, allowed):
     p = user(scene_dict(bar(material={**STEEL, "E": E})))
-    assert_bad_input(p, user, "bodies.bar.material.E", f"= {E!r}", "must be > 0")
+    assert_bad_input(p, user, "bodies.bar.material.E", f"= {E!r}", allowed)
 
 
-@pytest.mark.parametrize("rho", [0.0, -7850.0], ids=["zero", "negative"])
-def test_bad_density(user, rho):
+@pytest.mark.parametrize("rho, allowed", [(0.0, "must be > 0"), (-7850.0, "must be > 0"), (1e9, "must be <= 100000")],
+                         ids=["zero", "negative", "1e9"])
+def test_bad_density(user, rho, allowed):
     p = user(scene_dict(bar(material={**STEEL, "rho": rho})))
-    assert_bad_input(p, user, "bodies.bar.material.rho", f"= {rho!r}", "must be > 0")
+    assert_bad_input(p, user, "bodies.bar.material.rho", f"= {rho!r}", allowed)
 
 
 @pytest.mark.parametrize("nu", [-1.0, 0.5, 0.7])

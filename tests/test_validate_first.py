@@ -95,6 +95,7 @@ SYMMETRIC_TOP = "inertia = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.15]]"
     ('t_end = 0.002', 't_end = 0.0025', "solver.dt", "must divide scene.t_end"),
     ('t_end = 0.002', 't_end = 1e300', "solver.dt", "at most 1e+07"),
     ('dt = 1e-3', 'dt = 1e-300', "solver.dt", "at most 1e+07"),
+    ('dt = 1e-3', 'dt = 1e-3\ntol = 1e-300', "solver.tol", "[1e-15, 1e-2]"),
 ])
 def test_names_inertia_and_steps_are_checked_at_load(tmp_path, old, new, field, hint):
     assert old in SCENE
