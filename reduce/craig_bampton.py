@@ -40,6 +40,10 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
         K_bb = Kt[boundary][:, boundary].toarray()
     n_i = share(comm, len(interior) if root else None)
     n_b = share(comm, len(boundary) if root else None)
+    if n_i < 2:                                   # the interfaces hold (nearly) every node
+        raise InputError(f"{where}.modes", n_modes, f"the interfaces' nodes leave {n_i} interior DOF(s) to "
+                         "have modes: an interface selects (nearly) the whole body; allowed: interfaces on part "
+                         "of its surface (a smaller `within`, a plane through a face)")
     if n_modes > n_i - 1:
         raise InputError(f"{where}.modes", n_modes, f"more modes than free DOFs; allowed: <= {n_i - 1}")
     Kp = petsc_matrix(comm, K_ii if root else None, n_i)
