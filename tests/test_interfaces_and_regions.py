@@ -4,7 +4,7 @@ import gmsh
 import numpy as np
 import pytest
 
-from conftest import STEEL, scene_dict, solid_body
+from conftest import STEEL, run_ffrf, scene_dict, solid_body
 from contracts.scene import scene_from_dict
 from preprocess import build_body_model
 
@@ -99,3 +99,28 @@ def test_msh_regions_units_and_group_selection(tmp_path):
     # The surface group selects exactly the nodes on the x = 0 face (P2: mid-edge nodes too).
     on_face = set(np.flatnonzero(np.abs(body.nodes[:, 0]) < 1e-12))
     assert set(body.interfaces["end"].nodes) == on_face and len(on_face) > 0
+
+
+def test_an_interface_that_takes_the_whole_body_is_named(tmp_path):
+    """Craig–Bampton with every node on the frame interface leaves no interior DOF: one line that
+    says so (it used to read "allowed: <= -1"), exit 2."""
+    scene = tmp_path / "s.toml"
+    scene.write_text("""
+[scene]
+t_end = 0.002
+[solver]
+dt = 1e-3
+[[bodies]]
+name = "rod"
+geometry = { box = [1.0, 0.02, 0.02] }
+material = { E = 7.0e10, nu = 0.33, rho = 2700.0 }
+mesh = { size = 0.02, order = 1 }
+reduction = { method = "craig-bampton", modes = 2, frame = "pin" }
+[bodies.interfaces.pin]
+center = [-0.5, 0.0, 0.0]
+select = { within = 5.0 }
+""")
+    p = run_ffrf("reduce", scene, "--body", "rod", "-o", tmp_path / "rod.rom.h5", "--quiet", cwd=tmp_path)
+    assert p.returncode == 2 and "selects (nearly) the whole body" in p.stderr, p.stderr
+    assert p.stderr.strip().splitlines()[-1].startswith("ffrf: error: bodies.rod.reduction.modes")
+    assert not (tmp_path / "rod.rom.h5").exists()
