@@ -3,13 +3,16 @@ stiffened models, with their own error estimates (all four sources), against a g
 nonlinear FE solution of the same bar by CalculiX (bench/calculix_pendulum.py, NLGEOM).
 
     .venv/bin/python bench/soft_pendulum.py                      # 0.6 s, CalculiX at 1e-3, 5e-4, 2.5e-4 s
+    .venv/bin/python bench/soft_pendulum.py --ccx-dt 1e-3 5e-4 2.5e-4 1.25e-4 --target 0.05   # RESULTS.md
     .venv/bin/python bench/soft_pendulum.py --t-end 0.1 --ccx-dt 1e-3 5e-4
     .venv/bin/python bench/soft_pendulum.py --target 0.05        # also `--accuracy 0.05`
 
 The tip's elastic deflection d(t) is compared in the pinned face's frame (ffrf: the Craig–Bampton
 frame at the pin; CalculiX: the rigid face's rotation). The CalculiX reference is its finest step;
-its own time-step error is the Richardson estimate over its ladder, with the order observed.
-"True error" is max_t |d_ffrf − d_ccx| on CalculiX's times, relative to CalculiX's deflection
+its own time-step error is the Richardson estimate over its ladder, with the order observed,
+and the distance of each ffrf model to each coarser CalculiX run is listed beside (a distance
+that shrinks with CalculiX's step as its error does is CalculiX's error). The CalculiX runs of
+bench/data/calculix/ are used where their decks match. "True error" is max_t |d_ffrf − d_ccx| on CalculiX's times, relative to CalculiX's deflection
 signal; "estimate" is ffrf's total over the four sources. The criterion of the accuracy issue:
 estimate / true in [1/3, 3] for the linear and for the stiffened model. Prints the Markdown
 table for bench/RESULTS.md and writes docs/accuracy/soft_pendulum.png.
