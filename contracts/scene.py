@@ -73,7 +73,7 @@ def up_to(limit: float, why: str):
 
 
 MATERIAL = Table({
-    "E": Field("float", REQUIRED, up_to(1e13, "Pa: ten times diamond's")),
+    "E": Field("float", REQUIRED, up_to(1e20, "Pa: 1e8 times diamond's, a near-rigid limit")),
     "nu": Field("float", REQUIRED, poisson),
     "rho": Field("float", REQUIRED, up_to(1e5, "kg/m³: four times osmium's")),
 })

@@ -168,7 +168,7 @@ def test_step_without_solid(user, kind):
 
 # --- material ------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("E, allowed", [(0.0, "must be > 0"), (-2.1e11, "must be > 0"), (1e300, "must be <= 1e+13")],
+@pytest.mark.parametrize("E, allowed", [(0.0, "must be > 0"), (-2.1e11, "must be > 0"), (1e300, "must be <= 1e+20")],
                          ids=["zero", "negative", "1e300"])
 def test_bad_young_modulus(user, E, allowed):
     p = user(scene_dict(bar(material={**STEEL, "E": E})))
