@@ -71,3 +71,19 @@ def excited_modes(K, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray, weights: n
         R = U - Phi[:, :k] @ P[:k]
         worst = float(nodal_max(R).max()) / allowed
     return max(k, 1), worst
+
+
+def keep_excited(K, lam: np.ndarray, Phi: np.ndarray, U: np.ndarray, cases: list, nodes: np.ndarray, mass: float,
+                 reduction: dict, progress, where: str, rows=None) -> tuple[np.ndarray, np.ndarray]:
+    """(λ, Φ) of the leading modes `reduction.modes = "auto"` keeps, with the body's own case
+    weights (size: the diagonal of its nodes' bounding box), said on `progress`; warned when the
+    modes computed do not reach the tolerance (all are kept then)."""
+    tol = reduction.get("modes_tolerance", AUTO_TOL)
+    size = float(np.linalg.norm(np.ptp(nodes, axis=0)))
+    k, worst = excited_modes(K, lam, Phi, U, case_weights(cases, size, mass), tol, rows)
+    if worst > 1.0:
+        progress.warn(f"{where}.reduction.modes = \"auto\": the {len(lam)} modes computed carry the loads only to "
+                      f"{worst * tol:.2g} of their static deflection (modes_tolerance = {tol:g}); all are kept")
+    progress.say(f"  modes = auto: {k} of {len(lam)} modes carry every load case to {tol:g} of the largest "
+                 f"static deflection")
+    return lam[:k], Phi[:, :k]

@@ -29,7 +29,7 @@ from .geometric_stiffness import reduced_geometric_stiffness
 from .invariants import invariants
 from .load_cases import solid_inertial_loads
 from .modal_basis import damping_matrix
-from .mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes, residual_flexibility
+from .mode_selection import AUTO_MAX, keep_excited, residual_flexibility
 from .reference_conditions import check_reference_conditions
 from .stress_modes import nodal_stress_modes
 
@@ -115,7 +115,8 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             lam, Phi, U = craig_bampton(K, M, tr.T if root else None, boundary, n_modes, comm, progress,
                                         where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
         if auto and root:
-            lam, Phi = _excited(fe, red, lam, Phi, U, load_case_names(cases), progress, where)
+            lam, Phi = keep_excited(fe.K, lam, Phi, U, load_case_names(cases), fe.nodes,
+                                    fe.mass_properties()["mass"], red, progress, where)
     K_G = None
     if stiffen:
         with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
@@ -138,20 +139,6 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
                    "stage_s": {k: round(v, 3) for k, v in progress.times.items()},
                    "mpi_ranks": comm.size, "wall_s": time.perf_counter() - t0}
     return share(comm, summary)
-
-
-def _excited(fe, red: dict, lam, Phi, U, cases: list, progress, where: str):
-    """The leading modes "auto" keeps (reduce/mode_selection.py)."""
-    tol = red.get("modes_tolerance", AUTO_TOL)
-    mp = fe.mass_properties()
-    size = float(np.linalg.norm(np.ptp(fe.nodes, axis=0)))
-    k, worst = excited_modes(fe.K, lam, Phi, U, case_weights(cases, size, mp["mass"]), tol)
-    if worst > 1.0:
-        progress.warn(f"{where}.reduction.modes = \"auto\": the {len(lam)} modes computed carry the loads only to "
-                      f"{worst * tol:.2g} of their static deflection (modes_tolerance = {tol:g}); all are kept")
-    progress.say(f"  modes = auto: {k} of {len(lam)} modes carry every load case to {tol:g} of the largest "
-                 f"static deflection")
-    return lam[:k], Phi[:, :k]
 
 
 def _loaded_interfaces(body: dict, fe) -> list:

@@ -27,7 +27,7 @@ from preprocess.beam import build_beam_model
 
 from ..invariants import mass_properties
 from ..modal_basis import damping_matrix
-from ..mode_selection import AUTO_MAX, AUTO_TOL, case_weights, excited_modes, residual_flexibility
+from ..mode_selection import AUTO_MAX, keep_excited, residual_flexibility
 from . import geometric_stiffness as bgs
 from .invariants import beam_invariants
 from .modes import available_modes, constrained_modes
@@ -65,7 +65,8 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
         lam, Phi, solver = constrained_modes(model.K, model.M, B2, wanted, R, f"{where}.reduction.modes")
         info["done"] = f"{solver}, {B2.shape[1]} constrained coordinates"
     if auto:
-        lam, Phi = _excited(model, red, lam, Phi, U, cases, progress, where)
+        lam, Phi = keep_excited(model.K, lam, Phi, U, cases, model.nodes, model.mass, red, progress, where,
+                                model.sample_rows)          # judged on the centreline's translations
     omega = np.sqrt(lam)
     q0 = translated(model.q0, model.kind, model.nodes, -origin)            # about the frame origin
     inv = beam_invariants(model.S_bar, model.S_kl, q0, Phi, model.mass, model.P0_section, model.P1_section)
@@ -98,20 +99,6 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
                               "interfaces": {k: site.T @ Rc for k, site in model.interfaces.items()}})
     info = {"model": model, "Phi": Phi, "B2": B2, "eigensolver": solver, "conditions": conds}
     return rom, info
-
-
-def _excited(model, red: dict, lam, Phi, U, cases: list, progress, where: str):
-    """The leading modes "auto" keeps (reduce/mode_selection.py), judged on the sampled centreline
-    points' translations."""
-    tol = red.get("modes_tolerance", AUTO_TOL)
-    size = float(np.linalg.norm(np.ptp(model.nodes, axis=0)))
-    k, worst = excited_modes(model.K, lam, Phi, U, case_weights(cases, size, model.mass), tol, model.sample_rows)
-    if worst > 1.0:
-        progress.warn(f"{where}.reduction.modes = \"auto\": the {len(lam)} modes computed carry the loads only to "
-                      f"{worst * tol:.2g} of their static deflection (modes_tolerance = {tol:g}); all are kept")
-    progress.say(f"  modes = auto: {k} of {len(lam)} modes carry every load case to {tol:g} of the largest "
-                 f"static deflection")
-    return lam[:k], Phi[:, :k]
 
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
