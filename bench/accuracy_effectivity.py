@@ -90,6 +90,18 @@ def mesh_label(scene, case: Case) -> str:
     return f"{body['elements']} el." if body["model"] == "beam" else f"h {body['mesh']['size']:.3g} m"
 
 
+def reference_checks(ref, signal: float, case, scene_at, run):
+    """The reference's own convergence, as Markdown lines: max |d − d_ref| / signal of the runs
+    with dt x 2, modes / 2 and the mesh 2x coarser (scene_at(dt, modes, f) -> scene, run(scene)
+    -> history); case.reference = (dt, modes, f), case.sensor."""
+    dt, m, f = case.reference
+    yield from md_head(["reference check", "max |d − d_ref| / signal"])
+    for label, knobs in (("dt x 2", (2 * dt, m, f)), ("modes / 2", (dt, m // 2, f)), ("mesh 2x coarser", (dt, m, f / 2))):
+        s = scene_at(*knobs)
+        err = max_error(ref, run(s), case.sensor)
+        yield md_row([f"{label} (dt {knobs[0]:g}, {knobs[1]} modes, {mesh_label(s, case)})", f"{err / signal:.3g}"])
+
+
 def max_error(ref, h, sensor: str) -> float:
     return float(np.linalg.norm(difference(ref.t, ref.deflections[sensor], h.t, h.deflections[sensor])[1],
                                 axis=1).max())
@@ -112,12 +124,9 @@ def main(argv=None):
     signal = float(np.linalg.norm(ref.deflections[case.sensor], axis=1).max())
     print(f"\nreference: dt {dt_ref:g} s, {m_ref} modes, mesh {mesh_label(ref_scene, case)}, t_end {case.t_end:g} s; "
           f"deflection signal max|d_ref| = {signal:.4g} m\n")
-    print("\n".join(md_head(["reference check", "max |d − d_ref| / signal"])))
-    for label, knobs in (("dt x 2", (2 * dt_ref, m_ref, f_ref)), ("modes / 2", (dt_ref, m_ref // 2, f_ref)),
-                         ("mesh 2x coarser", (dt_ref, m_ref, f_ref / 2))):
-        s = model(base, case, *knobs)
-        err = max_error(ref, simulate(s, body_roms(s, build, quiet)), case.sensor)
-        print(md_row([f"{label} (dt {knobs[0]:g}, {knobs[1]} modes, {mesh_label(s, case)})", f"{err / signal:.3g}"]))
+    for line in reference_checks(ref, signal, case, lambda *knobs: model(base, case, *knobs),
+                                 lambda s: simulate(s, body_roms(s, build, quiet))):
+        print(line, flush=True)
     rows = []
     print()
     print("\n".join(md_head(["mesh", "modes", "dt (s)", "true", "estimate", "time step", "modes est.",

@@ -39,7 +39,7 @@ from harness import ROOT, command_line, loadavg, md_head, md_row
 
 sys.path.insert(0, str(ROOT))
 
-from accuracy_effectivity import mesh_label, max_error  # noqa: E402
+from accuracy_effectivity import max_error, mesh_label, reference_checks  # noqa: E402
 from contracts.progress import Progress  # noqa: E402
 from contracts.scene import load_scene, scene_from_dict  # noqa: E402
 from ffrf.accuracy_target import TargetNotMet, meet_target  # noqa: E402
@@ -141,12 +141,9 @@ def main(argv=None):
               f"the reference against it: {physics_error(physics, ref, case.sensor):.3g}")
     print(f"\nreference: dt {dt_ref:g} s, {m_ref} modes, mesh {mesh_label(ref_scene, case)}, stiffened, "
           f"t_end {base.data['scene']['t_end']:g} s ({ref_s:.0f} s); deflection signal {signal:.4g} m\n")
-    print("\n".join(md_head(["reference check", "max |d − d_ref| / signal"])))
-    for label, knobs in (("dt x 2", (2 * dt_ref, m_ref, f_ref)), ("modes / 2", (dt_ref, m_ref // 2, f_ref)),
-                         ("mesh 2x coarser", (dt_ref, m_ref, f_ref / 2))):
-        s = model(base, case, *knobs)
-        print(md_row([f"{label} ({mesh_label(s, case)})", f"{max_error(ref, cold_run(s)[0], case.sensor) / signal:.3g}"]),
-              flush=True)
+    for line in reference_checks(ref, signal, case, lambda *knobs: model(base, case, *knobs),
+                                 lambda s: cold_run(s)[0]):
+        print(line, flush=True)
     grid = []
     print("\n" + "\n".join(md_head(["mesh", "modes", "dt (s)", "true error", "cost (s)"]
                                     + (["real physics"] if physics else []))))
