@@ -145,10 +145,15 @@ def _estimate_variants(scene: Scene, sources=None) -> dict:
     """source -> the variants of `scene` its estimate runs (None: the scene has no such variant),
     for `sources` (default: all)."""
     sources = set(sources or ("modes", "model_form", "mesh"))
-    coarse = variant(scene, coarser) if "mesh" in sources else None
-    out = {"modes": lambda: [variant(scene, more_modes)], "model_form": lambda: [variant(scene, stiffened)],
-           "mesh": lambda: [coarse, coarse and variant(coarse, coarser)]}
-    return {s: make() for s, make in out.items() if s in sources}
+    out = {}
+    if "modes" in sources:
+        out["modes"] = [variant(scene, more_modes)]
+    if "model_form" in sources:
+        out["model_form"] = [variant(scene, stiffened)]
+    if "mesh" in sources:
+        coarse = variant(scene, coarser)
+        out["mesh"] = [coarse, coarse and variant(coarse, coarser)]
+    return out
 
 
 @dataclass
