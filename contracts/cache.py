@@ -17,21 +17,20 @@ import contextlib
 import os
 import re
 import stat
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .files import remove_abandoned
 
 BUILD_DIR = Path("build")
 HASH_CHARS = 12
 KEEP = 15                         # entries kept per body name and kind: three runs' worth (a run uses five
                                   # ROMs of a body: its own, and four for its error estimate)
-TEMP_GRACE_S = 600.0              # a younger temporary file may belong to a run writing it now
 SUFFIXES = {"fe": ".fe.h5", "rom": ".rom.h5", "mesh": ".mesh.vtu"}
 
 _ENTRY_KIND = {".fe.h5": "fe", ".mesh.vtu": "fe", ".rom.h5": "rom"}   # the mesh VTU belongs to its FE model
 _SUFFIX = "|".join(re.escape(s) for s in SUFFIXES.values())
 _CACHED = re.compile(rf"(?P<name>[^/]+)-(?P<hash>[0-9a-f]{{{HASH_CHARS}}})(?P<suffix>{_SUFFIX})")
-_TEMP = re.compile(r"\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp")      # contracts/files.py: .<target>.<random>.tmp
 
 
 def cache_path(build_dir, name: str, input_hash: str, kind: str) -> Path:
@@ -76,18 +75,6 @@ def entries(build_dir) -> list:
     return sorted(found.values(), key=lambda e: e.last_used, reverse=True)
 
 
-def temporary_files(build_dir, older_than: float = 0.0) -> list:
-    """Temporary files of cache writes (atomic_path) untouched for `older_than` seconds:
-    leftovers of runs that were killed while writing."""
-    now = time.time()
-    out = []
-    for path, st in _files(build_dir):
-        m = _TEMP.fullmatch(path.name)
-        if m and _CACHED.fullmatch(m["target"]) and now - st.st_mtime >= older_than:
-            out.append(path)
-    return out
-
-
 def stale(found: list, keep: int = KEEP) -> list:
     """The entries beyond the `keep` most recently used of each body name and kind."""
     seen, out = {}, []
@@ -123,13 +110,16 @@ def bound(build_dir, name: str, progress=None, keep: int = KEEP) -> list:
 
 
 def clean(build_dir, everything: bool = False, keep: int = KEEP, progress=None) -> list:
-    """Remove stale entries (beyond `keep` per body and kind) and temporary files older than
-    TEMP_GRACE_S, or with `everything` every cache entry and temporary file; returns the
-    removed files. Files not named like cache files are never touched."""
+    """Remove stale entries (beyond `keep` per body and kind), or with `everything` every cache
+    entry, and the temporary folders of killed runs (contracts/files.py: those of live runs are
+    locked); returns the removed paths. Files not named like cache files are never touched."""
     found = entries(build_dir)
     old = found if everything else stale(found, keep)
-    temps = temporary_files(build_dir, 0.0 if everything else TEMP_GRACE_S)
-    return remove([p for e in old for p in e.files] + temps, progress)
+    temps = remove_abandoned(build_dir)
+    if progress is not None:
+        for path in temps:
+            progress.say(f"removed {path} (a killed run's temporary folder)")
+    return remove([p for e in old for p in e.files], progress) + temps
 
 
 def _files(build_dir) -> list:

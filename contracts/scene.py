@@ -72,6 +72,26 @@ def up_to(limit: float, why: str):
     return lambda v: "must be > 0" if not v > 0 else None if v <= limit else f"must be <= {limit:g} ({why})"
 
 
+def at_most(limit: float, why: str):
+    """|v| <= limit for a number or a vector: finite inputs whose motion the method can
+    resolve, so that an absurd magnitude is named here, not met as a failing Newton iteration."""
+    def check(v):
+        size = math.hypot(*v) if isinstance(v, list) else abs(v)
+        return None if size <= limit else f"must be at most {limit:g} in magnitude ({why})"
+    return check
+
+
+def bounded(lo: float, hi: float, why: str):
+    return lambda v: None if lo <= v <= hi else f"must lie in [{lo:g}, {hi:g}] ({why})"
+
+
+# Bounds of a mechanism's numbers. Positions: doubles resolve ~1e-10 m at 1e6 m, the size of an
+# elastic deflection. Speeds: above the speed of sound in steel (5.9 km/s) waves, not a few modes,
+# carry the motion. Spin: an ultracentrifuge runs at 1.6e4 rad/s. Gravity: 1e4 g is a shock.
+COORDINATE = at_most(1e6, "m; doubles resolve 1e-10 m deflections there")
+SPEED = at_most(1e4, "m/s; above the speed of sound in steel waves carry the motion")
+SPIN = at_most(1e5, "rad/s; ten times an ultracentrifuge's")
+LOAD = at_most(1e12, "N or N m; a thousand times a rocket's thrust")
 MATERIAL = Table({
     "E": Field("float", REQUIRED, up_to(1e20, "Pa: 1e8 times diamond's, a near-rigid limit")),
     "nu": Field("float", REQUIRED, poisson),
@@ -155,16 +175,16 @@ BODY = Table({
     "material": Field(MATERIAL),
     "regions": Field(MapOf(REGION)),
     "mesh": Field(MESH),
-    "position": Field("vec3", [0.0, 0.0, 0.0]),
+    "position": Field("vec3", [0.0, 0.0, 0.0], COORDINATE),
     "rotation": Field(ROTATION),
-    "velocity": Field("vec3", [0.0, 0.0, 0.0]),
-    "angular_velocity": Field("vec3", [0.0, 0.0, 0.0]),
+    "velocity": Field("vec3", [0.0, 0.0, 0.0], SPEED),
+    "angular_velocity": Field("vec3", [0.0, 0.0, 0.0], SPIN),
     "reduction": Field(REDUCTION),
     "rom": Field("path"),
     "interfaces": Field(MapOf(INTERFACE)),
     "points": Field(MapOf("vec3")),
-    "mass": Field("float", None, positive),
-    "center_of_mass": Field("vec3"),
+    "mass": Field("float", None, bounded(1e-9, 1e12, "kg: a grain of sand to a hundred supertankers")),
+    "center_of_mass": Field("vec3", None, COORDINATE),
     "inertia": Field("mat3"),
     "centerline": Field("points"),
     "section": Field(SECTION),
@@ -176,9 +196,9 @@ BODY = Table({
 })
 
 DRIVE = Table({
-    "speed": Field("float"),
+    "speed": Field("float", None, at_most(1e5, "rad/s or m/s")),
     "profile": Field("str", None, choices=("spin-up",)),
-    "omega": Field("float"),
+    "omega": Field("float", None, SPIN),
     "T": Field("float", None, positive),
 })
 
@@ -193,12 +213,12 @@ JOINT = Table({
 FORCE = Table({
     "type": Field("str", REQUIRED, choices=("force", "torque", "spring-damper")),
     "at": Field("str"),                            # "body.point" | "body.interface" (force, torque)
-    "value": Field("vec3"),                        # N or N m, world frame, constant
+    "value": Field("vec3", None, LOAD),            # N or N m, world frame, constant
     "bodies": Field("names2"),                     # the two ends of a spring-damper
-    "anchor": Field("vec3"),                       # world point of a "ground" end (default: the other end at t = 0)
-    "stiffness": Field("float", 0.0, non_negative),
-    "damping": Field("float", 0.0, non_negative),
-    "length": Field("float", None, non_negative),  # rest length; default: the distance at t = 0
+    "anchor": Field("vec3", None, COORDINATE),     # world point of a "ground" end (default: the other end at t = 0)
+    "stiffness": Field("float", 0.0, bounded(0.0, 1e15, "N/m; a steel bar of 1 m² section, 0.2 mm long")),
+    "damping": Field("float", 0.0, bounded(0.0, 1e12, "N s/m")),
+    "length": Field("float", None, bounded(0.0, 1e6, "m")),  # rest length; default: the distance at t = 0
 })
 
 SENSOR = Table({
@@ -210,7 +230,7 @@ SENSOR = Table({
 SCENE = Table({
     "scene": Field(Table({
         "t_end": Field("float", 1.0, positive),
-        "gravity": Field("vec3", [0.0, -9.81, 0.0]),
+        "gravity": Field("vec3", [0.0, -9.81, 0.0], at_most(1e5, "m/s²; 1e4 g is a shock, not a mechanism's load")),
         "planar": Field("bool", False),
     }), {}),
     "solver": Field(Table({
@@ -220,7 +240,8 @@ SCENE = Table({
         # Newton: max |Δx| <= tol · max(1, |x|); below ~1e-15 double precision cannot meet it
         "tol": Field("float", 1e-12, lambda v: None if 1e-15 <= v <= 1e-2 else
                      "must lie in [1e-15, 1e-2] (a relative Newton tolerance; doubles resolve ~1e-16)"),
-        "max_iterations": Field("int", 20, lambda v: None if v >= 1 else "must be >= 1"),
+        # a step converges when an iterate's correction is small: that takes a second iterate
+        "max_iterations": Field("int", 20, bounded(2, 1000, "Newton iterations per step")),
         # stop when an elastic deflection exceeds this fraction of its body's size
         "max_deflection": Field("float", 0.1, positive),
         # step-size control on the flexible sensors' deflections (multibody/step_control.py), dt the

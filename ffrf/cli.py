@@ -14,7 +14,7 @@ from pathlib import Path
 
 from contracts import cache, interrupt
 from contracts.errors import InputError
-from contracts.files import check_output_dir, check_output_file
+from contracts.files import check_output_dir, check_output_file, check_results_folder
 from contracts.progress import Progress
 from multibody.generalized_alpha import SimulationError
 
@@ -100,12 +100,12 @@ def _parser() -> argparse.ArgumentParser:
         f"FE models and ROMs are cached as <body>-<{cache.HASH_CHARS} hex digits of the input hash>.fe.h5 "
         f"(+ .mesh.vtu) and .rom.h5; a file's use is its mtime. After every build the {cache.KEEP} most "
         "recently used entries of each body and kind are kept and older ones removed. Only files named "
-        "like that (and their temporary files) are ever removed."))
+        "like that (and the temporary folders of killed runs) are ever removed."))
     act = ca.add_subparsers(dest="action", metavar="{list,clean}", required=True, parser_class=_Parser)
     ls = act.add_parser("list", help="the cached FE models and ROMs, most recently used first")
-    cl = act.add_parser("clean", help=f"remove stale entries (beyond --keep per body and kind) and temporary files "
-                                      f"of killed runs (untouched for {cache.TEMP_GRACE_S:.0f} s)")
-    cl.add_argument("--all", action="store_true", help="remove every cache entry and temporary file instead")
+    cl = act.add_parser("clean", help="remove stale entries (beyond --keep per body and kind) and the temporary "
+                                      "folders of killed runs (a live run's are locked and stay)")
+    cl.add_argument("--all", action="store_true", help="remove every cache entry instead")
     cl.add_argument("--keep", type=int, default=cache.KEEP,
                     help=f"entries kept per body name and kind (default {cache.KEEP})")
     for sp in (ls, cl):
@@ -277,7 +277,8 @@ def _check_outputs(args):
     """Output paths are refused before any scene is loaded or anything built."""
     out = getattr(args, "out", None)
     if out is not None:
-        (check_output_file if args.command in ("preprocess", "reduce") else check_output_dir)(out, "--out")
+        check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir}
+        check.get(args.command, check_results_folder)(out, "--out")
     if args.command != "cache" and getattr(args, "build_dir", None) is not None:
         check_output_dir(args.build_dir, "--build-dir")
 

@@ -7,6 +7,8 @@ code, and a ROM whose input hash matches the scene is reused from the build cach
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -220,6 +222,14 @@ def _estimated(scene: Scene) -> bool:
     return scene.data["accuracy"]["estimate"] and any(s["body"] in flexible for s in scene.data["sensors"])
 
 
+def _run_info(scene: Scene) -> dict:
+    """What ran, for the results' manifest: the scene file and a hash of the validated scene
+    (every key, defaults filled), and ffrf's version."""
+    from . import __version__
+    digest = hashlib.sha256(json.dumps(scene.data, sort_keys=True, default=str).encode()).hexdigest()
+    return {"scene": str(scene.source), "scene_data_sha256": digest, "ffrf_version": __version__}
+
+
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
     """Build what is missing, integrate (with `[accuracy] target`: refine the model until its
     estimate meets the target, ffrf/accuracy_target.py), write DIR/sensors.csv, results.h5, plots
@@ -236,7 +246,7 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
         run = run_scene(scene, build_dir, progress)
     history = run.history
     with progress.stage("results", f"writing results to {out_dir}"):
-        outputs = write_results(Path(out_dir), history, estimates=run.estimates)
+        outputs = write_results(Path(out_dir), history, estimates=run.estimates, run_info=_run_info(scene))
     E = history.energy["total"]
     out = {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": run.simulate_s,
            "estimate_s": run.estimate_s, "energy": {"initial": float(E[0]), "final": float(E[-1])},

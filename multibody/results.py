@@ -13,14 +13,17 @@
                      x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
                      `displacement` (A u, world frame) and `von_mises` (when the ROM has stress modes)
 
-All or nothing: everything is written into a hidden temporary folder beside `out_dir` and
-moved into place file by file (os.replace) only when all of it was written; on any error the
-temporary folder is removed and `out_dir` is left as it was. Stale animation frames and a
-stale animation.pvd of an earlier run in the same folder are removed, so the folder always
-describes one run.
+  manifest.json      the run that wrote the folder: its id (also results.h5's `run`), the scene,
+                     ffrf's version, the time, and each file's size and SHA-256
+
+All or nothing: everything is written into a new folder beside `out_dir`, which then replaces
+`out_dir` whole in one rename (contracts/files.py atomic_folder). Until then `out_dir` keeps
+the previous run's results; after it, only this run's. A killed run leaves the previous results,
+and a temporary folder the next run removes. An existing `out_dir` that holds anything but
+results is refused, not replaced.
 
 results.h5 layout:
-  attrs: format, version, units, n_steps, n_coordinates, n_multipliers
+  attrs: format, version, run, units, n_steps, n_coordinates, n_multipliers
   t (N,), coordinates (N, n), coordinate_names (n,) strings, velocities (N, n),
   multipliers (N, nc), constraint_residual (N,), animation_frames (F,) step indices,
   energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
@@ -34,10 +37,11 @@ writer (multibody depends only on numpy, scipy and h5py). Plots use matplotlib's
 """
 from __future__ import annotations
 
-import os
+import datetime
+import hashlib
+import json
 import re
-import shutil
-import tempfile
+import uuid
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -45,59 +49,58 @@ import h5py
 import numpy as np
 
 from contracts.errors import InputError
+from contracts.files import atomic_folder, fault_point
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .history import ENERGY_KEYS, History, check_history
 from .stress import modal_stress, von_mises
 
 FORMAT_NAME = "ffrf-results"
+MANIFEST_FORMAT = "ffrf-results-manifest"
 RESULTS_VERSION = 2                # 2: deflections, estimates
 ANIMATION_DIR = "animation"
 
 VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
-_FRAME_FILE = re.compile(r".+_\d{4,}\.vtu")
 
 
 # ---------------------------------------------------------------- the entry point
 
-def write_results(out_dir, history: History, max_frames: int = 200, estimates: dict | None = None) -> dict:
+def write_results(out_dir, history: History, max_frames: int = 200, estimates: dict | None = None,
+                  run_info: dict | None = None) -> dict:
     """Write the results of `history` (and the error `estimates` of multibody.accuracy) into
-    `out_dir` (created if missing), all or nothing. Returns {output name: Path}: "sensors.csv",
-    "results.h5", "sensors.png", "energy.png", "constraints.png", "deflection.png" when a sensor
-    is on a flexible body, and "animation.pvd" + "animation" (the frame folder) when a body has a mesh."""
+    `out_dir`, replacing the whole folder at once (contracts/files.py atomic_folder). Returns
+    {output name: Path}: "sensors.csv", "results.h5", "sensors.png", "energy.png",
+    "constraints.png", "manifest.json", "deflection.png" when a sensor is on a flexible body, and
+    "animation.pvd" + "animation" (the frame folder) when a body has a mesh. `run_info` (what
+    ran: scene, version) goes into the manifest."""
     h = check_history(history)
     if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
         raise InputError("max_frames", max_frames, "allowed: an integer >= 2 (first and last step are kept)")
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("results folder", str(out_dir), "is a file; allowed: a folder (created if missing)")
     meshes = _meshes(h)
     frames = frame_indices(len(h.t), int(max_frames))
-    target = out_dir.resolve()                 # the temporary folder goes beside the real target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    try:
-        files = _write_all(tmp, h, meshes, frames, estimates or {})
-        _commit(tmp, out_dir, files)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    out = {name: out_dir / name for name in ("sensors.csv", "results.h5", "sensors.png", "energy.png",
-                                             "constraints.png") + (("deflection.png",) if h.deflections else ())}
+    run = uuid.uuid4().hex
+    with atomic_folder(out_dir) as folder:
+        files = _write_all(folder, h, meshes, frames, estimates or {}, run)
+        write_manifest(folder, files, run, run_info or {})
+    out = {name: out_dir / name for name in files if "/" not in name}
+    out["manifest.json"] = out_dir / "manifest.json"
     if meshes:
-        out["animation.pvd"] = out_dir / "animation.pvd"
         out[ANIMATION_DIR] = out_dir / ANIMATION_DIR
     return out
 
 
-def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estimates: dict) -> list:
-    """Every output into `folder`; returns their paths relative to it (frames first)."""
+def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estimates: dict, run: str) -> list:
+    """Every output into `folder`; returns their paths relative to it."""
     files = []
     if meshes:
         (folder / ANIMATION_DIR).mkdir()
         files += write_animation(folder, h, meshes, frames)
         files.append("animation.pvd")
+        fault_point("results:animation-written")
     write_sensors_csv(folder / "sensors.csv", h.t, h.sensors, h.deflections)
-    write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes, estimates)
+    write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes,
+                     estimates, run)
     plot_sensors(folder / "sensors.png", h.t, h.sensors)
     if h.deflections:
         plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates)
@@ -107,24 +110,38 @@ def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estim
     return files + ["sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png"]
 
 
-def _commit(tmp: Path, out_dir: Path, files: list):
-    """Move the written files into `out_dir` (frames before the PVD that lists them), then
-    drop animation files of an earlier run that this run did not write."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if any(f.startswith(ANIMATION_DIR + "/") for f in files):
-        (out_dir / ANIMATION_DIR).mkdir(exist_ok=True)
-    for f in files:
-        os.replace(tmp / f, out_dir / f)
-    new = set(files)
-    anim = out_dir / ANIMATION_DIR
-    if anim.is_dir():
-        for p in anim.iterdir():
-            if _FRAME_FILE.fullmatch(p.name) and f"{ANIMATION_DIR}/{p.name}" not in new and p.is_file():
-                p.unlink()
-        if not any(anim.iterdir()):
-            anim.rmdir()
-    if "animation.pvd" not in new and (out_dir / "animation.pvd").is_file():
-        (out_dir / "animation.pvd").unlink()
+def write_manifest(folder: Path, files: list, run: str, run_info: dict):
+    """manifest.json: the run that wrote the folder (its id is also results.h5's `run`
+    attribute), what ran, and each file's size and SHA-256, so a folder can be checked whole."""
+    listing = {}
+    for name in sorted(files):
+        digest = hashlib.sha256()
+        with open(folder / name, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        listing[name] = {"bytes": (folder / name).stat().st_size, "sha256": digest.hexdigest()}
+    manifest = {"format": MANIFEST_FORMAT, "version": 1, "run": run,
+                "written_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                **run_info, "files": listing}
+    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+
+
+def check_manifest(out_dir) -> dict:
+    """The manifest of a results folder, after checking that the folder holds exactly the files
+    it lists, with their sizes and SHA-256, and that results.h5 names the same run."""
+    out_dir = Path(out_dir)
+    manifest = json.loads((out_dir / "manifest.json").read_text())
+    present = {str(p.relative_to(out_dir)) for p in out_dir.rglob("*") if p.is_file()} - {"manifest.json"}
+    if present != set(manifest["files"]):
+        raise InputError(f"{out_dir} files", sorted(present ^ set(manifest["files"])),
+                         "differ from its manifest.json")
+    for name, entry in manifest["files"].items():
+        if hashlib.sha256((out_dir / name).read_bytes()).hexdigest() != entry["sha256"]:
+            raise InputError(f"{out_dir / name} SHA-256", entry["sha256"], "differs from its manifest.json")
+    with h5py.File(out_dir / "results.h5", "r") as f:
+        if f.attrs.get("run") != manifest["run"]:
+            raise InputError(f"{out_dir}/results.h5 run", f.attrs.get("run"), f"allowed: {manifest['run']} (the manifest's)")
+    return manifest
 
 
 # ---------------------------------------------------------------- arrays
@@ -343,9 +360,9 @@ def read_sensors_csv(path, field: str = "sensors.csv") -> tuple[np.ndarray, dict
             {n: data[:, i + 3:i + 6] for n, (i, d) in layout.items() if d})
 
 
-def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, estimates: dict):
+def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, estimates: dict, run: str):
     with h5py.File(path, "w", track_order=True) as f:
-        f.attrs.update({"format": FORMAT_NAME, "version": RESULTS_VERSION,
+        f.attrs.update({"format": FORMAT_NAME, "version": RESULTS_VERSION, "run": run,
                         "units": "SI (m, kg, s, N, J, rad); multipliers in the units of their constraint forces",
                         "n_steps": len(h.t), "n_coordinates": h.coordinates.shape[1],
                         "n_multipliers": h.multipliers.shape[1]})

@@ -30,10 +30,11 @@ def write_scene(path: Path, text: str) -> Path:
     return path
 
 
-def run_ffrf(*args, cwd=None, mpi=0, timeout=600):
-    """Run the CLI in a subprocess; returns CompletedProcess (stdout, stderr, returncode)."""
+def run_ffrf(*args, cwd=None, mpi=0, timeout=600, env=None):
+    """Run the CLI in a subprocess (`env`: variables added to this one's); returns
+    CompletedProcess (stdout, stderr, returncode)."""
     cmd = list(FFRF) + [str(a) for a in args]
-    env = dict(os.environ)
+    env = {**os.environ, **(env or {})}
     if mpi:
         cmd = ["mpirun", "-n", str(mpi), "--oversubscribe"] + cmd
         env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OPENBLAS_NUM_THREADS="1",

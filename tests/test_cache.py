@@ -1,5 +1,6 @@
 """The build cache: files named by body and content hash, so scenes that share a body name keep
 each other's models; bounded to the most recently used entries per body and kind; `ffrf cache`."""
+import fcntl
 import io
 import json
 import os
@@ -104,15 +105,21 @@ def test_clean_keeps_the_newest_per_body_and_kind_and_removes_leftover_temporari
     _fill(d, [f"rod-{h}.rom.h5" for h in HASHES] + [f"crank-{HASHES[0]}.rom.h5"] + FOREIGN)
     _fill(d, fe)
     _fill(d, [f"rod-{h}.mesh.vtu" for h in HASHES])                     # each beside its FE model
-    old_temp, new_temp = f".rod-{HASHES[0]}.rom.h5.k2j_9x1a.tmp", f".rod-{HASHES[1]}.fe.h5.u8a7sd0q.tmp"
-    _fill(d, [new_temp])
-    _fill(d, [old_temp], now=time.time() - 2 * cache.TEMP_GRACE_S)        # a killed run's leftover
-    s = _cache_cmd("clean", "--build-dir", d)
+    dead, live = f".rod-{HASHES[0]}.rom.h5.ffrf-k2j_9x1a.tmp", f".rod-{HASHES[1]}.fe.h5.ffrf-u8a7sd0q.tmp"
+    for name in (dead, live):
+        (d / name).mkdir()
+        (d / name / "rod.fe.h5").write_bytes(b"x" * 1000)
+    fd = os.open(d / live, os.O_RDONLY | os.O_DIRECTORY)                 # a run writing it now holds its lock
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        s = _cache_cmd("clean", "--build-dir", d)
+    finally:
+        os.close(fd)
     kept = {h for h in HASHES[: cache.KEEP]}
     expect = sorted([f"rod-{h}.{k}" for h in kept for k in ("rom.h5", "fe.h5", "mesh.vtu")]
-                    + [f"crank-{HASHES[0]}.rom.h5", new_temp] + FOREIGN)
+                    + [f"crank-{HASHES[0]}.rom.h5", live] + FOREIGN)
     assert sorted(p.name for p in d.iterdir()) == expect
-    assert old_temp in {os.path.basename(p) for p in s["removed"]}
+    assert dead in {os.path.basename(p) for p in s["removed"]}
     assert len(s["kept"]) == 2 * cache.KEEP + 1
 
 
@@ -127,8 +134,8 @@ def test_clean_keep_and_list(tmp_path):
 
 def test_clean_all_leaves_foreign_files_alone(tmp_path):
     d = tmp_path / "build"
-    _fill(d, [f"rod-{HASHES[0]}.rom.h5", f"rod-{HASHES[0]}.fe.h5", f"rod-{HASHES[0]}.mesh.vtu",
-              f".rod-{HASHES[1]}.rom.h5.abcd1234.tmp"] + FOREIGN)
+    _fill(d, [f"rod-{HASHES[0]}.rom.h5", f"rod-{HASHES[0]}.fe.h5", f"rod-{HASHES[0]}.mesh.vtu"] + FOREIGN)
+    (d / f".rod-{HASHES[1]}.rom.h5.ffrf-abcd1234.tmp").mkdir()                  # a killed run's
     s = _cache_cmd("clean", "--all", "--build-dir", d)
     assert sorted(p.name for p in d.iterdir()) == sorted(FOREIGN) and len(s["removed"]) == 4
 

@@ -20,7 +20,8 @@ from multibody.history import BodyTrack, History, check_history
 from multibody.results import frame_indices, write_results
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-OUTPUTS = ("sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png", "animation.pvd")
+OUTPUTS = ("sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png", "animation.pvd",
+           "manifest.json")
 TET10_EDGES_VTK = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
 
 
@@ -316,6 +317,25 @@ def test_failure_keeps_the_previous_results(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
+def test_manifest_names_the_run_and_every_file(tmp_path):
+    write_results(tmp_path / "out", synthetic_history(N=9), max_frames=4, run_info={"scene": "s.toml"})
+    m = results.check_manifest(tmp_path / "out")
+    assert m["scene"] == "s.toml" and len(m["run"]) == 32
+    assert {f"animation/rod_{k:04d}.vtu" for k in range(4)} < set(m["files"])
+    (tmp_path / "out" / "sensors.csv").write_text("t\n0\n")                        # edited afterwards
+    with pytest.raises(InputError, match="sensors.csv SHA-256"):
+        results.check_manifest(tmp_path / "out")
+
+
+def test_a_folder_holding_other_files_is_not_replaced(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="'notes.txt'.*not a result of ffrf"):
+        write_results(out, synthetic_history(N=5))
+    assert [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "notes.txt").read_text() == "mine"
+
+
 # ---------------------------------------------------------------- bad input
 
 @pytest.mark.parametrize("change, match", [
@@ -343,7 +363,7 @@ def test_bad_max_frames_and_out_dir(tmp_path):
         with pytest.raises(InputError, match="max_frames"):
             write_results(tmp_path / "out", h, max_frames=bad)
     (tmp_path / "file").write_text("x")
-    with pytest.raises(InputError, match="is a file"):
+    with pytest.raises(InputError, match="is an existing file"):
         write_results(tmp_path / "file", h)
 
 

@@ -1,7 +1,8 @@
 """Everything a scene refers to, and every output path, is checked when the scene is loaded,
 before anything is meshed, assembled or reduced; so are names (a small set: they name files and
 result columns, unique within their kind), inertia tensors (symmetric positive definite, the
-triangle inequality), and steps (dt divides t_end, at most MAX_STEPS); and the CLI's basics
+triangle inequality), steps (dt divides t_end, at most MAX_STEPS) and the magnitudes of loads,
+masses, positions and speeds; and the CLI's basics
 (usage, version, "did you mean", Ctrl-C).
 
 Each bad case runs `ffrf simulate` on a scene whose body is a solid that would be meshed first,
@@ -96,6 +97,15 @@ SYMMETRIC_TOP = "inertia = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.15]]"
     ('t_end = 0.002', 't_end = 1e300', "solver.dt", "at most 1e+07"),
     ('dt = 1e-3', 'dt = 1e-300', "solver.dt", "at most 1e+07"),
     ('dt = 1e-3', 'dt = 1e-3\ntol = 1e-300', "solver.tol", "[1e-15, 1e-2]"),
+    ('dt = 1e-3', 'dt = 1e-3\nmax_iterations = 1', "solver.max_iterations", "[2, 1000]"),
+    ('t_end = 0.002', 't_end = 0.002\ngravity = [0.0, -1e308, 0.0]', "scene.gravity", "at most 100000"),
+    ('position = [0.5, 0.0, 0.0]', 'position = [1e300, 0.0, 0.0]', "bodies.rod.position", "at most 1e+06"),
+    ('position = [0.5, 0.0, 0.0]', 'position = [0.5, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 1e200]',
+     "bodies.rod.angular_velocity", "at most 100000"),
+    ('position = [0.5, 0.0, 0.0]', 'position = [0.5, 0.0, 0.0]\nvelocity = [0.0, 3e4, 4e4]', "bodies.rod.velocity",
+     "at most 10000"),
+    ('[[joints]]', RIGID.replace("mass = 1.0", "mass = 1e-300") + SYMMETRIC_TOP + '\n[[joints]]', "bodies.ball.mass",
+     "[1e-09, 1e+12]"),
 ])
 def test_names_inertia_and_steps_are_checked_at_load(tmp_path, old, new, field, hint):
     assert old in SCENE
