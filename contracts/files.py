@@ -44,9 +44,22 @@ def _locked_temporary(target: Path):
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         yield tmp
+    except OSError as e:                                 # a full disk, a quota: name what was being written
+        raise _named(e, target) from e
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
         os.close(fd)
+
+
+def _named(e: OSError, target: Path) -> OSError:
+    """`e` as one line naming `target` and the system's reason. HDF5 gives the errno only
+    inside a message of several lines, matplotlib sometimes no path."""
+    code = e.errno
+    if code is None:
+        m = re.search(r"errno = (\d+)", str(e))
+        code = int(m[1]) if m else None
+    reason = os.strerror(code) if code else (str(e).splitlines() or [type(e).__name__])[0]
+    return OSError(code, reason, str(target))
 
 
 def remove_abandoned(folder) -> list:
@@ -147,9 +160,18 @@ def check_output_dir(path, field: str):
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(field, str(path), "is an existing file; allowed: a folder (new or existing)")
-    base = _nearest_existing(path)
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise InputError(field, str(path), f"cannot be written ({base} is not a writable folder)")
+    _check_writable(_nearest_existing(path), path, field)
+
+
+def _check_writable(base: Path, path: Path, field: str):
+    """Make and remove a folder in `base`: what permissions say is not all (a read-only mount,
+    /proc, a full inode table)."""
+    if not base.is_dir():
+        raise InputError(field, str(path), f"cannot be written ({base} is not a folder)")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".ffrf-probe-", dir=base))
+    except OSError as e:
+        raise InputError(field, str(path), f"cannot be written ({base}: {e.strerror})") from None
 
 
 def check_results_folder(path, field: str):
@@ -163,8 +185,7 @@ def check_results_folder(path, field: str):
             raise InputError(field, str(path), f"holds {other[0]!r}{' and others' if len(other) > 1 else ''}, "
                              f"which is not a result of ffrf (a run replaces the whole folder); allowed: a new "
                              f"folder, an empty one, or one an earlier run wrote")
-        if not os.access(path.parent.resolve(), os.W_OK | os.X_OK):
-            raise InputError(field, str(path), f"cannot be replaced ({path.parent.resolve()} is not writable)")
+        _check_writable(path.resolve().parent, path, field)
 
 
 def check_output_file(path, field: str):
@@ -172,6 +193,4 @@ def check_output_file(path, field: str):
     path = Path(path)
     if path.is_dir():
         raise InputError(field, str(path), "is an existing folder; allowed: a file path")
-    base = _nearest_existing(path.parent)
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise InputError(field, str(path), f"cannot be written ({base} is not a writable folder)")
+    _check_writable(_nearest_existing(path.parent), path, field)

@@ -332,7 +332,8 @@ def main(argv=None) -> int:
         interrupt.report()
         return interrupt.EXIT_CODE
     except OSError as e:                             # the file system said no: a path and why
-        print(f"ffrf: error: {e.filename or e.filename2 or ''}: {e.strerror or e}", file=sys.stderr)
+        reason = (str(e.strerror or e).splitlines() or [type(e).__name__])[0]
+        print(f"ffrf: error: {e.filename or e.filename2 or ''}: {reason}", file=sys.stderr)
         return 2
     except Exception as e:                           # a defect: one line, the traceback kept for the report
         log = _keep_traceback()

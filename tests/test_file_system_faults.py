@@ -1,0 +1,69 @@
+"""When the file system says no (a read-only mount, /proc, a full disk), `ffrf simulate` says so in
+one line naming the path, exits 2 and leaves nothing behind. The full and read-only file systems
+are small tmpfs mounts (root only: skipped elsewhere)."""
+import os
+import subprocess
+
+import pytest
+
+from conftest import ROOT, run_ffrf
+
+RIGID = (ROOT / "scenes" / "rigid_pendulum.toml").read_text().replace("t_end = 2.0", "t_end = 0.1")
+FLEXIBLE = ROOT / "scenes" / "flexible_pendulum.toml"
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """mount(options) -> a fresh tmpfs folder, unmounted at the end."""
+    mounted = []
+
+    def mount(options):
+        where = tmp_path / f"fs{len(mounted)}"
+        where.mkdir()
+        p = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True)
+        if p.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {p.stderr.decode().strip()}")
+        mounted.append(where)
+        return where
+    yield mount
+    for where in mounted:
+        subprocess.run(["umount", str(where)], check=True)
+
+
+def one_line_error(p, *words):
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ffrf: error:"), p.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+def simulate(tmp_path, scene_text, out, build=None):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(scene_text)
+    return run_ffrf("simulate", scene, "--out", out, "--build-dir", build or tmp_path / "build", "--quiet",
+                    cwd=tmp_path)
+
+
+def test_results_under_proc_are_refused_before_any_work(tmp_path):
+    one_line_error(simulate(tmp_path, RIGID, "/proc/ffrf-results"), "--out", "/proc")
+    one_line_error(simulate(tmp_path, RIGID, tmp_path / "out", build="/proc/ffrf-build"), "--build-dir", "/proc")
+
+
+def test_a_read_only_file_system_is_refused_before_any_work(tmp_path, tmpfs):
+    ro = tmpfs("ro,size=1m")
+    one_line_error(simulate(tmp_path, RIGID, ro / "out"), "--out", "Read-only file system")
+
+
+def test_a_full_disk_while_writing_results_leaves_nothing(tmp_path, tmpfs):
+    full = tmpfs("size=64k")                 # the rigid pendulum's plots alone are larger
+    one_line_error(simulate(tmp_path, RIGID, full / "out"), str(full / "out"), os.strerror(28))
+    assert os.listdir(full) == []
+
+
+def test_a_full_disk_while_caching_an_fe_model_leaves_nothing(tmp_path, tmpfs):
+    full = tmpfs("size=128k")                # the pendulum's FE file is ~10 MB
+    one_line_error(simulate(tmp_path, FLEXIBLE.read_text(), tmp_path / "out", build=full / "build"),
+                   str(full / "build"), ".fe.h5", os.strerror(28))
+    assert os.listdir(full / "build") == [] and not (tmp_path / "out").exists()
