@@ -6,6 +6,7 @@ Runs on one rank (gmsh is serial). Every volume ends up in exactly one volume ph
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import sys
@@ -65,7 +66,13 @@ def _existing_file(path: str, resolve, fieldname: str) -> Path:
     if p.is_dir():
         raise InputError(fieldname, path, f"is a directory ({p}); allowed: a file")
     if not p.is_file():
-        raise InputError(fieldname, path, f"no such file ({p})")
+        try:
+            os.stat(p)
+        except OSError as e:                 # a symlink loop, a dangling symlink, no such file
+            why = "a symlink that never reaches a file" if e.errno == errno.ELOOP else \
+                f"a symlink to a missing file ({os.path.realpath(p)})" if p.is_symlink() else "no such file"
+            raise InputError(fieldname, path, f"{why} ({p})") from None
+        raise InputError(fieldname, path, f"is not a regular file ({p})")
     try:
         with open(p, "rb") as f:
             f.read(1)

@@ -129,6 +129,13 @@ def test_missing_geometry_file(user):
     assert_bad_input(p, user, "bodies.bar.geometry.step", "'missing.step'", "no such file")
 
 
+@pytest.mark.parametrize("link, why", [("part.step", "never reaches a file"), ("gone.step", "a symlink to a missing file")])
+def test_geometry_is_a_broken_symlink(user, link, why):
+    (user.dir / "part.step").symlink_to(user.dir / link)      # a loop onto itself, or dangling
+    p = user(scene_dict(bar(geometry={"step": "part.step"})))
+    assert_bad_input(p, user, "bodies.bar.geometry.step", "'part.step'", why)
+
+
 def test_geometry_is_a_directory(user):
     (user.dir / "part.step").mkdir()
     p = user(scene_dict(bar(geometry={"step": "part.step"})))

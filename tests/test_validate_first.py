@@ -152,6 +152,18 @@ def test_mistyped_body_of_a_command(tmp_path):
     assert p.returncode == 2 and "did you mean 'rod'?" in p.stderr and not (tmp_path / "x.fe.h5").exists()
 
 
+def test_ctrl_c_in_the_eigensolve(tmp_path):
+    # SLEPc and CHOLMOD run no Python while they factorise and iterate: the line comes when
+    # they return (seconds here), and no ROM or temporary folder is left
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE.replace("size = 0.02, order = 1", "size = 0.006, order = 2").replace("modes = 2", "modes = 40"))
+    out = tmp_path / "rod.rom.h5"
+    code, last = interrupt_when(["reduce", scene, "--body", "rod", "-o", out, "--build-dir", tmp_path / "b"],
+                                "craig-bampton modes of rod ...", tmp_path)
+    assert code == 130 and last == MESSAGE, last
+    assert not out.exists() and not [p for p in (tmp_path / "b").iterdir() if p.name.endswith(".tmp")]
+
+
 def test_bare_command_prints_usage_and_version():
     p = run_ffrf()
     assert p.returncode == 0 and "usage: ffrf" in p.stdout
