@@ -21,3 +21,13 @@ def did_you_mean(word, options) -> str:
         return ""
     close = difflib.get_close_matches(word, [str(o) for o in options], n=1, cutoff=0.6)
     return f"did you mean '{close[0]}'? " if close else ""
+
+
+class UnusableFile(InputError):
+    """A file that is there but cannot be used (corrupt, inconsistent, of an older format): one
+    line naming it, what is wrong and the remedy. `problem` alone says what is wrong: where the
+    file is a build-cache entry it is rebuilt instead, with `problem` said in a warning."""
+
+    def __init__(self, kind: str, path, problem: str, remedy: str):
+        self.path, self.problem = str(path), problem
+        super().__init__(kind, str(path), f"{problem}; {remedy}")

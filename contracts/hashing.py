@@ -8,7 +8,7 @@ import json
 from .rom import ROM_VERSION
 from .scene import Scene
 
-FE_FORMAT_VERSION = 1
+FE_FORMAT_VERSION = 2             # 2: content checksum
 GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
 
 

@@ -1,9 +1,11 @@
 """The ROM file (HDF5, format "ffrf-rom", schema in docs/rom-format.md): the only thing that
 crosses from the FE side (preprocess, reduce) to the multibody solver. numpy and h5py only.
 
-`write_rom` checks the ROM and writes it atomically (temporary file, then rename); `read_rom`
-refuses, with one-line InputErrors, a file that is not HDF5, of another format or a newer
-schema version, truncated, of inconsistent shapes, or with non-finite values. No pickle.
+`write_rom` checks the ROM (check_rom, check_rom_physics) and writes it atomically (temporary
+file, then rename) with a content checksum (contracts/checksum.py); `read_rom` refuses, with
+one-line InputErrors naming the file and the remedy, a file that is not HDF5, of another format
+or schema version, whose content does not match its checksum, truncated, of inconsistent
+shapes, with non-finite values, or whose K, M and frequencies disagree. No pickle.
 """
 from __future__ import annotations
 
@@ -15,11 +17,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .errors import InputError
+from .checksum import checksum_problem, stamp
+from .errors import InputError, UnusableFile
 from .files import atomic_path
 
 FORMAT_NAME = "ffrf-rom"
-ROM_VERSION = 3                   # 2: geometric stiffening load cases; 3: residual flexibility
+ROM_VERSION = 4                   # 2: geometric stiffening load cases; 3: residual flexibility; 4: content checksum
 METHODS = ("craig-bampton", "free-free", "modes", "rigid")
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 AXES = ("geometry",)
@@ -301,17 +304,72 @@ def _check_residual(rf: dict, interfaces: dict, n: int) -> dict:
                            for k, v in rows.items()}}
 
 
+# Tolerances of the physics checks, from floating point: the reduction writes K = diag(λ),
+# M = I and f = sqrt(λ)/2π, exact to a few ulps; a reduced basis transformed in floating point
+# (Φ V) keeps K and M symmetric to ~m ulps of their largest entry.
+SYMMETRY_RTOL = 1e-9              # max |A − Aᵀ| / max |A|
+FREQUENCY_RTOL = 1e-6             # |(2πf)² − λ| / |λ| of each generalized eigenvalue λ of (K, M)
+EIGEN_ATOL = 1e-9                 # × the largest |λ|: round-off of λ near zero (and of f = 0 for λ ≈ 0)
+
+
+def asymmetry(A: np.ndarray) -> float:
+    """max |A − Aᵀ| relative to max |A| (0 for a zero matrix)."""
+    top = np.abs(A).max(initial=0.0)
+    return float(np.abs(A - A.T).max(initial=0.0) / top) if top > 0 else 0.0
+
+
+def generalized_eigenvalues(K: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """The eigenvalues λ of K φ = λ M φ, ascending (numpy only: L⁻¹ K L⁻ᵀ with M = L Lᵀ);
+    raises numpy.linalg.LinAlgError when M is not positive definite."""
+    L = np.linalg.cholesky(0.5 * (M + M.T))
+    A = np.linalg.solve(L, np.linalg.solve(L, 0.5 * (K + K.T)).T)
+    return np.linalg.eigvalsh(0.5 * (A + A.T))
+
+
+def check_rom_physics(rom: ROM):
+    """Refuse (one-line InputError naming the field) a ROM whose reduced M is not symmetric
+    positive definite, whose K is not symmetric positive semidefinite, or whose frequencies
+    are not those of (K, M). Every ROM coordinate is elastic (the rigid motion is the frame's),
+    and `frequencies_hz` are the generalized eigenvalues of the whole reduced (K, M): for
+    Craig–Bampton those of the Rayleigh–Ritz on normal and constraint modes together, the
+    frame interface held. Compared sorted, so the coordinates may be in any basis."""
+    if rom.n_modes == 0:
+        return
+    for key in ("K", "M"):
+        a = asymmetry(getattr(rom, key))
+        if a > SYMMETRY_RTOL:
+            raise InputError(f"ROM {key}", f"asymmetry {a:.3g} of its largest entry",
+                             f"allowed: symmetric to {SYMMETRY_RTOL:g}")
+    try:
+        lam = generalized_eigenvalues(rom.K, rom.M)
+    except np.linalg.LinAlgError:
+        raise InputError("ROM M", "not positive definite", "allowed: a symmetric positive definite reduced mass") \
+            from None
+    atol = EIGEN_ATOL * max(np.abs(lam).max(), np.finfo(float).tiny)
+    if lam[0] < -atol:
+        raise InputError("ROM K", f"eigenvalue {lam[0]:.6g} of (K, M)", "allowed: positive semidefinite")
+    w2 = np.sort((2 * np.pi * rom.frequencies_hz) ** 2)
+    off = np.abs(w2 - lam) - FREQUENCY_RTOL * np.abs(lam) - atol
+    if off.max() > 0:
+        j = int(np.argmax(off))
+        raise InputError("ROM frequencies_hz", f"{np.sort(rom.frequencies_hz)[j]:.9g} Hz",
+                         f"allowed: the frequencies of K and M, sqrt(λ)/2π = {np.sqrt(max(lam[j], 0)) / (2 * np.pi):.9g} Hz "
+                         f"(to {FREQUENCY_RTOL:g} in λ)")
+
+
 # ---------------------------------------------------------------- writing
 
 def write_rom(path, rom: ROM) -> Path:
     """Check `rom` and write it to `path` atomically; returns the path."""
     path = Path(path)
     rom = check_rom(rom)
+    check_rom_physics(rom)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             _write_root(f, rom)
             _write_arrays(f, rom)
             _write_interfaces(f, rom)
+            stamp(f)
     return path
 
 
@@ -376,35 +434,62 @@ def _write_interfaces(f, rom: ROM):
 # ---------------------------------------------------------------- reading
 
 def read_rom(path) -> ROM:
-    """Read and check a ROM file."""
+    """Read and check a ROM file: its format and version, its content against its checksum,
+    shapes and values (check_rom), and K, M and frequencies (check_rom_physics). Every refusal
+    is one line naming the file, what is wrong and how to rebuild it (UnusableFile)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError("ROM file", str(path), "is a folder; allowed: a ROM file (.rom.h5)")
     if not path.is_file():
         raise InputError("ROM file", str(path), "does not exist")
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise InputError("ROM file", str(path), f"cannot be opened as HDF5 ({_line(e)})") from None
+        raise _unusable(path, f"cannot be opened as HDF5 ({_line(e)})") from None
     with f:
-        fmt, version = f.attrs.get("format"), f.attrs.get("version")
-        if fmt != FORMAT_NAME:
-            raise InputError("ROM file format", fmt, f"allowed: '{FORMAT_NAME}' ({path})")
         try:
-            version = int(version)
-        except (TypeError, ValueError):
-            raise InputError("ROM file version", version, f"allowed: <= {ROM_VERSION} ({path})") from None
-        if version > ROM_VERSION:
-            raise InputError("ROM file version", version, f"allowed: <= {ROM_VERSION} ({path}; written by a "
-                             "newer ffrf)")
-        if version < 1:
-            raise InputError("ROM file version", version, f"allowed: 1..{ROM_VERSION} ({path})")
-        try:
-            rom = _read(f)
-        except (KeyError, ValueError, TypeError, OSError, json.JSONDecodeError) as e:
-            raise InputError("ROM file", str(path), f"is truncated or corrupt ({_line(e)})") from None
+            problem = _format_problem(f) or checksum_problem(f)
+            rom = None if problem else _read(f)
+        except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
+            problem = f"is truncated or corrupt ({_line(e)})"
+        if problem:
+            raise _unusable(path, problem, _stored_name(f))
     try:
-        return check_rom(rom)
+        rom = check_rom(rom)
+        check_rom_physics(rom)
     except InputError as e:
-        raise InputError("ROM file", str(path), f"is corrupt: {e}") from None
+        raise _unusable(path, f"is inconsistent: {e}", rom.name) from None
+    return rom
+
+
+def _format_problem(f) -> str | None:
+    """What is wrong with an open file's format and version for this reader, or None."""
+    fmt, version = f.attrs.get("format"), f.attrs.get("version")
+    if fmt != FORMAT_NAME:
+        return f"its format is {fmt!r}, allowed: '{FORMAT_NAME}'"
+    try:
+        version = int(version)
+    except (TypeError, ValueError):
+        return f"its version is {version!r}, allowed: {ROM_VERSION}"
+    if version > ROM_VERSION:
+        return f"its version is {version}, allowed: <= {ROM_VERSION} (written by a newer ffrf)"
+    if version < ROM_VERSION:
+        return f"its version is {version}, allowed: {ROM_VERSION} (written by an older ffrf, without a content checksum)"
+    return None
+
+
+def _unusable(path, problem: str, name=None) -> UnusableFile:
+    """The refusal of ROM file `path`, with the command that rebuilds it."""
+    name = name if isinstance(name, str) and name and "`" not in name else "<body>"
+    return UnusableFile("ROM file", path, problem, f"rebuild it with `ffrf reduce <scene> --body {name} -o {path}`")
+
+
+def _stored_name(f):
+    """The body name an open ROM file says, None if unreadable (for the remedy only)."""
+    try:
+        return f.attrs.get("name")
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError):
+        return None
 
 
 def _line(e: Exception) -> str:
@@ -440,10 +525,6 @@ def _read(f) -> ROM:
 
 
 def _read_geometric_stiffness(g) -> dict:
-    if "cases" not in g.attrs:                   # version 1: an empty group (never written with content)
-        if len(g):
-            raise ValueError("version-1 geometric_stiffness entries are not supported; rebuild the ROM")
-        return {}
     cases = json.loads(_attr_str(g.attrs, "cases"))
     return {"cases": cases, "K_G": g["K_G"][()]} if cases else {}
 

@@ -1,7 +1,8 @@
 """The FE body file (HDF5, schema in docs/fe-format.md) and the ParaView view of the mesh.
 
-Written atomically (temporary file, then rename); read back with format, version, shape and
-finiteness checks. No pickle.
+Written atomically (temporary file, then rename) with a content checksum
+(contracts/checksum.py); read back with format, version, checksum, shape and finiteness checks
+and cheap physics checks (sparse products only: the files reach millions of DOFs). No pickle.
 """
 from __future__ import annotations
 
@@ -12,12 +13,14 @@ import h5py
 import numpy as np
 import scipy.sparse as sp
 
-from contracts.errors import InputError
+from contracts.checksum import checksum_problem, stamp
+from contracts.errors import InputError, UnusableFile
 from contracts.files import atomic_path
 from contracts.hashing import FE_FORMAT_VERSION
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .body_model import FEBody
+from .fe_assembly import lame
 from .interfaces import Interface
 
 FORMAT_NAME = "ffrf-fe-body"
@@ -67,6 +70,7 @@ def write_fe_body(path, body: FEBody) -> Path:
                 d = gi.create_group(name)
                 d.create_dataset("nodes", data=itf.nodes)
                 d.attrs.update({"center": itf.center, "coupling": itf.coupling})
+            stamp(f)
     return path
 
 
@@ -80,43 +84,161 @@ def stored_input_hash(path) -> str | None:
 
 
 def read_fe_body(path) -> FEBody:
-    """Read and check an FE body file."""
+    """Read and check an FE body file: format and version, content against its checksum,
+    shapes and finiteness, and physics_problem. Every refusal is one line naming the file, what
+    is wrong and how to rebuild it (UnusableFile)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError("FE file", str(path), "is a folder; allowed: an FE body file (.fe.h5)")
+    if not path.is_file():
+        raise InputError("FE file", str(path), "does not exist")
     try:
         f = h5py.File(path, "r")
-    except (OSError, FileNotFoundError) as e:
-        raise InputError("FE file", str(path), f"cannot be opened as HDF5 ({e})") from None
+    except OSError as e:
+        raise _unusable(path, f"cannot be opened as HDF5 ({_line(e)})") from None
     with f:
-        fmt, version = f.attrs.get("format"), f.attrs.get("version")
-        if fmt != FORMAT_NAME:
-            raise InputError("FE file format", fmt, f"allowed: '{FORMAT_NAME}' ({path})")
-        if version is None or int(version) > FE_FORMAT_VERSION:
-            raise InputError("FE file version", version, f"allowed: <= {FE_FORMAT_VERSION} ({path})")
         try:
-            nodes = f["nodes"][...]
-            cells = f["cells"][...]
-            M_s, K = _read_csr(f["M_s"]), _read_csr(f["K"])
-            n = nodes.shape[0]
-            interfaces = {name: Interface(name, g["nodes"][...], np.asarray(g.attrs["center"]),
-                                          str(g.attrs["coupling"])) for name, g in f["interfaces"].items()}
-            mp = f["mass_properties"]
-            body = FEBody(name=str(f.attrs["body"]), order=1 if cells.shape[1] == 4 else 2, nodes=nodes,
-                          cells=cells, cell_regions=f["cell_regions"][...],
-                          regions=json.loads(f.attrs["regions"]), materials=json.loads(f.attrs["materials"]),
-                          M_s=M_s, K=K, interfaces=interfaces, volume=float(mp.attrs["volume"]),
-                          cad_volume=None if np.isnan(mp.attrs["cad_volume"]) else float(mp.attrs["cad_volume"]),
-                          quality=json.loads(f.attrs["quality"]), input_hash=str(f.attrs["input_hash"]))
-        except (KeyError, ValueError, TypeError) as e:
-            raise InputError("FE file", str(path), f"is truncated or corrupt ({e})") from None
-    checks = [(nodes.shape == (n, 3), "nodes shape"), (M_s.shape == (n, n), "M_s shape"),
-              (K.shape == (3 * n, 3 * n), "K shape"), (cells.shape[1] in (4, 10), "cells shape"),
-              (cells.size == 0 or (cells.min() >= 0 and cells.max() < n), "cell node indices"),
-              (np.isfinite(nodes).all() and np.isfinite(M_s.data).all() and np.isfinite(K.data).all(),
-               "finite values")]
-    for ok, what in checks:
-        if not ok:
-            raise InputError("FE file", str(path), f"is corrupt: bad {what}")
+            problem = _format_problem(f) or checksum_problem(f)
+            body, stored_mass = (None, None) if problem else _read(f)
+        except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
+            problem = f"is truncated or corrupt ({_line(e)})"
+        if problem:
+            raise _unusable(path, problem, _stored_name(f))
+    problem = _shape_problem(body) or physics_problem(body, stored_mass)
+    if problem:
+        raise _unusable(path, f"is inconsistent: {problem}", body.name)
     return body
+
+
+def _read(f) -> tuple:
+    """(FEBody, the stored total mass) of an open FE file."""
+    cells = f["cells"][...]
+    interfaces = {name: Interface(name, g["nodes"][...], np.asarray(g.attrs["center"]), str(g.attrs["coupling"]))
+                  for name, g in f["interfaces"].items()}
+    mp = f["mass_properties"]
+    body = FEBody(name=str(f.attrs["body"]), order=1 if cells.shape[1] == 4 else 2, nodes=f["nodes"][...],
+                  cells=cells, cell_regions=f["cell_regions"][...],
+                  regions=json.loads(f.attrs["regions"]), materials=json.loads(f.attrs["materials"]),
+                  M_s=_read_csr(f["M_s"]), K=_read_csr(f["K"]), interfaces=interfaces,
+                  volume=float(mp.attrs["volume"]),
+                  cad_volume=None if np.isnan(mp.attrs["cad_volume"]) else float(mp.attrs["cad_volume"]),
+                  quality=json.loads(f.attrs["quality"]), input_hash=str(f.attrs["input_hash"]))
+    return body, float(mp.attrs["mass"])
+
+
+def _format_problem(f) -> str | None:
+    """What is wrong with an open file's format and version for this reader, or None."""
+    fmt, version = f.attrs.get("format"), f.attrs.get("version")
+    if fmt != FORMAT_NAME:
+        return f"its format is {fmt!r}, allowed: '{FORMAT_NAME}'"
+    try:
+        version = int(version)
+    except (TypeError, ValueError):
+        return f"its version is {version!r}, allowed: {FE_FORMAT_VERSION}"
+    if version > FE_FORMAT_VERSION:
+        return f"its version is {version}, allowed: <= {FE_FORMAT_VERSION} (written by a newer ffrf)"
+    if version < FE_FORMAT_VERSION:
+        return (f"its version is {version}, allowed: {FE_FORMAT_VERSION} (written by an older ffrf, without a "
+                "content checksum)")
+    return None
+
+
+def _shape_problem(body: FEBody) -> str | None:
+    n = body.nodes.shape[0] if body.nodes.ndim == 2 else -1
+    cells = body.cells
+    checks = [(body.nodes.shape == (n, 3), "nodes shape"), (body.M_s.shape == (n, n), "M_s shape"),
+              (body.K.shape == (3 * n, 3 * n), "K shape"), (cells.ndim == 2 and cells.shape[1] in (4, 10), "cells shape"),
+              (cells.size == 0 or (cells.min() >= 0 and cells.max() < n), "cell node indices"),
+              (np.isfinite(body.nodes).all() and np.isfinite(body.M_s.data).all() and np.isfinite(body.K.data).all(),
+               "finite values")]
+    return next((f"bad {what}" for ok, what in checks if not ok), None)
+
+
+# Tolerances of the physics checks, from floating point: assembled K and M_s are symmetric and K
+# annihilates rigid motions to a few ulps of their largest entries (measured: < 1e-15), and the
+# energy of a uniform strain is (λ + 2μ) V to ~1e-14 on P1, P2 and curved P2 meshes.
+SYMMETRY_RTOL = 1e-9              # max |A − Aᵀ| / max |A|
+RIGID_RTOL = 1e-9                 # max |K r| / (max |K| max |r|) for a rigid motion r
+MASS_RTOL = 1e-9                  # 1ᵀ M_s 1 against the stored mass (another order of summation)
+MATERIAL_RTOL = 1e-6              # K and M_s against one material's (λ + 2μ) V and ρ V (quadrature)
+
+
+def sparse_asymmetry(A: sp.spmatrix) -> float:
+    """max |A − Aᵀ| relative to max |A| (sparse: no dense copy)."""
+    top = abs(A).max() if A.nnz else 0.0
+    return float(abs(A - A.T).max() / top) if top > 0 else 0.0
+
+
+def rigid_motions(X: np.ndarray) -> np.ndarray:
+    """(3n, 6): the translations along x, y, z and the rotations e_k × x about the centroid,
+    interleaved dofs."""
+    X = X - X.mean(axis=0)
+    n = len(X)
+    R = np.zeros((n, 3, 6))
+    R[:, [0, 1, 2], [0, 1, 2]] = 1.0
+    for k in range(3):
+        i, j = (k + 1) % 3, (k + 2) % 3                 # e_k × x = x_i e_j − x_j e_i
+        R[:, j, 3 + k], R[:, i, 3 + k] = X[:, i], -X[:, j]
+    return R.reshape(3 * n, 6)
+
+
+def uniform_strain(X: np.ndarray) -> np.ndarray:
+    """(3n,): the displacement u_x = x (ε_xx = 1, all else 0), which P1 and P2 elements represent
+    exactly: its strain energy uᵀ K u is ∫ (λ + 2μ) dV."""
+    u = np.zeros((len(X), 3))
+    u[:, 0] = X[:, 0] - X[:, 0].mean()
+    return u.ravel()
+
+
+def physics_problem(body: FEBody, stored_mass: float) -> str | None:
+    """What is physically wrong with an FE model, None if nothing: K or M_s not symmetric, a
+    non-positive mass diagonal, a total mass 1ᵀ M_s 1 other than the stored one, rigid motions
+    that K does not leave free of force, and with one material a uniform strain's energy other
+    than (λ + 2μ) V or a mass other than ρ V (V the stored meshed volume)."""
+    K, M_s = body.K, body.M_s
+    for name, A in (("K", K), ("M_s", M_s)):
+        a = sparse_asymmetry(A)
+        if a > SYMMETRY_RTOL:
+            return f"{name} asymmetry {a:.3g} of its largest entry, allowed: symmetric to {SYMMETRY_RTOL:g}"
+    if M_s.shape[0] and M_s.diagonal().min() <= 0:
+        return f"M_s diagonal entry {M_s.diagonal().min():.6g}, allowed: > 0"
+    mass = float(M_s.sum())
+    if not abs(mass - stored_mass) <= MASS_RTOL * abs(mass) or mass <= 0:
+        return f"total mass 1ᵀ M_s 1 = {mass:.9g} kg, allowed: the stored mass {stored_mass:.9g} kg, > 0"
+    R = rigid_motions(body.nodes)
+    top = abs(K).max() if K.nnz else 0.0
+    resid = np.abs(K @ R).max(axis=0) / (max(top, np.finfo(float).tiny) * np.abs(R).max(axis=0))
+    if resid.max() > RIGID_RTOL:
+        return (f"K applies force {resid.max():.3g} (of max |K| max |r|) to a rigid motion, "
+                f"allowed: <= {RIGID_RTOL:g}")
+    materials = list(body.materials.values())
+    if materials and all(m == materials[0] for m in materials):
+        mat = materials[0]
+        lam, mu = lame(mat["E"], mat["nu"])
+        u = uniform_strain(body.nodes)
+        for what, got, want in (("strain energy of a uniform unit strain", float(u @ (K @ u)), (lam + 2 * mu) * body.volume),
+                                ("total mass", mass, mat["rho"] * body.volume)):
+            if not abs(got - want) <= MATERIAL_RTOL * abs(want):
+                return f"{what} {got:.9g}, allowed: {want:.9g} from the material and the volume"
+    return None
+
+
+def _unusable(path, problem: str, name=None) -> UnusableFile:
+    """The refusal of FE file `path`, with the command that rebuilds it."""
+    name = name if isinstance(name, str) and name and "`" not in name else "<body>"
+    return UnusableFile("FE file", path, problem, f"rebuild it with `ffrf preprocess <scene> --body {name} -o {path}`")
+
+
+def _stored_name(f):
+    """The body name an open FE file says, None if unreadable (for the remedy only)."""
+    try:
+        return f.attrs.get("body")
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError):
+        return None
+
+
+def _line(e: Exception) -> str:
+    return " ".join(str(e).split())
 
 
 def write_mesh_vtu(path, body: FEBody) -> Path:

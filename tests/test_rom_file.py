@@ -1,5 +1,7 @@
 """The ROM file: exact round trips (flexible and rigid), checked reading (each refusal a
 one-line InputError), atomic writing."""
+import contextlib
+
 import h5py
 import numpy as np
 import pytest
@@ -7,6 +9,7 @@ import scipy.sparse.linalg as spla
 
 import contracts.rom
 from conftest import scene_dict, solid_body
+from contracts.checksum import stamp
 from contracts.errors import InputError
 from contracts.rom import FORMAT_NAME, ROM, ROM_VERSION, check_rom, load_case_names, read_rom, rigid_rom, write_rom
 
@@ -16,14 +19,19 @@ def _symmetric(A):
 
 
 def synthetic_rom(n=7, m=4, seed=0, **changes) -> ROM:
+    """Random content, but physical reduced matrices (M positive definite, K semidefinite, its
+    frequencies those of K and M), which the reader checks."""
     rng = np.random.default_rng(seed)
     r = rng.standard_normal
+    A, B = r((m, m)), r((m, m))
+    M, K = A @ A.T + m * np.eye(m), B @ B.T
+    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(M), np.linalg.solve(np.linalg.cholesky(M), K).T))
     rom = ROM(
         name="rod", input_hash="ab" * 32, method="craig-bampton",
         frame={"origin_in_geometry": r(3), "axes": "geometry", "description": "attached to interface 'pin'",
                "reference_conditions": {"pin": ["x", "y", "z", "rx", "ry", "rz"], "slide": ["y"]}},
         order=2, nodes=r((n, 3)), cells=rng.integers(0, n, (3, 10)), modes=r((3 * n, m)),
-        frequencies_hz=np.abs(r(m)), K=r((m, m)), M=r((m, m)), D=r((m, m)),
+        frequencies_hz=np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi), K=K, M=M, D=r((m, m)),
         invariants={"mass": 1.5, "s0": r(3), "I3": r((3, m)), "P0": r((3, 3)), "P1": r((3, 3, m)),
                     "P2": r((3, 3, m, m))},
         interfaces={"slide": {"center": r(3), "coupling": "average", "Phi_t": r((3, m)), "Phi_r": r((3, m))},
@@ -53,6 +61,15 @@ def assert_same(a, b, where="rom"):
         assert type(a) is type(b) and a == b, (where, a, b)
 
 
+@contextlib.contextmanager
+def restamped(path):
+    """Edit a ROM file and store the checksum of the edit: a file written wrong, not changed
+    afterwards, so the checks behind the checksum are what must refuse it."""
+    with h5py.File(path, "r+") as f:
+        yield f
+        stamp(f)
+
+
 def refused(path, match):
     with pytest.raises(InputError, match=match) as e:
         read_rom(path)
@@ -78,7 +95,7 @@ def test_round_trip_is_exact(rom_file):
 def test_file_layout_and_no_objects(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r") as f:
-        assert f.attrs["format"] == FORMAT_NAME and f.attrs["version"] == ROM_VERSION == 3
+        assert f.attrs["format"] == FORMAT_NAME and f.attrs["version"] == ROM_VERSION == 4
         assert f["modes"].shape == (21, 4) and f["invariants/P2"].shape == (3, 3, 4, 4)
         assert f["interfaces/pin/Phi_r"].shape == (3, 4) and f["interfaces/pin"].attrs["coupling"] == "rigid"
         kinds = []
@@ -150,7 +167,7 @@ def test_truncated_file_is_refused(rom_file):
 
 def test_missing_dataset_is_refused(rom_file):
     path, _ = rom_file
-    with h5py.File(path, "r+") as f:
+    with restamped(path) as f:
         del f["invariants/P2"]
     refused(path, "truncated or corrupt")
 
@@ -159,25 +176,24 @@ def test_wrong_format_is_refused(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r+") as f:
         f.attrs["format"] = "ffrf-fe-body"
-    refused(path, "ROM file format = 'ffrf-fe-body': allowed: 'ffrf-rom'")
+    refused(path, "format is 'ffrf-fe-body', allowed: 'ffrf-rom'")
 
 
 def test_newer_version_is_refused(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r+") as f:
         f.attrs["version"] = ROM_VERSION + 1
-    text = refused(path, f"version = {ROM_VERSION + 1}")
+    text = refused(path, f"version is {ROM_VERSION + 1}")
     assert f"allowed: <= {ROM_VERSION}" in text
 
 
-def test_version_1_file_reads_without_stiffening(rom_file):
-    """Version 1 wrote an empty geometric_stiffness group; such a file still reads."""
+def test_older_version_is_refused_with_the_remedy(rom_file):
+    """Files written before content checksums are not trusted: rebuilt (cache) or refused."""
     path, _ = rom_file
     with h5py.File(path, "r+") as f:
-        f.attrs["version"] = 1
-        del f["geometric_stiffness"]
-        f.create_group("geometric_stiffness")
-    assert read_rom(path).geometric_stiffness == {}
+        f.attrs["version"] = ROM_VERSION - 1
+    text = refused(path, f"version is {ROM_VERSION - 1}, allowed: {ROM_VERSION}")
+    assert f"rebuild it with `ffrf reduce <scene> --body rod -o {path}`" in text
 
 
 @pytest.mark.parametrize("change,what", [
@@ -206,7 +222,7 @@ def test_geometric_stiffness_factors_are_documented_in_the_file(rom_file):
 
 def test_nan_is_refused(rom_file):
     path, _ = rom_file
-    with h5py.File(path, "r+") as f:
+    with restamped(path) as f:
         f["K"][1, 2] = np.nan
     refused(path, "K = '1 non-finite value")
     with pytest.raises(InputError, match="non-finite"):
@@ -220,7 +236,7 @@ def test_nan_is_refused(rom_file):
 ])
 def test_shape_mismatch_is_refused(rom_file, dataset, shape, what):
     path, _ = rom_file
-    with h5py.File(path, "r+") as f:
+    with restamped(path) as f:
         del f[dataset]
         f.create_dataset(dataset, data=np.zeros(shape, dtype=np.int64 if dataset == "cells" else float))
     refused(path, what)
@@ -228,7 +244,7 @@ def test_shape_mismatch_is_refused(rom_file, dataset, shape, what):
 
 def test_bad_cell_index_is_refused(rom_file):
     path, _ = rom_file
-    with h5py.File(path, "r+") as f:
+    with restamped(path) as f:
         f["cells"][0, 0] = 7
     refused(path, "cells")
 
