@@ -15,7 +15,7 @@ process, timed and reported separately) into a temporary directory; each reducti
 empty build directory with a link to that FE file under its build-cache name, so `reduce_body`
 finds an up-to-date model and does not rebuild it. Per-stage wall times of rank 0:
 
-- `read`: `read_fe_body` (reduce_body calls it twice: once to check the input hash, once to load)
+- `read`: `read_fe_body` (once on a cache hit: format, content checksum, shape and physics checks, then the model)
 - `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc
 - `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, the factorisation included
   (SLEPc factorises inside EPSSetUp; the factor's size is MUMPS's INFOG(29) or CHOLMOD's entries

@@ -3,13 +3,15 @@
 Each cached file is named by its body and the first HASH_CHARS hex digits of its input hash
 (contracts/hashing.py): `build/rod-<hash>.fe.h5` with `build/rod-<hash>.mesh.vtu` beside it, and
 `build/rod-<hash>.rom.h5`. Scenes that share a body name therefore never overwrite each
-other's models. The name only finds a file: readers still check the input hash stored inside.
+other's models. The name only finds a file: `cached` reuses it only when its reader accepts it
+(format, content checksum, physics checks) and the input hash stored inside is the one wanted;
+otherwise it is rebuilt, said in a one-line warning.
 
 Use is recorded in the file's mtime (a cache hit touches it), so "most recently used" needs no
 index file. The cache is bounded per body name and kind: the KEEP most recently used FE models
 and the KEEP most recently used ROMs of each body stay, older ones are removed after every build
 and by `ffrf cache clean`. Only files whose names match the cache's pattern are ever removed.
-Pure Python, no FE code.
+Pure Python, no FE code (readers are passed in).
 """
 from __future__ import annotations
 
@@ -20,6 +22,8 @@ import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .errors import InputError
 
 BUILD_DIR = Path("build")
 HASH_CHARS = 12
@@ -43,6 +47,31 @@ def mesh_vtu_beside(fe_path) -> Path:
     """The ParaView mesh written beside an FE file: <stem>.mesh.vtu for <stem>.fe.h5."""
     fe_path = Path(fe_path)
     return fe_path.with_name(fe_path.name.removesuffix(SUFFIXES["fe"]) + SUFFIXES["mesh"])
+
+
+def cached(path, want: str, read, progress=None):
+    """The cache entry at `path` as `read` returns it (an object with `input_hash`), marked used,
+    when the reader accepts it and its stored input hash is `want`; None when it is to be built:
+    missing, or unusable or stale (then said in a one-line warning: which file and why). A folder
+    (or another non-file) at `path` is refused: the cache removes only what it wrote."""
+    path = Path(path)
+    if path.exists() and not path.is_file():
+        raise InputError("build cache entry", str(path), "is a folder, not a file; allowed: a file (move the "
+                         "folder away: the cache keeps this body's model under this name)")
+    if not path.exists():
+        return None
+    try:
+        found = read(path)
+    except InputError as e:
+        why = getattr(e, "problem", str(e))
+    else:
+        if found.input_hash == want:
+            mark_used(path)
+            return found
+        why = "its stored input hash is not the scene's (a file of another model under this name)"
+    if progress is not None:
+        progress.warn(f"rebuilding {path}: {why}")
+    return None
 
 
 def mark_used(path):

@@ -10,9 +10,13 @@ from pathlib import Path
 def atomic_path(target):
     """Yield a temporary path in the target's folder; rename it onto `target` on success.
 
-    On any exception the temporary file is removed, so no partial output is ever left.
+    On any exception the temporary file is removed, so no partial output is ever left. A
+    folder at `target` is refused (InputError) before anything is written.
     """
     target = Path(target)
+    if target.is_dir():
+        from .errors import InputError
+        raise InputError("output file", str(target), "is an existing folder; allowed: a file path")
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)

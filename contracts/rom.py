@@ -445,20 +445,20 @@ def read_rom(path) -> ROM:
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise _unusable(path, f"cannot be opened as HDF5 ({_line(e)})") from None
+        raise _unusable(path, f"it cannot be opened as HDF5 ({_line(e)})") from None
     with f:
         try:
             problem = _format_problem(f) or checksum_problem(f)
             rom = None if problem else _read(f)
         except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
-            problem = f"is truncated or corrupt ({_line(e)})"
+            problem = f"it is truncated or corrupt ({_line(e)})"
         if problem:
             raise _unusable(path, problem, _stored_name(f))
     try:
         rom = check_rom(rom)
         check_rom_physics(rom)
     except InputError as e:
-        raise _unusable(path, f"is inconsistent: {e}", rom.name) from None
+        raise _unusable(path, f"it is inconsistent: {e}", rom.name) from None
     return rom
 
 

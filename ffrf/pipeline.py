@@ -2,8 +2,10 @@
 
 Only what a scene requires is built: rigid bodies with given mass properties never touch FE
 code, and a ROM whose input hash matches the scene is reused from the build cache
-(contracts/cache.py: files named by body and content hash, bounded after each build). FE code
-(gmsh, dolfinx, SLEPc) is imported only when a ROM must be built.
+(contracts/cache.py: files named by body and content hash, bounded after each build; a cached
+file that fails its checks is rebuilt, with a warning). FE code (gmsh, dolfinx, SLEPc) is
+imported only when a ROM must be built. A file the scene names (`rom = "…"`) that fails its
+checks is refused (InputError naming the file and how to rebuild it).
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contracts.cache import bound, cache_path, mark_used
+from contracts.cache import bound, cache_path, cached
 from contracts.errors import InputError
 from contracts.hashing import beam_input_hash, body_input_hash, rom_input_hash
 from contracts.progress import Progress
@@ -21,20 +23,6 @@ from contracts.rom import read_rom, rigid_rom
 from contracts.scene import Scene
 
 from .variants import MESH_RATIO, coarser, more_modes, stiffened, variant
-
-
-def _cached_rom(path: Path, want: str):
-    """The ROM at `path` if its stored input hash is `want` (the name alone is not trusted)."""
-    if not path.is_file():
-        return None
-    try:
-        rom = read_rom(path)
-    except InputError:
-        return None
-    if rom.input_hash != want:
-        return None
-    mark_used(path)
-    return rom
 
 
 def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None, build: bool = True) -> dict:
@@ -86,7 +74,7 @@ def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bu
     _, want = built_inputs(scene, b)
     beam = b["model"] == "beam"
     path = cache_path(build_dir, name, want, "rom")
-    rom = _cached_rom(path, want)
+    rom = cached(path, want, read_rom, progress)
     if rom is not None:
         progress.say(f"ROM {path} is up to date")
         return rom
@@ -107,9 +95,8 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
     from preprocess import preprocess_body, read_fe_body
     want, _ = built_inputs(scene, b)
     path = cache_path(build_dir, b["name"], want, "fe")
-    fe = read_fe_body(path) if path.is_file() else None
-    if fe is not None and fe.input_hash == want:
-        mark_used(path)
+    fe = cached(path, want, read_fe_body, progress)
+    if fe is not None:
         progress.say(f"FE model {path} is up to date")
     else:
         if not build:

@@ -95,18 +95,18 @@ def read_fe_body(path) -> FEBody:
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise _unusable(path, f"cannot be opened as HDF5 ({_line(e)})") from None
+        raise _unusable(path, f"it cannot be opened as HDF5 ({_line(e)})") from None
     with f:
         try:
             problem = _format_problem(f) or checksum_problem(f)
             body, stored_mass = (None, None) if problem else _read(f)
         except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
-            problem = f"is truncated or corrupt ({_line(e)})"
+            problem = f"it is truncated or corrupt ({_line(e)})"
         if problem:
             raise _unusable(path, problem, _stored_name(f))
     problem = _shape_problem(body) or physics_problem(body, stored_mass)
     if problem:
-        raise _unusable(path, f"is inconsistent: {problem}", body.name)
+        raise _unusable(path, f"it is inconsistent: {problem}", body.name)
     return body
 
 

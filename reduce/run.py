@@ -1,7 +1,7 @@
 """The reduce job: FE body model -> modal basis -> invariants -> ROM file (rank 0 writes).
 
-Builds the FE model first when its file is missing or stale (input hash), so that
-`ffrf reduce` alone takes a scene all the way to a ROM.
+Builds the FE model first when its file is missing, stale (input hash) or fails its checks,
+so that `ffrf reduce` alone takes a scene all the way to a ROM.
 """
 from __future__ import annotations
 
@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from contracts.cache import cache_path, mark_used
+from contracts.cache import cache_path, cached
 from contracts.errors import InputError
 from contracts.hashing import body_input_hash, rom_input_hash
 from contracts.parallel import on_root, share
 from contracts.progress import Progress
 from contracts.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
 from contracts.scene import Scene
-from preprocess import preprocess_body, read_fe_body, stored_input_hash
+from preprocess import preprocess_body, read_fe_body
 
 from .coupling import COMPONENTS, build_transform, interface_dofs, rigid_fit
 from .craig_bampton import craig_bampton
@@ -35,19 +35,17 @@ from .stress_modes import nodal_stress_modes
 
 
 def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress):
-    """The body's FE model from the build cache on root (None elsewhere), built when missing
-    or stale."""
+    """The body's FE model from the build cache on root (None elsewhere), built when missing,
+    stale or failing its checks (contracts.cache.cached)."""
     want = body_input_hash(scene, scene.body(name))
     path = cache_path(build_dir, name, want, "fe")
-
-    if not share(comm, stored_input_hash(path) == want if comm.rank == 0 else None):
+    fe = on_root(comm, lambda: cached(path, want, read_fe_body, progress))
+    if share(comm, fe is None if comm.rank == 0 else None):
         preprocess_body(scene, name, path, comm, progress)
-    else:
-        if comm.rank == 0:
-            mark_used(path)
-        if progress is not None:
-            progress.say(f"FE model {path} is up to date")
-    return read_fe_body(path) if comm.rank == 0 else None
+        return read_fe_body(path) if comm.rank == 0 else None
+    if progress is not None:
+        progress.say(f"FE model {path} is up to date")
+    return fe
 
 
 @dataclass

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,6 +46,29 @@ def run_json(*args, **kw):
     p = run_ffrf(*args, "--json", "--quiet", **kw)
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout)
+
+
+def assert_same(a, b, where="rom"):
+    """Exact equality, recursively, of dataclass fields (a ROM, an FE body), dicts (with key
+    order), arrays, sparse matrices, scalars."""
+    import dataclasses
+
+    import scipy.sparse as sp
+    if dataclasses.is_dataclass(a):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            assert_same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), where
+        for k in a:
+            assert_same(a[k], b[k], f"{where}.{k}")
+    elif sp.issparse(a):
+        assert sp.issparse(b) and a.shape == b.shape and (a != b).nnz == 0, where
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.shape == b.shape and np.array_equal(a, b), where
+    else:
+        assert type(a) is type(b) and a == b, (where, a, b)
 
 
 @pytest.fixture

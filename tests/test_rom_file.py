@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 import contracts.rom
-from conftest import scene_dict, solid_body
+from conftest import assert_same, scene_dict, solid_body
 from contracts.checksum import stamp
 from contracts.errors import InputError
 from contracts.rom import FORMAT_NAME, ROM, ROM_VERSION, check_rom, load_case_names, read_rom, rigid_rom, write_rom
@@ -42,23 +42,6 @@ def synthetic_rom(n=7, m=4, seed=0, **changes) -> ROM:
     for k, v in changes.items():
         setattr(rom, k, v)
     return rom
-
-
-def assert_same(a, b, where="rom"):
-    """Exact equality, recursively, of dataclass fields, dicts (with key order), arrays, scalars."""
-    if isinstance(a, ROM):
-        assert isinstance(b, ROM)
-        for name in a.__dataclass_fields__:
-            assert_same(getattr(a, name), getattr(b, name), f"{where}.{name}")
-    elif isinstance(a, dict):
-        assert isinstance(b, dict) and list(a) == list(b), where
-        for k in a:
-            assert_same(a[k], b[k], f"{where}.{k}")
-    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
-        assert a.shape == b.shape and np.array_equal(a, b), where
-    else:
-        assert type(a) is type(b) and a == b, (where, a, b)
 
 
 @contextlib.contextmanager
