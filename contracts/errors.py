@@ -10,6 +10,10 @@ class InputError(ValueError):
 
 
 def _short(value) -> str:
+    """The value in the message: text (a path, a name) whole unless very long or on several
+    lines, other values' repr cut at 80 characters."""
+    if isinstance(value, str) and "\n" not in value and len(value) <= 400:
+        return f"'{value}'"
     text = repr(value) if not isinstance(value, str) else f"'{value}'"
     return text if len(text) <= 80 else text[:77] + "..."
 
@@ -21,3 +25,13 @@ def did_you_mean(word, options) -> str:
         return ""
     close = difflib.get_close_matches(word, [str(o) for o in options], n=1, cutoff=0.6)
     return f"did you mean '{close[0]}'? " if close else ""
+
+
+class UnusableFile(InputError):
+    """A file that is there but cannot be used (corrupt, inconsistent, of an older format): one
+    line naming it, what is wrong and the remedy. `problem` alone says what is wrong: where the
+    file is a build-cache entry it is rebuilt instead, with `problem` said in a warning."""
+
+    def __init__(self, kind: str, path, problem: str, remedy: str):
+        self.path, self.problem = str(path), problem
+        super().__init__(kind, str(path), f"{problem}; {remedy}")

@@ -90,8 +90,11 @@ def remove_abandoned(folder) -> list:
 def atomic_path(target):
     """Yield a temporary path for `target`'s content; on success rename it onto `target`.
 
-    On any exception (or a kill) nothing is left at `target` but what was there before."""
+    On any exception (or a kill) nothing is left at `target` but what was there before. A
+    folder at `target` is refused (InputError) before anything is written."""
     target = Path(target)
+    if target.is_dir():
+        raise InputError("output file", str(target), "is an existing folder; allowed: a file path")
     with _locked_temporary(target) as tmp:
         path = tmp / target.name
         path.touch()
