@@ -11,10 +11,10 @@ class InputError(ValueError):
 
 def _short(value) -> str:
     """The value in the message: text (a path, a name) whole unless very long or on several
-    lines, other values' repr cut at 80 characters."""
-    if isinstance(value, str) and "\n" not in value and len(value) <= 400:
+    lines (or with other control characters), other values' repr cut at 80 characters."""
+    if isinstance(value, str) and value.isprintable() and len(value) <= 400:
         return f"'{value}'"
-    text = repr(value) if not isinstance(value, str) else f"'{value}'"
+    text = repr(value)                          # newlines and other controls escaped: one line
     return text if len(text) <= 80 else text[:77] + "..."
 
 

@@ -63,10 +63,6 @@ def unit_interval(v):
     return None if 0.0 <= v <= 1.0 else "must lie in [0, 1]"
 
 
-def nonzero_vector(v):
-    return None if any(abs(c) > 0 for c in v) else "must be a nonzero vector"
-
-
 def up_to(limit: float, why: str):
     """> 0 and at most `limit` (finite arithmetic downstream: eigenvalues ~ E/ρ, stresses ~ E)."""
     return lambda v: "must be > 0" if not v > 0 else None if v <= limit else f"must be <= {limit:g} ({why})"
@@ -125,7 +121,7 @@ MESH = Table({
     "algorithm": Field("str", "auto", choices=("auto", "hxt", "delaunay", "frontal")),
 })
 
-PLANE = Table({"point": Field("vec3", REQUIRED), "normal": Field("vec3", REQUIRED, nonzero_vector)})
+PLANE = Table({"point": Field("vec3", REQUIRED), "normal": Field("direction", REQUIRED)})
 
 SELECT = Table({
     "within": Field("float", None, positive),
@@ -142,7 +138,7 @@ INTERFACE = Table({
 
 REGION = Table({"material": Field(MATERIAL, REQUIRED)})
 
-ROTATION = Table({"axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector), "angle": Field("float", 0.0)})
+ROTATION = Table({"axis": Field("direction", [0.0, 0.0, 1.0]), "angle": Field("float", 0.0)})
 
 REDUCTION = Table({
     "method": Field("str", "craig-bampton", choices=("craig-bampton", "free-free", "modes")),
@@ -186,7 +182,7 @@ BODY = Table({
     "mass": Field("float", None, bounded(1e-9, 1e12, "kg: a grain of sand to a hundred supertankers")),
     "center_of_mass": Field("vec3", None, COORDINATE),
     "inertia": Field("mat3"),
-    "centerline": Field("points"),
+    "centerline": Field("points", None, lambda pts: next(filter(None, map(COORDINATE, pts)), None)),
     "section": Field(SECTION),
     # a beam's elements: the dense eigensolver is for up to ~500, the sparse one far beyond
     "elements": Field("int", None, lambda v: None if 1 <= v <= 100_000 else "must be >= 1 and <= 100000"),
@@ -205,8 +201,8 @@ DRIVE = Table({
 JOINT = Table({
     "type": Field("str", REQUIRED, choices=SCENE_TYPES),
     "bodies": Field("names2", REQUIRED),
-    "axis": Field("vec3", [0.0, 0.0, 1.0], nonzero_vector),
-    "axis2": Field("vec3", None, nonzero_vector),          # a universal joint's second axis
+    "axis": Field("direction", [0.0, 0.0, 1.0]),
+    "axis2": Field("direction"),          # a universal joint's second axis
     "drive": Field(DRIVE),
 })
 
@@ -291,6 +287,9 @@ _SIMPLE = {
     "path": ("a file path (string)", lambda v: isinstance(v, str) and v != "", str),
     "vec2": ("a list of 2 numbers", lambda v: _numbers(v, 2), lambda v: [float(c) for c in v]),
     "vec3": ("a list of 3 numbers", lambda v: _numbers(v, 3), lambda v: [float(c) for c in v]),
+    # scaled to unit length on load, by hypot (no overflow or underflow on the way)
+    "direction": ("a nonzero list of 3 numbers (a direction)", lambda v: _numbers(v, 3) and math.hypot(*v) > 0,
+                  lambda v: [float(c) / math.hypot(*v) for c in v]),
     "mat3": ("a 3x3 list of numbers", lambda v: isinstance(v, list) and len(v) == 3
              and all(_numbers(r, 3) for r in v), lambda v: [[float(c) for c in r] for r in v]),
     "points": ("a list of at least 2 points [x, y, z]", lambda v: isinstance(v, list) and len(v) >= 2

@@ -10,6 +10,7 @@ import json
 import logging
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from contracts import cache, interrupt
@@ -301,6 +302,8 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     logging.getLogger().setLevel(logging.WARNING)   # FFCx logs each form compilation at INFO
+    # numpy's overflow and invalid-value warnings: bad numbers are refused by name, not by these
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
     progress = Progress(enabled=not args.quiet)
     try:
         _check_outputs(args)
@@ -326,7 +329,7 @@ def main(argv=None) -> int:
                 f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView; plots: {args.out}/*.png"  # noqa: E731
     except (InputError, SimulationError) as e:
         if interrupt.launch_rank() == 0:
-            print(f"ffrf: error: {e}", file=sys.stderr)
+            print("ffrf: error: " + " ".join(str(e).splitlines()), file=sys.stderr)
         return 2
     except KeyboardInterrupt:                        # atomic writes have removed their temporary files
         interrupt.report()
