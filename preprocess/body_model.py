@@ -6,6 +6,7 @@ to rank 0 (global numbering), which alone receives the `FEBody`.
 """
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -21,7 +22,7 @@ from contracts.parallel import bcast_json, gather_csr, gather_rows, on_root
 from contracts.progress import Progress
 from contracts.scene import Scene
 
-from . import fe_assembly, geometry, meshing
+from . import fe_assembly, geometry, mesh_process
 from .interfaces import Interface, select_interfaces
 from .mass_properties import mass_properties
 from .shape_integrals import nodal_masses, vector_mass
@@ -96,33 +97,22 @@ def _materials_by_region(body: dict, regions: dict, where: str) -> dict:
 
 
 def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
-    """gmsh part (rank 0): geometry, memory check, meshing, quality, surface-group node coordinates."""
+    """gmsh part (rank 0): geometry, memory check, meshing and its checks in a child process
+    (mesh_process), whose mesh is loaded into this process's gmsh model; surface-group node
+    coordinates."""
     from .gmsh_api import gmsh
 
-    mesh_opts = body["mesh"]
-    with progress.stage("geometry", f"geometry of {body['name']}") as info:
-        info_geo = geometry.build_geometry(body["geometry"], scene.resolve, where)
-        info["done"] = info_geo.source
-    with progress.stage("meshing", f"meshing {body['name']}") as info:
-        if info_geo.premeshed:
-            meshing.set_order(mesh_opts["order"])
-        else:
-            meshing.check_memory(info_geo.cad_volume, mesh_opts["size"], mesh_opts["order"], where)
-            meshing.add_refinement(body.get("interfaces", {}), mesh_opts["size"])
-            algorithm = meshing.choose_algorithm(mesh_opts["algorithm"], info_geo.cad_volume, mesh_opts["size"])
-            meshing.generate(mesh_opts["size"], mesh_opts["order"], algorithm)
-        q = meshing.tet_quality(meshing.tetra_vertices())
-        if len(q) == 0:
-            raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
-        quality = {"min": float(q.min()), "mean": float(q.mean())}
-        meshing.warn_quality(q, body["name"], mesh_opts, progress)
-        info["done"] = f"{len(q)} tetrahedra of order {mesh_opts['order']}, quality min {quality['min']:.3f} " \
-                       f"mean {quality['mean']:.3f}"
+    with tempfile.TemporaryDirectory(prefix="ffrf-mesh-") as workdir:
+        out = mesh_process.mesh_in_child(body, scene.base_dir, where, progress, Path(workdir))
+        gmsh.merge(out["msh"])
+    for stage, seconds in out["times"].items():
+        progress.times[stage] = progress.times.get(stage, 0.0) + seconds
+    info_geo = geometry.GeometryInfo(**out["geometry"])
     groups = {}
     for dim, tag in gmsh.model.getPhysicalGroups(2):
         pts = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)[1].reshape(-1, 3) * info_geo.scale
         groups[gmsh.model.getPhysicalName(dim, tag) or f"surface{tag}"] = pts
-    return info_geo, quality, groups
+    return info_geo, out["quality"], groups
 
 
 @dataclass

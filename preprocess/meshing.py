@@ -8,6 +8,7 @@ import numpy as np
 
 from contracts.errors import InputError
 
+from . import curved_cells, local_refinement
 from .gmsh_api import gmsh
 
 ALGORITHMS_3D = {"delaunay": 1, "frontal": 4, "hxt": 10}   # HXT is parallel and ~10x faster
@@ -23,8 +24,8 @@ P1_NODES_PER_TET = 0.196
 BYTES_PER_DOF = 6700.0
 
 
-def estimate_dofs(volume: float, size: float, order: int) -> float:
-    return 3 * estimate_tets(volume, size) * (P2_NODES_PER_TET if order == 2 else P1_NODES_PER_TET)
+def estimate_dofs(volume: float, size: float, order: int, refined_tets: float = 0.0) -> float:
+    return 3 * (estimate_tets(volume, size) + refined_tets) * (P2_NODES_PER_TET if order == 2 else P1_NODES_PER_TET)
 
 
 def available_memory() -> float:
@@ -39,15 +40,38 @@ def available_memory() -> float:
     return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
-def check_memory(volume: float, size: float, order: int, where: str):
-    """Refuse a mesh that would not fit in memory, before spending minutes meshing it."""
-    dofs = estimate_dofs(volume, size, order)
-    need, have = dofs * BYTES_PER_DOF, available_memory()
-    if need > have:
-        smallest = size * (need / have) ** (1 / 3)
-        raise InputError(f"{where}.mesh.size", size,
-                         f"gives about {dofs:.2e} DOFs needing ~{need / 2**30:.0f} GiB, more than the "
-                         f"{have / 2**30:.0f} GiB available; allowed: size >= {smallest:.3g}")
+def check_memory(volume: float, size: float, order: int, where: str, interfaces: dict, box: np.ndarray):
+    """Refuse a mesh that would not fit in memory, before spending minutes meshing it: the
+    global size's tetrahedra plus those of each interface's refined region (local_refinement)."""
+    have = available_memory()
+    refined = {k: refined_tets(itf, size, volume, box) for k, itf in interfaces.items()}
+    dofs = estimate_dofs(volume, size, order, sum(refined.values()))
+    need = dofs * BYTES_PER_DOF
+    if need <= have:
+        return
+    worst = max(refined, key=refined.get, default=None)
+    if worst is not None and refined[worst] > estimate_tets(volume, size):
+        itf = interfaces[worst]
+        fits = lambda h: BYTES_PER_DOF * estimate_dofs(  # noqa: E731
+            volume, size, order, refined_tets(itf | {"mesh_size": h}, size, volume, box)) <= have
+        raise InputError(f"{where}.interfaces.{worst}.mesh_size", itf["mesh_size"],
+                         f"refining near interface {worst} gives about {dofs:.2e} DOFs needing "
+                         f"~{need / 2**30:.3g} GiB, more than the {have / 2**30:.0f} GiB available; allowed: "
+                         f"mesh_size >= {local_refinement.smallest(fits, itf['mesh_size'], size):.3g}")
+    smallest = size * (need / have) ** (1 / 3)
+    raise InputError(f"{where}.mesh.size", size,
+                     f"gives about {dofs:.2e} DOFs needing ~{need / 2**30:.0f} GiB, more than the "
+                     f"{have / 2**30:.0f} GiB available; allowed: size >= {smallest:.3g}")
+
+
+def refined_tets(itf: dict, size: float, volume: float, box: np.ndarray) -> float:
+    """Tetrahedra an interface's local mesh_size adds (local_refinement, same calibration)."""
+    return TETS_PER_H3 * local_refinement.inverse_cube_integral(itf, size, volume, box)
+
+
+def bounding_box() -> np.ndarray:
+    """(2, 3) lower and upper corners of the current gmsh model."""
+    return np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
 
 
 def add_refinement(interfaces: dict, size: float):
@@ -122,19 +146,41 @@ def set_order(order: int):
     gmsh.model.mesh.setOrder(order)
 
 
-def tetra_vertices():
-    """Vertex coordinates (ntet, 4, 3) of all tetrahedra in the current gmsh model."""
+def optimise_high_order():
+    """Untangle curved cells, as gmsh's Mesh.HighOrderOptimize = 2 "elastic+optimization" does
+    after generate (gmsh reference manual, Mesh.HighOrderOptimize; setOrder alone runs none):
+    the elastic smoother (optimize "HighOrderElastic") treats the curved boundary as a
+    displacement of the straight mesh and moves the interior nodes as a linear-elastic solid,
+    then the direct optimiser (optimize "HighOrder") moves the nodes of the cells whose scaled
+    Jacobian is still below Mesh.HighOrderThresholdMin (0.1), boundary nodes on the CAD.
+    On the crankshaft at 2 mm the smoother alone took 30 inverted cells to 4, the direct
+    optimiser alone none (bench/RESULTS.md).
+
+    When some cell stays below the threshold gmsh reports an error ("Failed to reach critical
+    value"), raised by the API, yet keeps the improved nodes: no failure for ffrf, whose test
+    is det J > 0 afterwards (curved_cells.inverted)."""
+    for method in ("HighOrderElastic", "HighOrder"):
+        try:
+            gmsh.model.mesh.optimize(method)
+        except Exception:  # noqa: BLE001 - gmsh raises a bare Exception; the check afterwards decides
+            pass
+
+
+def tetra_nodes():
+    """Node coordinates (ntet, 4 | 10, 3) of all tetrahedra in the current gmsh model, in
+    dolfinx's node order (gmsh numbers the P2 edge nodes differently)."""
     node_tags, coords, _ = gmsh.model.mesh.getNodes()
     lookup = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
     lookup[node_tags.astype(np.int64)] = np.arange(len(node_tags))
     x = coords.reshape(-1, 3)
-    verts = []
+    cells = []
     for etype, nodes in zip(*gmsh.model.mesh.getElements(3)[::2]):
-        name, _, _, nn, _, _ = gmsh.model.mesh.getElementProperties(etype)
-        if not name.lower().startswith("tetra"):
+        name, _, order, nn, ref, _ = gmsh.model.mesh.getElementProperties(etype)
+        if not name.lower().startswith("tetra") or nn not in (4, 10):
             raise InputError("geometry.msh", name, "unsupported element; allowed: tetrahedra of order 1 or 2")
-        verts.append(x[lookup[nodes.astype(np.int64).reshape(-1, nn)[:, :4]]])
-    return np.concatenate(verts) if verts else np.zeros((0, 4, 3))
+        perm = curved_cells.to_dolfinx_order(np.asarray(ref).reshape(-1, 3))
+        cells.append(x[lookup[nodes.astype(np.int64).reshape(-1, nn)[:, perm]]])
+    return np.concatenate(cells) if cells else np.zeros((0, 4, 3))
 
 
 def warn_quality(q: np.ndarray, name: str, mesh_opts: dict, progress):

@@ -1,0 +1,143 @@
+"""The gmsh side of preprocessing, run as a child process (`python -m preprocess.mesh_worker
+REQUEST PROGRESS_FD`, started by mesh_process.py): geometry, memory check, meshing, curved-cell
+check, quality. gmsh can abort the process (a C++ assertion, SIGABRT); here that ends only
+this child.
+
+REQUEST is a JSON file: {"body", "base_dir", "where", "progress": {enabled, warnings, context},
+"msh", "result"}. The mesh goes to "msh" (gmsh binary .msh 4.1: exact doubles, physical
+groups); "result" (JSON) gets {"geometry", "quality", "times"} or {"error": [field, value,
+allowed]} for bad input. Progress lines go to PROGRESS_FD; gmsh's and OpenCASCADE's own prints
+(stdout, stderr) are not ffrf's output and the parent does not show them.
+
+The child ends itself when its stdin reaches end of file: the parent is gone (Ctrl-C or a
+failure there), and the mesh is nobody's.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from contracts.errors import InputError
+from contracts.progress import Progress
+from contracts.scene import Scene
+
+from . import curved_cells, geometry, meshing
+from .gmsh_api import gmsh
+
+
+def gmsh_failure(where: str, body: dict, error: Exception) -> InputError:
+    """gmsh's exception (its last error, sometimes several lines) as the one-line input error
+    of the mesh size it failed at."""
+    detail = (str(error).strip().splitlines() or ["no message"])[0].strip()
+    return InputError(f"{where}.mesh.size", body["mesh"]["size"],
+                      f"gmsh failed to mesh body {body['name']} ({detail}); allowed: another mesh.size "
+                      f"(finer resolves thin features and close faces), mesh.algorithm (now "
+                      f"'{body['mesh']['algorithm']}') or a repaired geometry")
+
+
+def check_curved(x: np.ndarray, body: dict, where: str, progress: Progress) -> np.ndarray:
+    """Nodes of the cells with det J > 0 at every quadrature point, after gmsh's high-order
+    optimisation if some were inverted; refuse what stays inverted."""
+    bad = int(curved_cells.inverted(x).sum())
+    if not bad:
+        return x
+    progress.say(f"{bad} curved tetrahedra inverted (det J <= 0); optimising the high-order mesh")
+    meshing.optimise_high_order()
+    x = meshing.tetra_nodes()
+    bad = int(curved_cells.inverted(x).sum())
+    if bad:
+        size, algorithm = body["mesh"]["size"], body["mesh"]["algorithm"]
+        raise InputError(f"{where}.mesh.size", size,
+                         f"body {body['name']}: {bad} curved (P2) tetrahedra stay inverted (det J <= 0 inside) "
+                         f"after gmsh's high-order optimisation, so their mass and stiffness would be wrong; "
+                         f"allowed: a smaller mesh.size, mesh.order = 1 or another mesh.algorithm (now "
+                         f"'{algorithm}')")
+    return x
+
+
+def mesh_body(body: dict, resolve, where: str, progress: Progress) -> dict:
+    """Fill the current gmsh model with the body's checked mesh; the result's JSON part."""
+    mesh_opts = body["mesh"]
+    with progress.stage("geometry", f"geometry of {body['name']}") as info:
+        try:
+            info_geo = geometry.build_geometry(body["geometry"], resolve, where)
+        except InputError:
+            raise
+        except Exception as e:  # noqa: BLE001 - OpenCASCADE's exceptions reach Python as bare Exceptions
+            kind = geometry.geometry_kind(body["geometry"])
+            raise InputError(f"{where}.geometry.{kind}", body["geometry"][kind],
+                             f"OpenCASCADE cannot build this solid ({str(e).strip() or 'no message'}); allowed: "
+                             f"a closed solid whose dimensions are well above its tolerance (1e-7 m)") from None
+        info["done"] = info_geo.source
+    with progress.stage("meshing", f"meshing {body['name']}") as info:
+        try:
+            if info_geo.premeshed:
+                meshing.set_order(mesh_opts["order"])
+            else:
+                meshing.check_memory(info_geo.cad_volume, mesh_opts["size"], mesh_opts["order"], where,
+                                     body.get("interfaces", {}), meshing.bounding_box())
+                meshing.add_refinement(body.get("interfaces", {}), mesh_opts["size"])
+                algorithm = meshing.choose_algorithm(mesh_opts["algorithm"], info_geo.cad_volume, mesh_opts["size"])
+                meshing.generate(mesh_opts["size"], mesh_opts["order"], algorithm)
+            x = meshing.tetra_nodes()
+        except InputError:
+            raise
+        except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception with its last error
+            raise gmsh_failure(where, body, e) from None
+        if len(x) == 0:
+            raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
+        if x.shape[1] == 10:
+            x = check_curved(x, body, where, progress)
+        q = meshing.tet_quality(x[:, :4])
+        quality = {"min": float(q.min()), "mean": float(q.mean())}
+        meshing.warn_quality(q, body["name"], mesh_opts, progress)
+        info["done"] = f"{len(q)} tetrahedra of order {mesh_opts['order']}, quality min {quality['min']:.3f} " \
+                       f"mean {quality['mean']:.3f}"
+    return {"geometry": dataclasses.asdict(info_geo), "quality": quality}
+
+
+def _end_with_parent(workdir: Path):
+    """Exit when stdin closes (the parent has exited): remove the half-written mesh first."""
+    def watch():                        # the raw fd: a buffered read would hold sys.stdin's lock at exit
+        while os.read(0, 4096):
+            pass
+        shutil.rmtree(workdir, ignore_errors=True)
+        os._exit(1)
+    threading.Thread(target=watch, name="ffrf-parent-watch", daemon=True).start()
+
+
+def main(request_path: str, progress_fd: int) -> int:
+    request = json.loads(Path(request_path).read_text())
+    _end_with_parent(Path(request_path).parent)
+    stream = os.fdopen(progress_fd, "w", buffering=1)
+    progress = Progress(stream=stream, **request["progress"])
+    body, where = request["body"], request["where"]
+    resolve = Scene({"bodies": []}, Path(request["base_dir"])).resolve
+    gmsh.initialize(readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add(body["name"])
+    try:
+        result = mesh_body(body, resolve, where, progress)
+        gmsh.option.setNumber("Mesh.Binary", 1)
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.write(request["msh"])
+        result["times"] = progress.times
+    except InputError as e:
+        value = e.value if isinstance(e.value, (int, float, str, list)) else str(e.value)
+        result = {"error": [e.field, value, e.allowed]}
+    finally:
+        gmsh.finalize()
+    Path(request["result"]).write_text(json.dumps(result))
+    stream.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1], int(sys.argv[2])))
