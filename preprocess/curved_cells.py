@@ -43,8 +43,15 @@ def jacobian_determinants(x: np.ndarray, xi: np.ndarray) -> np.ndarray:
     out = np.empty((x.shape[0], len(xi)))
     for s in range(0, x.shape[0], CHUNK):
         J = np.einsum("cja,qjr->cqar", x[s:s + CHUNK], dN, optimize=True)
-        out[s:s + CHUNK] = np.linalg.det(J)
+        out[s:s + CHUNK] = det3(J)
     return out
+
+
+def det3(J: np.ndarray) -> np.ndarray:
+    """Determinants of (..., 3, 3) matrices by cofactors (np.linalg.det factorises each one)."""
+    return (J[..., 0, 0] * (J[..., 1, 1] * J[..., 2, 2] - J[..., 1, 2] * J[..., 2, 1])
+            - J[..., 0, 1] * (J[..., 1, 0] * J[..., 2, 2] - J[..., 1, 2] * J[..., 2, 0])
+            + J[..., 0, 2] * (J[..., 1, 0] * J[..., 2, 1] - J[..., 1, 1] * J[..., 2, 0]))
 
 
 def inverted(x: np.ndarray, xi: np.ndarray | None = None) -> np.ndarray:

@@ -32,12 +32,13 @@ from . import curved_cells, geometry, meshing
 from .gmsh_api import gmsh
 
 
-def gmsh_failure(where: str, body: dict, error: Exception) -> InputError:
+def gmsh_failure(where: str, body: dict, error: Exception, box: np.ndarray) -> InputError:
     """gmsh's exception (its last error, sometimes several lines) as the one-line input error
-    of the mesh size it failed at."""
+    of the mesh size it failed at, with the part's extent (a wrong unit shows there)."""
     detail = (str(error).strip().splitlines() or ["no message"])[0].strip()
+    extent = " x ".join(f"{d:.3g}" for d in box[1] - box[0])
     return InputError(f"{where}.mesh.size", body["mesh"]["size"],
-                      f"gmsh failed to mesh body {body['name']} ({detail}); allowed: another mesh.size "
+                      f"gmsh failed to mesh body {body['name']}, {extent} m ({detail}); allowed: another mesh.size "
                       f"(finer resolves thin features and close faces), mesh.algorithm (now "
                       f"'{body['mesh']['algorithm']}') or a repaired geometry")
 
@@ -90,7 +91,7 @@ def mesh_body(body: dict, resolve, where: str, progress: Progress) -> dict:
         except InputError:
             raise
         except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception with its last error
-            raise gmsh_failure(where, body, e) from None
+            raise gmsh_failure(where, body, e, meshing.bounding_box()) from None
         if len(x) == 0:
             raise InputError(f"{where}.mesh.size", mesh_opts["size"], "produced no tetrahedra")
         if x.shape[1] == 10:
