@@ -46,6 +46,7 @@ def run(step: Path, size: float, order: int) -> dict:
         out = {"cad": info.cad_volume, "tets": len(x), "mesh_s": t_mesh}
         if order == 2:
             out["inverted_before"] = int(curved_cells.inverted(x).sum())
+            out["volume_before"] = meshed_volume(x)
             t0 = time.perf_counter()
             meshing.optimise_high_order()
             out["optimise_s"] = time.perf_counter() - t0
@@ -59,15 +60,15 @@ def run(step: Path, size: float, order: int) -> dict:
 
 
 def main(names):
-    print("| part | size (mm) | tets | P1 error | P2 error | P2 inverted before / after | "
-          "mesh P1 / P2 (s) | HO optimise (s) | min quality |")
+    print("| part | size (mm) | tets | P1 error | P2 error before / after HO optimisation | "
+          "P2 inverted before / after | mesh P1 / P2 (s) | HO optimise (s) | min quality |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in names:
         step, sizes = CASES[name]
         for h in sizes:
             r1, r2 = run(step, h, 1), run(step, h, 2)
-            e1, e2 = (r["volume"] / r["cad"] - 1 for r in (r1, r2))
-            print(f"| {name} | {h * 1e3:g} | {r2['tets']} | {e1:+.3e} | {e2:+.3e} | "
+            e1, e2b, e2 = (v / r2["cad"] - 1 for v in (r1["volume"], r2["volume_before"], r2["volume"]))
+            print(f"| {name} | {h * 1e3:g} | {r2['tets']} | {e1:+.3e} | {e2b:+.3e} / {e2:+.3e} | "
                   f"{r2['inverted_before']} / {r2['inverted_after']} | {r1['mesh_s']:.2f} / {r2['mesh_s']:.2f} | "
                   f"{r2['optimise_s']:.2f} | {r2['min_quality']:.3g} |", flush=True)
 

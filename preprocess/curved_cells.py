@@ -54,7 +54,28 @@ def det3(J: np.ndarray) -> np.ndarray:
             + J[..., 0, 2] * (J[..., 1, 0] * J[..., 2, 1] - J[..., 1, 1] * J[..., 2, 0]))
 
 
+def affine_dets(x: np.ndarray) -> np.ndarray:
+    """det J (ncells,) of the straight cells on the vertices: 6 x the signed volume."""
+    return det3(np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=-1))
+
+
+def curved(x: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
+    """Mask (ncells,) of P2 cells with an edge node off its edge's midpoint (the others are affine)."""
+    if x.shape[1] == 4:
+        return np.zeros(len(x), dtype=bool)
+    a, b = np.array(p2.EDGES).T
+    off = np.abs(x[:, 4:] - 0.5 * (x[:, a] + x[:, b])).max(axis=(1, 2))
+    return off > rtol * np.abs(x[:, b] - x[:, a]).max(axis=(1, 2))
+
+
 def inverted(x: np.ndarray, xi: np.ndarray | None = None) -> np.ndarray:
-    """Mask (ncells,) of cells whose det J is not positive at some point of xi (default: the
-    assembly's quadrature points)."""
-    return (jacobian_determinants(x, quadrature_points() if xi is None else xi) <= 0).any(axis=1)
+    """Mask (ncells,) of cells whose map folds: det J is zero or of the other sign than the
+    straight cell's at some point of xi (default: the assembly's quadrature points). Either
+    orientation is a valid cell (the assembly takes |det J|); only affine cells are exempt
+    from the evaluation, their det J being the straight cell's everywhere."""
+    sign = np.sign(affine_dets(x))
+    bad = sign == 0
+    c = np.flatnonzero(curved(x) & ~bad)
+    dets = jacobian_determinants(x[c], quadrature_points() if xi is None else xi)
+    bad[c] = (dets * sign[c, None] <= 0).any(axis=1)
+    return bad

@@ -1,5 +1,6 @@
 """Tetrahedral meshing with gmsh: global size, local refinement near interfaces, order 1 or 2,
-element quality and a memory estimate made before meshing."""
+high-order optimisation of folded curved cells, element quality and a memory estimate made
+before meshing."""
 from __future__ import annotations
 
 import os
@@ -175,7 +176,7 @@ def tetra_nodes():
     x = coords.reshape(-1, 3)
     cells = []
     for etype, nodes in zip(*gmsh.model.mesh.getElements(3)[::2]):
-        name, _, order, nn, ref, _ = gmsh.model.mesh.getElementProperties(etype)
+        name, _, _, nn, ref, _ = gmsh.model.mesh.getElementProperties(etype)
         if not name.lower().startswith("tetra") or nn not in (4, 10):
             raise InputError("geometry.msh", name, "unsupported element; allowed: tetrahedra of order 1 or 2")
         perm = curved_cells.to_dolfinx_order(np.asarray(ref).reshape(-1, 3))

@@ -33,9 +33,10 @@ def test_straight_cells_have_six_times_their_volume():
     for x in (TET, p2_nodes(TET)):
         d = curved_cells.jacobian_determinants(x[None], xi)
         assert np.allclose(d, 6 * signed_volume(TET), rtol=1e-13)
-    flipped = TET[[1, 0, 2, 3]]                         # two vertices swapped: the mirror image
-    assert curved_cells.inverted(p2_nodes(flipped)[None]).all()
-    assert not curved_cells.inverted(p2_nodes(TET)[None]).any()
+    # two vertices swapped: the same cell numbered the other way round, det J < 0 everywhere;
+    # valid (the assembly integrates |det J|), so not inverted
+    flipped = TET[[1, 0, 2, 3]]
+    assert not curved_cells.inverted(np.stack([p2_nodes(TET), p2_nodes(flipped)])).any()
 
 
 @pytest.mark.parametrize("d, folds", [(0.0, False), (-0.1, False), (-0.2, False), (0.2, False), (-0.45, True)])
@@ -45,7 +46,8 @@ def test_edge_node_moved_towards_a_vertex(d, folds):
     # quarter-point rule); at d = -0.45 it folds over t < 0.22, where quadrature points lie
     x = p2.reference_nodes(2)
     x[4 + p2.EDGES.index((0, 1)), 0] += d
-    assert curved_cells.inverted(x[None])[0] == folds
+    mirrored = x[:, [1, 0, 2]]                          # the same fold in a cell of the other orientation
+    assert list(curved_cells.inverted(np.stack([x, mirrored]))) == [folds, folds]
 
 
 def test_quadrature_degrees_are_those_ufl_assembles_with():
