@@ -3,14 +3,16 @@ PLC errors, gmsh aborting the process, curved cells that stay inverted, and inte
 sizes beyond memory. The CLI cases follow test_bad_input.py (one stderr line naming field,
 value and what is allowed; no output left)."""
 import io
+import json
 import re
 import sys
 import time
 
 import pytest
 
-from conftest import PARTS, run_json, scene_dict
+from conftest import PARTS, run_ffrf, scene_dict, solid_body
 from test_bad_input import assert_bad_input, bar, user  # noqa: F401 - `user` is a fixture
+from test_cad_parts import write_scene
 
 from contracts.errors import InputError
 from contracts.progress import Progress
@@ -43,12 +45,17 @@ def test_curved_cells_that_stay_inverted(user):
     assert int(re.search(r"(\d+) curved \(P2\) tetrahedra stay inverted", p.stderr).group(1)) >= 1
 
 
-def test_straight_cells_at_that_size_are_accepted(tmp_path):
-    # the way out the message offers: P1 cells are affine, never folded by curving
-    from test_cad_parts import write_scene
-    from conftest import solid_body
+def test_straight_cells_at_that_size_are_accepted_with_a_sliver_warning(tmp_path):
+    # the way out the message offers: P1 cells are affine, never folded by curving. The same mesh
+    # has slivers (radius ratio < 0.01): the warning, printed in the meshing process, reaches the
+    # user even with --quiet, and stdout stays the JSON summary
     scene = write_scene(tmp_path / "s.toml", solid_body("crank", geometry={"step": CRANKSHAFT}, size=0.002, order=1))
-    s = run_json("preprocess", scene, "--body", "crank", "-o", tmp_path / "c.fe.h5", cwd=tmp_path)
+    p = run_ffrf("preprocess", scene, "--body", "crank", "-o", tmp_path / "c.fe.h5", "--json", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    s = json.loads(p.stdout)
+    assert s["quality"]["min"] < 0.01
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ffrf: warning: body crank:") and "quality below" in lines[0], p.stderr
     # chords of curved faces: an O(h^2) volume error, ~2 % at 2 mm on 5 mm radii
     assert s["volume"] == pytest.approx(s["cad_volume"], rel=0.05)
 
@@ -89,3 +96,13 @@ def test_child_defect_is_no_input_error(tmp_path):
     with pytest.raises(RuntimeError, match="ZeroDivisionError"):
         mesh_process.mesh_in_child(body, tmp_path, "bodies.bar", Progress(enabled=False), tmp_path,
                                    command=lambda request, fd: [sys.executable, "-c", "1 / 0"])
+
+
+def test_meshing_fault_under_mpirun(tmp_path):
+    # gmsh runs on rank 0 (in its child process); the other rank learns of the error and the
+    # line is printed once
+    scene = write_scene(tmp_path / "s.toml", solid_body("bar", geometry={"box": [1.0, 1e-12, 0.02]}, size=0.05))
+    p = run_ffrf("preprocess", scene, "--body", "bar", "-o", tmp_path / "b.fe.h5", "--quiet", cwd=tmp_path, mpi=2)
+    assert p.returncode == 2, p.stderr
+    errors = [ln for ln in p.stderr.splitlines() if ln.startswith("ffrf: error:")]
+    assert len(errors) == 1 and "bodies.bar.geometry.box" in errors[0] and "OpenCASCADE" in errors[0], p.stderr
