@@ -1,9 +1,10 @@
 """Run gmsh's part of preprocessing in a child process (mesh_worker.py) and take its mesh back.
 
 gmsh can abort the interpreter (SIGABRT from a C++ assertion, after minutes); in a child that
-is one line naming the body and the mesh size. The child is a fresh `python -m`, not a fork:
-mpi4py has initialised MPI in this process by now, and Open MPI does not support fork() after
-MPI_Init; the child imports no MPI. Results come back as files, no pickle: the mesh as gmsh
+is one line naming the body and the mesh size. The child is a fresh `python -m` (~0.5 s of
+imports), not a fork: mpi4py has initialised MPI in this process by now, Open MPI supports
+fork() after MPI_Init only on some transports (Open MPI FAQ, "fork()"), and this process has
+threads; the child imports no MPI. Results come back as files, no pickle: the mesh as gmsh
 binary .msh, the rest as JSON. Its progress lines arrive through a pipe and are printed here as
 they come; gmsh's and OpenCASCADE's own prints go to a log file, shown only for a defect.
 """
@@ -63,6 +64,8 @@ def mesh_in_child(body: dict, base_dir: Path, where: str, progress: Progress, wo
         "progress": {"enabled": progress.enabled, "warnings": progress.warnings, "context": progress.context}}))
     read_fd, write_fd = os.pipe()
     code = run_child(command(request, write_fd), write_fd, read_fd, progress.stream, log)
+    if code == -signal.SIGINT:                  # Ctrl-C reached the child first: the CLI's exit 130
+        raise KeyboardInterrupt
     if code < 0:
         raise died(code, body, where)
     if code != 0 or not result.is_file():
