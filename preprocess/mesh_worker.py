@@ -75,7 +75,8 @@ def mesh_body(body: dict, resolve, where: str, progress: Progress) -> dict:
             kind = geometry.geometry_kind(body["geometry"])
             raise InputError(f"{where}.geometry.{kind}", body["geometry"][kind],
                              f"OpenCASCADE cannot build this solid ({str(e).strip() or 'no message'}); allowed: "
-                             f"a closed solid whose dimensions are well above its tolerance (1e-7 m)") from None
+                             f"a closed solid whose dimensions are well above OpenCASCADE's tolerance "
+                             f"(Precision::Confusion, 1e-7 m)") from None
         info["done"] = info_geo.source
     with progress.stage("meshing", f"meshing {body['name']}") as info:
         try:

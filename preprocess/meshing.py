@@ -53,8 +53,11 @@ def check_memory(volume: float, size: float, order: int, where: str, interfaces:
     worst = max(refined, key=refined.get, default=None)
     if worst is not None and refined[worst] > estimate_tets(volume, size):
         itf = interfaces[worst]
-        fits = lambda h: BYTES_PER_DOF * estimate_dofs(  # noqa: E731
-            volume, size, order, refined_tets(itf | {"mesh_size": h}, size, volume, box)) <= have
+
+        def fits(h):                          # this interface at local size h, the others as they are
+            others = sum(refined.values()) - refined[worst]
+            tets = others + refined_tets(itf | {"mesh_size": h}, size, volume, box)
+            return BYTES_PER_DOF * estimate_dofs(volume, size, order, tets) <= have
         raise InputError(f"{where}.interfaces.{worst}.mesh_size", itf["mesh_size"],
                          f"refining near interface {worst} gives about {dofs:.2e} DOFs needing "
                          f"~{need / 2**30:.3g} GiB, more than the {have / 2**30:.0f} GiB available; allowed: "
