@@ -104,10 +104,10 @@ def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
 
     with tempfile.TemporaryDirectory(prefix="ffrf-mesh-") as workdir:
         out = mesh_process.mesh_in_child(body, scene.base_dir, where, progress, Path(workdir))
+        for stage, seconds in out["times"].items():
+            progress.times[stage] = progress.times.get(stage, 0.0) + seconds
         with progress.stage("transfer", "reading the mesh of the meshing process"):
             gmsh.merge(out["msh"])
-    for stage, seconds in out["times"].items():
-        progress.times[stage] = progress.times.get(stage, 0.0) + seconds
     info_geo = geometry.GeometryInfo(**out["geometry"])
     groups = {}
     for dim, tag in gmsh.model.getPhysicalGroups(2):

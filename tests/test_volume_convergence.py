@@ -50,7 +50,6 @@ def test_crankshaft_volume_converges_at_the_expected_orders(tmp_path):
     assert all(abs(e2) < abs(e1) for e1, e2 in zip(err[1], err[2])), err
 
 
-@pytest.mark.slow
 def test_t20_volume_converges_at_the_expected_orders(tmp_path):
     sizes = (0.004, 0.002, 0.001)
     v, rate, limit = {}, {}, {}
