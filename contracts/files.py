@@ -34,9 +34,9 @@ def fault_point(name: str):
 
 
 @contextlib.contextmanager
-def _locked_temporary(target: Path):
+def locked_temporary(target: Path):
     """A new temporary folder beside `target`, locked by this process until the block ends, then
-    removed with whatever is still in it."""
+    removed with whatever is still in it (by the next run, should this one be killed)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     remove_abandoned(target.parent)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.ffrf-", suffix=".tmp", dir=target.parent))
@@ -95,7 +95,7 @@ def atomic_path(target):
     target = Path(target)
     if target.is_dir():
         raise InputError("output file", str(target), "is an existing folder; allowed: a file path")
-    with _locked_temporary(target) as tmp:
+    with locked_temporary(target) as tmp:
         path = tmp / target.name
         path.touch()
         yield path
@@ -112,7 +112,7 @@ def atomic_folder(target):
     RESULTS_ENTRIES (check_results_folder)."""
     target = Path(target).resolve()
     check_results_folder(target, "results folder")
-    with _locked_temporary(target) as tmp:
+    with locked_temporary(target) as tmp:
         new = tmp / "new"
         new.mkdir()
         yield new

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 
 from contracts.errors import InputError
+from contracts.files import locked_temporary
 from contracts.hashing import body_input_hash
 from contracts.interrupt import exit_on_interrupt
 from contracts.parallel import bcast_json, gather_csr, gather_rows, on_root
@@ -102,8 +103,8 @@ def _mesh_on_root(scene: Scene, body: dict, where: str, progress: Progress):
     coordinates."""
     from .gmsh_api import gmsh
 
-    with tempfile.TemporaryDirectory(prefix="ffrf-mesh-") as workdir:
-        out = mesh_process.mesh_in_child(body, scene.base_dir, where, progress, Path(workdir))
+    with locked_temporary(Path(tempfile.gettempdir()) / "ffrf-mesh") as workdir:    # a killed run's goes next time
+        out = mesh_process.mesh_in_child(body, scene.base_dir, where, progress, workdir)
         for stage, seconds in out["times"].items():
             progress.times[stage] = progress.times.get(stage, 0.0) + seconds
         with progress.stage("transfer", "reading the mesh of the meshing process"):
