@@ -23,7 +23,7 @@ _TEMP = re.compile(r"\.(?P<target>.+)\.ffrf-[A-Za-z0-9_]+\.tmp")
 # The entries a results folder may hold (multibody/results.py writes them, manifest.json names the
 # run that did). A folder holding anything else is not replaced: it is the user's.
 RESULTS_ENTRIES = frozenset({"sensors.csv", "results.h5", "sensors.png", "deflection.png", "energy.png",
-                             "constraints.png", "animation.pvd", "animation", "manifest.json"})
+                             "constraints.png", "reactions.png", "animation.pvd", "animation", "manifest.json"})
 
 
 def fault_point(name: str):

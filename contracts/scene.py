@@ -199,6 +199,7 @@ DRIVE = Table({
 })
 
 JOINT = Table({
+    "name": Field("str"),                          # names its reactions in the results; default joint<k>
     "type": Field("str", REQUIRED, choices=SCENE_TYPES),
     "bodies": Field("names2", REQUIRED),
     "axis": Field("direction", [0.0, 0.0, 1.0]),
@@ -383,7 +384,7 @@ class Scene:
         return p if p.is_absolute() else (self.base_dir / p)
 
 
-# Names of bodies, their interfaces and points, and sensors: they name files in the build cache
+# Names of bodies, their interfaces and points, joints and sensors: they name files in the build cache
 # and columns of the results, so a small safe set.
 NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]{0,63}\Z")
 NAME_RULE = "1 to 64 letters, digits, '_' or '-', not starting with '-'"
@@ -412,6 +413,10 @@ def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
         raise InputError("bodies", [], "needs at least one [[bodies]] entry")
     _check_names("bodies", names, reserved=("ground",))
     _check_names("sensors", [s["name"] for s in checked["sensors"]])
+    for k, j in enumerate(checked["joints"]):
+        if j.get("name") is None:
+            j["name"] = f"joint{k}"
+    _check_names("joints", [j["name"] for j in checked["joints"]])
     for b in checked["bodies"]:
         _check_body(b, checked["scene"]["planar"])
     _check_steps(checked)

@@ -179,7 +179,7 @@ def _check_rank(A, system, x, t):
         start += joint.n
         stacked = np.vstack(rows + [block])
         if np.linalg.matrix_rank(stacked, tol=1e-10 * max(1.0, np.abs(stacked).max())) < len(stacked):
-            raise SimulationError(f"joint '{joint.name}' is redundant with the joints before it (singular "
+            raise SimulationError(f"joint '{joint.name}' ({joint.kind}) is redundant with the joints before it (singular "
                                   "constraint Jacobian): remove it or replace it by a joint with fewer conditions")
         rows.append(block)
     raise SimulationError("the system matrix is singular: a body has a direction that no mass, joint or "

@@ -40,6 +40,10 @@ class History:
     deflections: dict = field(default_factory=dict)   # sensor name -> (N, 3) elastic deflection, body
                                                       # axes (sensors on flexible bodies)
     rejected_steps: int = 0           # steps the step-size control took again shorter (adaptive runs)
+    reactions: dict = field(default_factory=dict)     # joint name -> {"force", "torque": (N, 3) world,
+                                                      # about the joint's point; "on": the body} (reactions.py)
+    drive_power: dict = field(default_factory=dict)   # driven joint name -> (N,) W into the system
+    multiplier_names: list = field(default_factory=list)  # nc strings "<joint>.<row>", "<body>.|p|" (or none)
 
 
 # ---------------------------------------------------------------- checks
@@ -109,16 +113,30 @@ def check_history(h: History) -> History:
     if sensors is None:
         raise InputError("history.sensors", f"<{type(h.sensors).__name__}>", "allowed: a dict")
     bodies = [_body(b, N, i) for i, b in enumerate(h.bodies)]
+    multipliers = _array(h.multipliers, "history.multipliers", (N, None))
     _unique([b.name for b in bodies], "history.bodies name")
     return replace(
         h, t=t, coordinates=coords, velocities=_array(h.velocities, "history.velocities", (N, n)),
-        multipliers=_array(h.multipliers, "history.multipliers", (N, None)), coordinate_names=names,
+        multipliers=multipliers, coordinate_names=names, multiplier_names=_multiplier_names(h, multipliers),
         energy={_name(k, "history.energy key"): _array(v, f"history.energy.{k}", (N,)) for k, v in energy.items()},
         constraint_residual=_array(h.constraint_residual, "history.constraint_residual", (N,)),
         sensors={_name(k, "history.sensors name"): _array(v, f"history.sensors.{k}", (N, 3))
                  for k, v in sensors.items()},
         deflections=_deflections(h.deflections, sensors, N),
+        reactions={_name(k, "history.reactions name"): {"force": _array(v["force"], f"history.reactions.{k}.force", (N, 3)),
+                                                        "torque": _array(v["torque"], f"history.reactions.{k}.torque", (N, 3)),
+                                                        "on": str(v["on"])} for k, v in dict(h.reactions).items()},
+        drive_power={_name(k, "history.drive_power name"): _array(v, f"history.drive_power.{k}", (N,))
+                     for k, v in dict(h.drive_power).items()},
         bodies=bodies)
+
+
+def _multiplier_names(h: History, multipliers: np.ndarray) -> list:
+    names = list(h.multiplier_names)
+    if names and (len(names) != multipliers.shape[1] or not all(isinstance(s, str) for s in names)):
+        raise InputError("history.multiplier_names", f"{len(names)} entries",
+                         f"allowed: none or {multipliers.shape[1]} strings")
+    return names
 
 
 def _deflections(deflections, sensors: dict, N: int) -> dict:

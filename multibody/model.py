@@ -155,7 +155,7 @@ def build_model(scene: Scene, roms_by_name: dict) -> Model:
         for s in (0, 1):
             if markers[s] is None:   # the ground point is where the other marker is at t = 0
                 markers[s] = make_marker(None, markers[1 - s].position(st))
-        name = f"{k}:{j['type']} {refs[0]}–{refs[1]}"
+        name = j["name"]
         drive = make_drive(j.get("drive"), f"joints[{k}]")
         if planar:
             joints.append(_planar_joint(j, name, markers, st, drive))

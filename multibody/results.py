@@ -6,8 +6,9 @@
   results.h5         format "ffrf-results", version 2: every array of the History (schema below)
   sensors.png        x, y, z of each sensor against t
   deflection.png     each flexible sensor's elastic deflection, with its error estimate as a band
-  energy.png         kinetic, potential, elastic, total; relative drift of the total
-  constraints.png    max |Φ| against t, log axis (exact zeros drawn at a floor and marked)
+  energy.png         kinetic, potential, elastic, total, the drives' work; the work balance's residual
+  reactions.png      each joint's force and torque (world axes), when the scene has joints
+  constraints.png    max |Φ| against t, log axis, the round-off level of the mechanism's size marked
   animation.pvd      ParaView collection (one part per body with a mesh, timestep = t) of
   animation/<body>_<frame:04d>.vtu   the deformed mesh in world coordinates
                      x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
@@ -25,9 +26,12 @@ results is refused, not replaced.
 results.h5 layout:
   attrs: format, version, run, units, n_steps, n_coordinates, n_multipliers
   t (N,), coordinates (N, n), coordinate_names (n,) strings, velocities (N, n),
-  multipliers (N, nc), constraint_residual (N,), animation_frames (F,) step indices,
+  multipliers (N, nc), multiplier_names (nc,) strings "<joint>.<row>", "<body>.|p|" (empty when
+  not known), constraint_residual (N,), animation_frames (F,) step indices,
   energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
-  deflections/<name> (N, 3) (body axes), estimates/<name>/band (N,) (m) with attrs signal_m,
+  deflections/<name> (N, 3) (body axes), reactions/<joint>/{force, torque} (N, 3) (world axes,
+  torque about the joint's point) with attr on (the body), drive_power/<joint> (N,) W,
+  estimates/<name>/band (N,) (m) with attrs signal_m,
   total_m, <source>_m (NaN where not estimated) and <source>_note (multibody/accuracy.py),
   bodies/<name>/{R (N, 3), A (N, 3, 3), q (N, m)} with attrs rom, rom_input_hash, animated.
 
@@ -57,10 +61,11 @@ from .stress import modal_stress, von_mises
 
 FORMAT_NAME = "ffrf-results"
 MANIFEST_FORMAT = "ffrf-results-manifest"
-RESULTS_VERSION = 2                # 2: deflections, estimates
+RESULTS_VERSION = 3                # 2: deflections, estimates; 3: reactions, drive power, multiplier names
 ANIMATION_DIR = "animation"
 
 VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
+ROUNDOFF_ULPS = 10           # the constraint plot's round-off level: this many ulp of the mechanism's size
 
 
 # ---------------------------------------------------------------- the entry point
@@ -70,7 +75,8 @@ def write_results(out_dir, history: History, max_frames: int = 200, estimates: d
     """Write the results of `history` (and the error `estimates` of multibody.accuracy) into
     `out_dir`, replacing the whole folder at once (contracts/files.py atomic_folder). Returns
     {output name: Path}: "sensors.csv", "results.h5", "sensors.png", "energy.png",
-    "constraints.png", "manifest.json", "deflection.png" when a sensor is on a flexible body, and
+    "constraints.png", "manifest.json", "deflection.png" when a sensor is on a flexible body,
+    "reactions.png" when the scene has joints, and
     "animation.pvd" + "animation" (the frame folder) when a body has a mesh. `run_info` (what
     ran: scene, version) goes into the manifest."""
     h = check_history(history)
@@ -105,8 +111,11 @@ def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estim
     if h.deflections:
         plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates)
         files.append("deflection.png")
-    plot_energy(folder / "energy.png", h.t, h.energy)
-    plot_constraints(folder / "constraints.png", h.t, h.constraint_residual)
+    plot_energy(folder / "energy.png", h.t, h.energy, h.drive_power)
+    plot_constraints(folder / "constraints.png", h.t, h.constraint_residual, size_of(h))
+    if h.reactions:
+        plot_reactions(folder / "reactions.png", h.t, h.reactions, size_of(h))
+        files.append("reactions.png")
     return files + ["sensors.csv", "results.h5", "sensors.png", "energy.png", "constraints.png"]
 
 
@@ -371,7 +380,9 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
         f.create_dataset("coordinate_names", data=np.array(h.coordinate_names, dtype=object),
                          dtype=h5py.string_dtype())
         f.create_dataset("velocities", data=h.velocities)
-        f.create_dataset("multipliers", data=h.multipliers)
+        f.create_dataset("multipliers", data=h.multipliers).attrs["names"] = "multiplier_names"
+        f.create_dataset("multiplier_names", data=np.array(h.multiplier_names, dtype=object),
+                         dtype=h5py.string_dtype())
         f.create_dataset("constraint_residual", data=h.constraint_residual).attrs["definition"] = \
             "max |Phi| over the position constraints"
         f.create_dataset("animation_frames", data=np.asarray(frames, dtype=np.int64))
@@ -396,6 +407,18 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
                 if src in e.notes:
                     ge.attrs[f"{src}_note"] = e.notes[src]
             ge.create_dataset("band", data=e.band).attrs["definition"] = "sum over the sources of max_{s<=t} |e(s)|, m"
+        g = f.create_group("reactions", track_order=True)
+        g.attrs["definition"] = ("force (N) and torque (N m) the joint applies to body `on` (its second end, "
+                                 "or its first when that is ground), world axes, torque about the joint's point")
+        for k, r in h.reactions.items():
+            gr = g.create_group(k)
+            gr.attrs["on"] = r["on"]
+            gr.create_dataset("force", data=r["force"])
+            gr.create_dataset("torque", data=r["torque"])
+        g = f.create_group("drive_power", track_order=True)
+        g.attrs["definition"] = "power (W) the driven joint puts into the system, lambda^T dPhi/dt"
+        for k, v in h.drive_power.items():
+            g.create_dataset(k, data=v)
         gb = f.create_group("bodies", track_order=True)
         for i, b in enumerate(h.bodies):
             g = gb.create_group(b.name)
@@ -421,19 +444,59 @@ def _save_figure(fig, path: Path):
     fig.savefig(path, format="png", dpi=110)
 
 
+def _shown(v: np.ndarray) -> list:
+    """The components (columns) of `v` worth a panel: not round-off against the largest (a
+    planar scene's z)."""
+    top = np.abs(v).max(initial=0.0)
+    return [c for c in range(v.shape[1]) if np.abs(v[:, c]).max(initial=0.0) > 1e-9 * top] or [0]
+
+
 def plot_sensors(path: Path, t, sensors: dict):
-    fig, axes = _figure(3, 7.0)
-    for ax, c, comp in zip(axes, range(3), "xyz"):
+    comps = sorted({c for v in sensors.values() for c in _shown(np.asarray(v))}) if sensors else [0, 1, 2]
+    fig, axes = _figure(len(comps), 1.0 + 2.0 * len(comps))
+    for ax, c in zip(axes, comps):
         for name, v in sensors.items():
             ax.plot(t, v[:, c], label=name)
-        ax.set_ylabel(f"{comp} (m)")
+        ax.set_ylabel(f"{'xyz'[c]} (m)")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title("sensor positions (world frame)")
+    axes[0].set_title("sensor positions (world frame)" + ("" if len(comps) == 3 else
+                                                          f"; {', '.join('xyz'[c] for c in range(3) if c not in comps)}"
+                                                          " stays 0"))
     if sensors:
         axes[0].legend(loc="best", fontsize="small")
     else:
         axes[0].text(0.5, 0.5, "no sensors in the scene", transform=axes[0].transAxes, ha="center")
     axes[-1].set_xlabel("t (s)")
+    _save_figure(fig, path)
+
+
+def plot_reactions(path: Path, t, reactions: dict, size: float):
+    """Per joint, a row: the force and the torque it applies (world axes), the components that
+    are not round-off (a torque below 1e-9 of force x the mechanism's size is none)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    names = list(reactions)
+    fig = Figure(figsize=(10.0, 1.0 + 2.4 * len(names)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(names), 2, sharex=True, squeeze=False)
+    for row, name in zip(axes, names):
+        r = reactions[name]
+        F, T = np.asarray(r["force"]), np.asarray(r["torque"])
+        floors = {"force": 0.0, "torque": 1e-9 * np.abs(F).max(initial=0.0) * size}
+        for ax, key, v, unit in ((row[0], "force", F, "N"), (row[1], "torque", T, "N m")):
+            if np.abs(v).max(initial=0.0) <= floors[key]:
+                ax.text(0.5, 0.5, f"no {key} (round-off)", transform=ax.transAxes, ha="center", va="center")
+            else:
+                for c in _shown(v):
+                    ax.plot(t, v[:, c], color=f"C{c}", lw=1.0, label="xyz"[c])
+                ax.legend(loc="best", fontsize="small")
+            ax.set_ylabel(f"{key} ({unit})")
+            ax.grid(True, alpha=0.3)
+        row[0].set_title(f"joint {name}: force on body {r['on']} (world axes)", fontsize="small")
+        row[1].set_title("torque about the joint's point", fontsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
     _save_figure(fig, path)
 
 
@@ -470,35 +533,56 @@ def plot_deflections(path: Path, t, deflections: dict, estimates: dict):
     _save_figure(fig, path)
 
 
-def plot_energy(path: Path, t, energy: dict):
+def drive_work(t, drive_power: dict) -> np.ndarray:
+    """W(t) = ∫_0^t Σ P dt (trapezoid rule), J."""
+    P = sum((np.asarray(v) for v in drive_power.values()), np.zeros(len(t)))
+    return np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))])
+
+
+def plot_energy(path: Path, t, energy: dict, drive_power: dict):
+    """Energies, and the residual of the work balance E(t) − E(0) − W_drives(t): flat at zero
+    when the run is right, driven or not."""
     fig, (ax, ax2) = _figure(2, 6.5)
     for k in list(ENERGY_KEYS) + [k for k in energy if k not in ENERGY_KEYS]:
         ax.plot(t, energy[k], label=k, lw=2.0 if k == "total" else 1.2)
+    W = drive_work(t, drive_power)
+    if drive_power:
+        ax.plot(t, W, "k--", lw=1.2, label="work of the drives")
     ax.set_ylabel("energy (J)")
-    ax.set_title("energy")
+    ax.set_title("energy (potential: gravity and applied loads)")
     ax.legend(loc="best", fontsize="small")
     ax.grid(True, alpha=0.3)
-    scale = energy_scale(energy)
+    scale = max(energy_scale(energy), float(np.abs(W).max(initial=0.0)))
     total = np.asarray(energy["total"])
-    ax2.plot(t, relative_drift(total, scale), color="k")
-    ax2.set_ylabel("relative drift of total (–)")
-    ax2.set_title(f"(E(t) − E(0)) / max(|E(0)|, scale),  E(0) = {float(total[0]):.6g} J,  "
-                  f"scale = {scale:.6g} J (max |kinetic|, |potential|, |elastic|)", fontsize="small")
+    ax2.plot(t, relative_drift(total - W, scale), color="k")
+    ax2.set_ylabel("work balance residual (–)")
+    ax2.set_title(f"(E(t) − E(0){' − W(t)' if drive_power else ''}) / max(|E(0)|, scale),  E(0) = "
+                  f"{float(total[0]):.6g} J,  scale = {scale:.6g} J (largest energy{' or work' if drive_power else ''})",
+                  fontsize="small")
     ax2.grid(True, alpha=0.3)
     ax2.set_xlabel("t (s)")
     _save_figure(fig, path)
 
 
-def plot_constraints(path: Path, t, residual):
+def size_of(h: History) -> float:
+    """The mechanism's size (m): the largest distance of a body frame or sensor from the origin."""
+    tracks = [np.abs(b.R).max(initial=0.0) for b in h.bodies] + [np.abs(v).max(initial=0.0) for v in h.sensors.values()]
+    return max(tracks + [1e-3])
+
+
+def plot_constraints(path: Path, t, residual, size: float):
+    """max |Φ| per step on a log axis, with the round-off level of positions of the mechanism's
+    size marked (a few ulp: what no step can do better than); exact zeros drawn at the bottom."""
     fig, (ax,) = _figure(1, 4.0)
     r = np.asarray(residual, dtype=float)
-    positive = r[np.isfinite(r) & (r > 0)]
-    floor = positive.min() / 10.0 if positive.size else 1e-16
-    ax.semilogy(t, np.where(r > 0, r, floor), color="C0", label="max |Φ|")
-    zero = r == 0
-    if zero.any():
-        ax.semilogy(np.asarray(t)[zero], np.full(int(zero.sum()), floor), ".", color="C3", ms=3,
-                    label=f"exactly 0 (drawn at {floor:.1e})")
+    roundoff = ROUNDOFF_ULPS * np.finfo(float).eps * size
+    floor = roundoff / 100.0
+    ax.semilogy(t, np.clip(r, floor, None), color="C0", label="max |Φ|")
+    ax.axhline(roundoff, color="C3", ls="--", lw=1.0,
+               label=f"round-off: {ROUNDOFF_ULPS} ulp of the size {size:.3g} m = {roundoff:.1e}")
+    if (r < floor).any():
+        ax.text(0.01, 0.02, f"values below {floor:.0e} drawn at it", transform=ax.transAxes, fontsize="small")
+    ax.set_ylim(bottom=floor / 2)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("max |Φ| (m; rad for angles)")
     ax.set_title("position constraint residual")

@@ -179,7 +179,7 @@ def test_unknown_references_are_named(roms):
 def test_redundant_joints_are_named(roms):
     s = pendulum_scene(flexible_rod(), t_end=0.01)
     s["joints"].append(dict(s["joints"][0]))
-    with pytest.raises(SimulationError, match="joint '1:revolute ground–rod.pin' is redundant"):
+    with pytest.raises(SimulationError, match=r"joint 'joint1' \(revolute\) is redundant"):
         run(s, roms["soft"])
 
 

@@ -142,7 +142,7 @@ def test_csv_header_and_full_precision(run):
 def test_h5_holds_every_array(run):
     out, h, _ = run
     with h5py.File(out / "results.h5", "r") as f:
-        assert f.attrs["format"] == "ffrf-results" and f.attrs["version"] == 2
+        assert f.attrs["format"] == "ffrf-results" and f.attrs["version"] == 3
         for key in ("t", "coordinates", "velocities", "multipliers", "constraint_residual"):
             assert np.array_equal(f[key][()], getattr(h, key)), key
         assert [s.decode() for s in f["coordinate_names"][()]] == h.coordinate_names
