@@ -218,10 +218,15 @@ FORCE = Table({
     "length": Field("float", None, bounded(0.0, 1e6, "m")),  # rest length; default: the distance at t = 0
 })
 
+# what a sensor reports besides its point's world position (and, on a flexible body, the point's
+# elastic deflection): multibody/sensor_signals.py
+SENSOR_KINDS = ("position", "velocity", "acceleration", "stress", "modes")
+
 SENSOR = Table({
     "name": Field("str", REQUIRED),
     "body": Field("str", REQUIRED),
     "point": Field("point", REQUIRED),
+    "kind": Field("str", "position", choices=SENSOR_KINDS),
 })
 
 SCENE = Table({

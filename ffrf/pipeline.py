@@ -231,9 +231,9 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
         run, target = meet_target(scene, build_dir, progress)
     else:
         run = run_scene(scene, build_dir, progress)
-    from multibody.reactions import with_reactions
-    with progress.stage("reactions", "joint reactions and drive power"):
-        history = with_reactions(run.scene, body_roms(run.scene, build_dir, progress, build=False), run.history)
+    from multibody.outputs import with_outputs
+    with progress.stage("outputs", "joint reactions, drive power, sensor signals"):
+        history = with_outputs(run.scene, body_roms(run.scene, build_dir, progress, build=False), run.history)
     with progress.stage("results", f"writing results to {out_dir}"):
         outputs = write_results(Path(out_dir), history, estimates=run.estimates, run_info=_run_info(scene))
     E = history.energy["total"]

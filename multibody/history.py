@@ -44,6 +44,8 @@ class History:
                                                       # about the joint's point; "on": the body} (reactions.py)
     drive_power: dict = field(default_factory=dict)   # driven joint name -> (N,) W into the system
     multiplier_names: list = field(default_factory=list)  # nc strings "<joint>.<row>", "<body>.|p|" (or none)
+    signals: dict = field(default_factory=dict)       # sensor name -> sensor_signals.Signal (kinds other
+                                                      # than position)
 
 
 # ---------------------------------------------------------------- checks
@@ -128,6 +130,9 @@ def check_history(h: History) -> History:
                                                         "on": str(v["on"])} for k, v in dict(h.reactions).items()},
         drive_power={_name(k, "history.drive_power name"): _array(v, f"history.drive_power.{k}", (N,))
                      for k, v in dict(h.drive_power).items()},
+        signals={_name(k, "history.signals name"): replace(v, values=_array(v.values, f"history.signals.{k}",
+                                                                            (N, len(v.components))))
+                 for k, v in dict(h.signals).items()},
         bodies=bodies)
 
 

@@ -20,25 +20,11 @@ E(t) − E(0) = ∫ P dt (kinetic, potential and elastic energy).
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from .history import History
-from .model import build_model
 from .rotations import G_bar
 
 TIME_STEP = 1e-7              # s: Φ_t by a central difference (the drive's angle moves 2e-7 θ̇_d)
-
-
-def with_reactions(scene, roms: dict, history: History) -> History:
-    """`history` with its joints' reactions and drives' power: for the run whose results are
-    written (they cost about as much as the integration: the error estimate's runs skip them)."""
-    system = build_model(scene, roms).system
-    t, X, L = history.t, history.coordinates, history.multipliers
-    bodies = [b.name for b in system.bodies]
-    return replace(history, reactions=reactions(system, t, X, L, bodies), drive_power=drive_power(system, t, X, L),
-                   multiplier_names=multiplier_names(system, bodies))
 
 
 def multiplier_names(system, bodies: list) -> list:

@@ -1,8 +1,9 @@
 """Write a simulation `History` as the results folder of `ffrf simulate` (docs/design.md section 3):
 
-  sensors.csv        t, then per sensor <s>.x,<s>.y,<s>.z (world position, m) and, on a flexible
-                     body, <s>.dx,<s>.dy,<s>.dz (elastic deflection, body axes, m); one row per
-                     step, %.17g (round-trips)
+  sensors.csv        t, then per sensor <s>.x,<s>.y,<s>.z (world position, m), on a flexible
+                     body <s>.dx,<s>.dy,<s>.dz (elastic deflection, body axes, m), and by its
+                     kind <s>.vx.. (m/s), <s>.ax.. (m/s²), <s>.xx..<s>.von_mises (Pa) or
+                     <s>.q0.. (sensor_signals.py); one row per step, %.17g (round-trips)
   results.h5         format "ffrf-results", version 2: every array of the History (schema below)
   sensors.png        x, y, z of each sensor against t
   deflection.png     each flexible sensor's elastic deflection, with its error estimate as a band
@@ -29,7 +30,8 @@ results.h5 layout:
   multipliers (N, nc), multiplier_names (nc,) strings "<joint>.<row>", "<body>.|p|" (empty when
   not known), constraint_residual (N,), animation_frames (F,) step indices,
   energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
-  deflections/<name> (N, 3) (body axes), reactions/<joint>/{force, torque} (N, 3) (world axes,
+  deflections/<name> (N, 3) (body axes), signals/<name> (N, k) with attrs kind, unit,
+  components (sensors of kinds other than position), reactions/<joint>/{force, torque} (N, 3) (world axes,
   torque about the joint's point) with attr on (the body), drive_power/<joint> (N,) W,
   estimates/<name>/band (N,) (m) with attrs signal_m,
   total_m, <source>_m (NaN where not estimated) and <source>_note (multibody/accuracy.py),
@@ -104,7 +106,7 @@ def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estim
         files += write_animation(folder, h, meshes, frames)
         files.append("animation.pvd")
         fault_point("results:animation-written")
-    write_sensors_csv(folder / "sensors.csv", h.t, h.sensors, h.deflections)
+    write_sensors_csv(folder / "sensors.csv", h.t, h.sensors, h.deflections, h.signals)
     write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes,
                      estimates, run)
     plot_sensors(folder / "sensors.png", h.t, h.sensors)
@@ -139,7 +141,11 @@ def check_manifest(out_dir) -> dict:
     """The manifest of a results folder, after checking that the folder holds exactly the files
     it lists, with their sizes and SHA-256, and that results.h5 names the same run."""
     out_dir = Path(out_dir)
-    manifest = json.loads((out_dir / "manifest.json").read_text())
+    try:
+        manifest = json.loads((out_dir / "manifest.json").read_text())
+        manifest["files"], manifest["run"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise InputError(f"{out_dir}/manifest.json", type(e).__name__, "allowed: the manifest a run wrote") from None
     present = {str(p.relative_to(out_dir)) for p in out_dir.rglob("*") if p.is_file()} - {"manifest.json"}
     if present != set(manifest["files"]):
         raise InputError(f"{out_dir} files", sorted(present ^ set(manifest["files"])),
@@ -315,10 +321,11 @@ def write_pvd(path: Path, entries: list):
 POSITION, DEFLECTION = ("x", "y", "z"), ("dx", "dy", "dz")
 
 
-def write_sensors_csv(path: Path, t, sensors: dict, deflections: dict | None = None):
-    """t, then each sensor's world x, y, z and (where given) its elastic deflection dx, dy, dz,
-    one row per step, %.17g (exact float round trip)."""
-    deflections = deflections or {}
+def write_sensors_csv(path: Path, t, sensors: dict, deflections: dict | None = None, signals: dict | None = None):
+    """t, then each sensor's world x, y, z, (where given) its elastic deflection dx, dy, dz and
+    its signal's components (sensor_signals.py: vx.., ax.., xx..von_mises, q0..), one row per
+    step, %.17g (exact float round trip)."""
+    deflections, signals = deflections or {}, signals or {}
     header, cols = ["t"], [np.asarray(t, dtype=float)]
     for s, v in sensors.items():
         header += [f"{s}.{c}" for c in POSITION]
@@ -326,6 +333,9 @@ def write_sensors_csv(path: Path, t, sensors: dict, deflections: dict | None = N
         if s in deflections:
             header += [f"{s}.{c}" for c in DEFLECTION]
             cols.append(np.asarray(deflections[s], dtype=float))
+        if s in signals:
+            header += [f"{s}.{c}" for c in signals[s].components]
+            cols.append(np.asarray(signals[s].values, dtype=float))
     np.savetxt(path, np.column_stack(cols), fmt="%.17g", delimiter=",", header=",".join(header), comments="")
 
 
@@ -339,6 +349,8 @@ def _sensor_columns(cols: list) -> dict | None:
         defl = cols[i + 3:i + 6] == [f"{name}.{c}" for c in DEFLECTION]
         out[name] = (i, defl)
         i += 6 if defl else 3
+        while i < len(cols) and cols[i].rpartition(".")[0] == name:     # its signal's columns
+            i += 1
     return out
 
 
@@ -407,6 +419,10 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
                 if src in e.notes:
                     ge.attrs[f"{src}_note"] = e.notes[src]
             ge.create_dataset("band", data=e.band).attrs["definition"] = "sum over the sources of max_{s<=t} |e(s)|, m"
+        g = f.create_group("signals", track_order=True)
+        for k, sig in h.signals.items():
+            d = g.create_dataset(k, data=sig.values)
+            d.attrs.update({"kind": sig.kind, "unit": sig.unit, "components": ",".join(sig.components)})
         g = f.create_group("reactions", track_order=True)
         g.attrs["definition"] = ("force (N) and torque (N m) the joint applies to body `on` (its second end, "
                                  "or its first when that is ground), world axes, torque about the joint's point")

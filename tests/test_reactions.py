@@ -7,7 +7,7 @@ import pytest
 from conftest import ROOT, run_json
 from contracts.scene import load_scene
 from ffrf.pipeline import body_roms, run_scene
-from multibody.reactions import with_reactions
+from multibody.outputs import with_outputs
 from multibody.results import drive_work
 
 G = 9.81
@@ -24,7 +24,7 @@ def _pendulum(planar=False, t_end=1.0, drive=None):
 
 def _reactions(scene, tmp_path):
     run = run_scene(scene, tmp_path)
-    return with_reactions(run.scene, body_roms(run.scene, tmp_path, build=False), run.history)
+    return with_outputs(run.scene, body_roms(run.scene, tmp_path, build=False), run.history)
 
 
 @pytest.mark.parametrize("planar", [False, True])
