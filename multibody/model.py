@@ -17,7 +17,7 @@ from .forces import KINDS as LOAD_KINDS, ForcedSystem, SpringDamper
 from .joints import make_joint
 from .markers import Marker
 from .planar import PlanarBody, PlanarJoint, PlanarMarker, PlanarSystem, in_plane_modes
-from .point_location import point_rows
+from .point_location import centerline_rows, point_rows
 from .rotations import G_bar, cross, from_axis_angle, rotation_matrix
 from .system import System
 
@@ -73,13 +73,16 @@ def _point_site(i: int, rom: ROM, p_geometry, where: str) -> _Site:
     m = rom.n_modes
     if m == 0 or rom.n_nodes == 0:
         return _Site(i, x, np.zeros((3, m)), np.zeros((3, m)))
-    if len(rom.cells) == 0:
-        raise InputError(where, list(p_geometry), f"body '{rom.name}' has no mesh to locate a point in; "
-                         f"name one of its points instead: {', '.join(rom.interfaces)}")
+    rf = rom.residual_flexibility
+    if len(rom.cells) == 0:                      # a beam: nodes along its centreline
+        rows = centerline_rows(rom.nodes, rom.modes, x)
+        if rows is None:
+            raise InputError(where, list(p_geometry), f"is not on the centreline of beam '{rom.name}' (geometry "
+                             f"frame); allowed: a point of it, or one of its points: {', '.join(rom.interfaces)}")
+        return _Site(i, x, rows, np.zeros((3, m)), residual=centerline_rows(rom.nodes, rf["U"], x) if rf else None)
     rows = point_rows(rom.nodes, rom.cells, rom.order, rom.modes, x)
     if rows is None:
         raise InputError(where, list(p_geometry), f"lies outside the mesh of body '{rom.name}'")
-    rf = rom.residual_flexibility
     return _Site(i, x, rows, np.zeros((3, m)),
                  residual=point_rows(rom.nodes, rom.cells, rom.order, rf["U"], x) if rf else None)
 

@@ -1,8 +1,11 @@
-"""Mode rows at an arbitrary point of a meshed body, interpolated in the tetrahedron that holds it.
+"""Mode rows at an arbitrary point of a meshed body, interpolated in the tetrahedron that holds it,
+or of a beam body, on its centreline.
 
 The point's tetrahedron is the one where its smallest barycentric coordinate is largest; the
 nodal mode rows are interpolated with the element's Lagrange basis (P1 or P2,
-contracts.p2_tetrahedron)."""
+contracts.p2_tetrahedron). On a beam (nodes along a polyline, no cells) a point must lie on the
+centreline; its rows are linear between the two nodes of its element: exact at nodes, and
+within O(h²) of the cubic beam shape between them."""
 from __future__ import annotations
 
 import numpy as np
@@ -29,3 +32,19 @@ def point_rows(nodes: np.ndarray, cells: np.ndarray, order: int, modes: np.ndarr
     m = modes.shape[1]
     rows = modes.reshape(-1, 3, m)[cells[best]]                            # (nn, 3, m)
     return np.einsum("i,ikm->km", N, rows)
+
+
+def centerline_rows(nodes: np.ndarray, modes: np.ndarray, x, tol=1e-6):
+    """(3, m) rows of u(x) on a beam's centreline (nodes in order along it), or None when x is
+    farther than tol x the element length from every element."""
+    x = np.asarray(x, float)
+    a, b = nodes[:-1], nodes[1:]
+    d = b - a
+    length2 = np.einsum("ij,ij->i", d, d)
+    s = np.clip(np.einsum("ij,ij->i", x - a, d) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    gap = np.linalg.norm(a + s[:, None] * d - x, axis=1)
+    e = int(np.argmin(gap / np.sqrt(np.where(length2 > 0, length2, np.inf))))
+    if gap[e] > tol * np.sqrt(length2[e]):
+        return None
+    rows = modes.reshape(-1, 3, modes.shape[1])
+    return (1 - s[e]) * rows[e] + s[e] * rows[e + 1]

@@ -110,8 +110,9 @@ def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estim
     write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes,
                      estimates, run)
     plot_sensors(folder / "sensors.png", h.t, h.sensors)
-    if h.deflections:
-        plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates)
+    largest = largest_deflections(h)
+    if h.deflections or largest:
+        plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates, largest)
         files.append("deflection.png")
     plot_energy(folder / "energy.png", h.t, h.energy, h.drive_power)
     plot_constraints(folder / "constraints.png", h.t, h.constraint_residual, size_of(h))
@@ -516,11 +517,35 @@ def plot_reactions(path: Path, t, reactions: dict, size: float):
     _save_figure(fig, path)
 
 
-def plot_deflections(path: Path, t, deflections: dict, estimates: dict):
+MAX_NODAL_SAMPLES = 500     # steps at which a body's largest nodal deflection is drawn
+
+
+def largest_deflections(h: History) -> dict:
+    """{flexible body: (steps, max over its nodes of |Φ q| (m))} at up to MAX_NODAL_SAMPLES
+    evenly spread steps: how much each body flexes, with or without a sensor on it."""
+    out = {}
+    steps = frame_indices(len(h.t), MAX_NODAL_SAMPLES)
+    for b in h.bodies:
+        if b.rom is None or b.q.shape[1] == 0 or b.rom.n_nodes == 0:
+            continue
+        u = (np.asarray(b.q)[steps] @ np.asarray(b.rom.modes, float).T).reshape(len(steps), -1, 3)
+        out[b.name] = (steps, np.linalg.norm(u, axis=2).max(axis=1))
+    return out
+
+
+def plot_deflections(path: Path, t, deflections: dict, estimates: dict, largest: dict):
     """Per flexible sensor, its elastic deflection's components (body axes), with the error
-    estimate as a band ± |e(t)| around each; the estimate by source in the title."""
+    estimate as a band ± |e(t)| around each, the estimate by source in the title; then per
+    flexible body its largest nodal deflection."""
     names = list(deflections)
-    fig, axes = _figure(len(names), 2.0 + 2.6 * len(names))
+    fig, axes = _figure(len(names) + len(largest), 2.0 + 2.6 * (len(names) + len(largest)))
+    for ax, (body, (steps, dmax)) in zip(axes[len(names):], largest.items()):
+        scale, unit = (1e3, "mm") if dmax.max(initial=0.0) < 0.1 else (1.0, "m")
+        ax.plot(np.asarray(t)[steps], scale * dmax, color="k", lw=1.0)
+        ax.set_ylabel(f"max |u| ({unit})")
+        ax.set_title(f"body {body}: largest elastic deflection of its nodes (relative to the floating frame), "
+                     f"peak {scale * dmax.max(initial=0.0):.4g} {unit}", fontsize="small")
+        ax.grid(True, alpha=0.3)
     for ax, name in zip(axes, names):
         d = np.asarray(deflections[name])
         scale, unit = (1e3, "mm") if np.abs(d).max(initial=0.0) < 0.1 else (1.0, "m")

@@ -109,3 +109,21 @@ def test_modal_coordinates_and_refusals(tmp_path):
     rigid.data["sensors"].append({"name": "s", "body": "rod", "point": [0.0, 0.0, 0.0], "kind": "stress"})
     with pytest.raises(Exception, match=r"sensors.s.kind = 'stress': body 'rod' has no stress modes"):
         _outputs(scene_from_dict(rigid.data, rigid.base_dir), tmp_path)
+
+
+def test_a_point_on_a_beams_centreline_by_coordinates(tmp_path):
+    """Coordinates on a beam's centreline give the named point's deflection exactly at a node
+    (the end, the midpoint); a point off the centreline is refused naming it."""
+    s = load_scene(ROOT / "scenes" / "spin_up_beam_stiffened.toml")
+    s.data["scene"]["t_end"] = 1.0
+    s.data["accuracy"]["estimate"] = False
+    s.data["sensors"] += [{"name": "end_xyz", "body": "beam", "point": [10.0, 0.0, 0.0]},
+                          {"name": "mid", "body": "beam", "point": "mid"},
+                          {"name": "mid_xyz", "body": "beam", "point": [5.0, 0.0, 0.0]}]
+    h = run_scene(scene_from_dict(s.data, s.base_dir), tmp_path).history
+    assert np.abs(h.deflections["tip"]).max() > 0
+    assert np.array_equal(h.deflections["tip"], h.deflections["end_xyz"])
+    assert np.array_equal(h.deflections["mid"], h.deflections["mid_xyz"])
+    s.data["sensors"].append({"name": "off", "body": "beam", "point": [5.0, 0.3, 0.0]})
+    with pytest.raises(Exception, match=r"sensors.off.point = \[5.0, 0.3, 0.0\]: is not on the centreline"):
+        run_scene(scene_from_dict(s.data, s.base_dir), tmp_path)
