@@ -123,7 +123,7 @@ def run(tmp_path_factory):
 
 def test_outputs_listed_and_present(run):
     out, h, files = run
-    assert set(files) == set(OUTPUTS) | {"animation"}
+    assert set(files) == set(OUTPUTS) | {"animation", "deflection.png"}    # a body with modes: how it flexes
     for name in OUTPUTS:
         assert files[name] == out / name and files[name].is_file(), name
     assert sorted(p.name for p in (out / "animation").iterdir()) == [f"rod_{k:04d}.vtu" for k in range(len(h.t))]
