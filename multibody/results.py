@@ -8,11 +8,14 @@
   deflection.png     each flexible sensor's elastic deflection, with its error estimate as a band
   energy.png         kinetic, potential, elastic, total; relative drift of the total
   constraints.png    max |Φ| against t, log axis (exact zeros drawn at a floor and marked)
-  animation.pvd      ParaView collection (one part per body with a mesh, timestep = t) of
-  animation/<body>_<frame:04d>.vtu   the deformed mesh in world coordinates
+  animation.pvd      ParaView collection (one part per body, timestep = t) of
+  animation/<body>_<frame:04d>.vtu   each body's shape (multibody/shapes.py: a solid's mesh, a beam's
+                     swept centreline, a rigid body's bar or box) in world coordinates,
                      x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
-                     `displacement` (A u, world frame) and `von_mises` (when the ROM has stress modes)
-
+                     `displacement` (A u, world frame) and `von_mises` (when the ROM has stress
+                     modes), field data `suggested_warp_factor`; float32, lzma-compressed binary.
+                     Frames: at most `max_frames` (default DEFAULT_FRAMES) evenly spread over the
+                     steps, or one every `frame_interval` seconds; first and last step always
   manifest.json      the run that wrote the folder: its id (also results.h5's `run`), the scene,
                      ffrf's version, the time, and each file's size and SHA-256
 
@@ -29,7 +32,9 @@ results.h5 layout:
   energy/<kinetic|potential|elastic|total|…> (N,), sensors/<name> (N, 3),
   deflections/<name> (N, 3) (body axes), estimates/<name>/band (N,) (m) with attrs signal_m,
   total_m, <source>_m (NaN where not estimated) and <source>_note (multibody/accuracy.py),
-  bodies/<name>/{R (N, 3), A (N, 3, 3), q (N, m)} with attrs rom, rom_input_hash, animated.
+  bodies/<name>/{R (N, 3), A (N, 3, 3), q (N, m)} with attrs rom, rom_input_hash, animated,
+  suggested_scale (the warp factor that draws its largest deflection at SCALE_SHARE of its size;
+  NaN for a body that does not deform); root attr suggested_scale: the animation's (the smallest).
 
 VTU files are written with meshio when it can be imported, else with a small built-in ASCII
 writer (multibody depends only on numpy, scipy and h5py). Plots use matplotlib's Agg canvas
@@ -40,7 +45,7 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
-import re
+import math
 import uuid
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -50,9 +55,9 @@ import numpy as np
 
 from contracts.errors import InputError
 from contracts.files import atomic_folder, fault_point
-from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .history import ENERGY_KEYS, History, check_history
+from .shapes import Shape, file_stem, rom_shape
 from .stress import modal_stress, von_mises
 
 FORMAT_NAME = "ffrf-results"
@@ -60,25 +65,31 @@ MANIFEST_FORMAT = "ffrf-results-manifest"
 RESULTS_VERSION = 2                # 2: deflections, estimates
 ANIMATION_DIR = "animation"
 
-VTK_CELL_TYPES = {"tetra": 10, "tetra10": 24}
+VTK_CELL_TYPES = {"triangle": 5, "tetra": 10, "tetra10": 24}
+DEFAULT_FRAMES = 100               # frames of the animation when the scene names none
+SCALE_SHARE = 0.1                  # the suggested warp factor draws the largest deflection at this share of the body's size
 
 
 # ---------------------------------------------------------------- the entry point
 
-def write_results(out_dir, history: History, max_frames: int = 200, estimates: dict | None = None,
-                  run_info: dict | None = None) -> dict:
+def write_results(out_dir, history: History, max_frames: int = DEFAULT_FRAMES, estimates: dict | None = None,
+                  run_info: dict | None = None, frame_interval: float | None = None,
+                  shapes: dict | None = None) -> dict:
     """Write the results of `history` (and the error `estimates` of multibody.accuracy) into
     `out_dir`, replacing the whole folder at once (contracts/files.py atomic_folder). Returns
     {output name: Path}: "sensors.csv", "results.h5", "sensors.png", "energy.png",
     "constraints.png", "manifest.json", "deflection.png" when a sensor is on a flexible body, and
-    "animation.pvd" + "animation" (the frame folder) when a body has a mesh. `run_info` (what
-    ran: scene, version) goes into the manifest."""
+    "animation.pvd" + "animation" (the frame folder) when a body has a shape. `shapes`: {body
+    name: multibody.shapes.Shape} (multibody.shapes.scene_shapes); by default each body's from
+    its ROM alone, none for a body without a ROM. Frames: at most `max_frames`, or with
+    `frame_interval` (s) one every that long. `run_info` (what ran: scene, version) goes into
+    the manifest."""
     h = check_history(history)
-    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
-        raise InputError("max_frames", max_frames, "allowed: an integer >= 2 (first and last step are kept)")
+    check_frames(max_frames, frame_interval)
     out_dir = Path(out_dir)
-    meshes = _meshes(h)
-    frames = frame_indices(len(h.t), int(max_frames))
+    meshes = _meshes(h, shapes)
+    frames = frame_indices(len(h.t), int(max_frames)) if frame_interval is None else \
+        interval_indices(h.t, float(frame_interval))
     run = uuid.uuid4().hex
     with atomic_folder(out_dir) as folder:
         files = _write_all(folder, h, meshes, frames, estimates or {}, run)
@@ -92,15 +103,18 @@ def write_results(out_dir, history: History, max_frames: int = 200, estimates: d
 
 def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estimates: dict, run: str) -> list:
     """Every output into `folder`; returns their paths relative to it."""
-    files = []
+    files, scales = [], {}
     if meshes:
         (folder / ANIMATION_DIR).mkdir()
-        files += write_animation(folder, h, meshes, frames)
+        scales = suggested_scales(h, meshes, frames)
+        files += write_animation(folder, h, meshes, frames, warp_factor(scales))
         files.append("animation.pvd")
         fault_point("results:animation-written")
     write_sensors_csv(folder / "sensors.csv", h.t, h.sensors, h.deflections)
     write_results_h5(folder / "results.h5", h, frames if meshes else np.zeros(0, dtype=np.int64), meshes,
                      estimates, run)
+    if meshes:
+        write_scales_h5(folder / "results.h5", h, scales)
     plot_sensors(folder / "sensors.png", h.t, h.sensors)
     if h.deflections:
         plot_deflections(folder / "deflection.png", h.t, h.deflections, estimates)
@@ -146,11 +160,41 @@ def check_manifest(out_dir) -> dict:
 
 # ---------------------------------------------------------------- arrays
 
+def check_frames(max_frames, frame_interval=None, field: str = "max_frames"):
+    """Refuse a frame count that is not an integer >= 2 or an interval that is not > 0 (s)."""
+    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
+        raise InputError(field, max_frames, "allowed: an integer >= 2 (first and last step are kept)")
+    if frame_interval is not None and not (isinstance(frame_interval, (int, float, np.floating))
+                                           and not isinstance(frame_interval, bool)
+                                           and math.isfinite(frame_interval) and frame_interval > 0):
+        raise InputError("frame_interval", frame_interval, "allowed: a time > 0 (s)")
+
+
 def frame_indices(n_steps: int, max_frames: int) -> np.ndarray:
     """At most `max_frames` step indices, evenly spread over 0..n_steps-1, first and last included."""
     if n_steps <= max_frames:
         return np.arange(n_steps)
     return np.round(np.linspace(0.0, n_steps - 1, max_frames)).astype(np.int64)   # step > 1: distinct
+
+
+def interval_indices(t, interval: float) -> np.ndarray:
+    """The step nearest each time t[0] + k * interval up to t[-1], and the last step (distinct,
+    increasing): one frame every `interval` seconds on any step sequence (adaptive ones too)."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return np.arange(len(t))
+    targets = t[0] + interval * np.arange(int(math.floor((t[-1] - t[0]) / interval * (1 + 1e-12))) + 1)
+    right = np.clip(np.searchsorted(t, targets), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[right - 1] - targets) <= np.abs(t[right] - targets), right - 1, right)
+    return np.unique(np.append(nearest, len(t) - 1)).astype(np.int64)
+
+
+def frame_count(n_steps: int, max_frames: int, t_span: float, frame_interval: float | None = None) -> int:
+    """How many frames a run of `n_steps` steps over `t_span` seconds writes (the size check's
+    count, before the run: an interval's frames are at most t_span / interval + 2)."""
+    if frame_interval is None:
+        return min(n_steps, max_frames)
+    return min(n_steps, int(math.floor(t_span / frame_interval * (1 + 1e-12))) + 2)
 
 
 def deformed_points(nodes, modes, R, A, q):
@@ -177,65 +221,85 @@ def relative_drift(total, scale: float) -> np.ndarray:
     return (total - total[0]) / (den if den > 0 and np.isfinite(den) else 1.0)
 
 
-# ---------------------------------------------------------------- meshes
+# ---------------------------------------------------------------- the animation
 
-def _file_stem(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.+-]", "_", name)
-
-
-def _meshes(h: History) -> dict:
-    """{body index: (file stem, nodes, modes, vtk kind, vtk cells, stress_modes | None)} for each
-    body whose ROM has nodes and cells; checked for consistent shapes."""
+def _meshes(h: History, shapes: dict | None) -> dict:
+    """{body index: (file stem, Shape)} of each body drawn: its Shape in `shapes`, or by default
+    the one of its ROM (none for a body without a ROM); checked against its modal coordinates."""
     out, stems = {}, {}
     for i, b in enumerate(h.bodies):
-        rom = b.rom
-        if rom is None or len(rom.nodes) == 0 or len(rom.cells) == 0:
-            continue
         where = f"history.bodies.{b.name}.rom"
-        nodes = np.asarray(rom.nodes, dtype=float)
-        cells = np.asarray(rom.cells)
-        modes = np.asarray(rom.modes, dtype=float)
-        n, m = len(nodes), b.q.shape[1]
-        if nodes.ndim != 2 or nodes.shape[1] != 3:
-            raise InputError(f"{where}.nodes shape", nodes.shape, "allowed: (n, 3)")
-        if cells.ndim != 2 or cells.shape[1] not in (4, 10) or cells.dtype.kind not in "iu":
-            raise InputError(f"{where}.cells shape", cells.shape, "allowed: integer (c, 4) or (c, 10)")
-        if cells.min() < 0 or cells.max() >= n:
-            raise InputError(f"{where}.cells", f"node index {cells.min()}..{cells.max()}", f"allowed: 0..{n - 1}")
-        if modes.shape != (3 * n, m):
-            raise InputError(f"{where}.modes shape", modes.shape, f"allowed: ({3 * n}, {m})")
-        stress = rom.stress_modes
-        if stress is not None:
-            stress = np.asarray(stress, dtype=float)
-            if stress.shape != (m, n, 6):
-                raise InputError(f"{where}.stress_modes shape", stress.shape, f"allowed: ({m}, {n}, 6)")
-        kind, vtk = ("tetra10", cells[:, DOLFINX_TO_VTK_TET10]) if cells.shape[1] == 10 else ("tetra", cells)
-        stem = _file_stem(b.name)
+        if shapes is not None:
+            shape = shapes.get(b.name)
+        else:
+            shape = None if b.rom is None else rom_shape(b.rom, where=where)
+        if shape is None:
+            continue
+        if not isinstance(shape, Shape):
+            raise InputError(f"shapes.{b.name}", f"<{type(shape).__name__}>", "allowed: a multibody.shapes.Shape")
+        if shape.modes.shape != (3 * len(shape.points), b.q.shape[1]):
+            raise InputError(f"{where}.modes shape", shape.modes.shape,
+                             f"allowed: ({3 * len(shape.points)}, {b.q.shape[1]})")
+        stem = file_stem(b.name)
         if stem in stems:
             raise InputError(f"history.bodies.{b.name}.name", b.name,
                              f"gives the same animation file name as body '{stems[stem]}'")
         stems[stem] = b.name
-        out[i] = (stem, nodes, modes, kind, np.ascontiguousarray(vtk, dtype=np.int64), stress)
+        out[i] = (stem, shape)
     return out
 
 
-def write_animation(folder: Path, h: History, meshes: dict, frames: np.ndarray) -> list:
-    """The VTU frames of every meshed body and the PVD listing them; returns the frame paths
-    relative to `folder` (the PVD is folder/animation.pvd)."""
+def max_deflection(modes, q) -> float:
+    """The largest |u| of a point over the rows of `q` (F, m), u = (modes @ q_k).reshape(n, 3)."""
+    top = 0.0
+    for qk in np.asarray(q, dtype=float):
+        top = max(top, float(np.linalg.norm((modes @ qk).reshape(-1, 3), axis=1).max(initial=0.0)))
+    return top
+
+
+def suggested_scales(h: History, meshes: dict, frames: np.ndarray) -> dict:
+    """{body index: warp factor} of each drawn body: SCALE_SHARE x its size / its largest
+    deflection over the frames, NaN for a body that does not deform."""
+    out = {}
+    for i, (_, shape) in meshes.items():
+        top = max_deflection(shape.modes, h.bodies[i].q[frames]) if shape.modes.shape[1] else 0.0
+        out[i] = SCALE_SHARE * shape.size / top if top > 0 and math.isfinite(top) else math.nan
+    return out
+
+
+def warp_factor(scales: dict) -> float:
+    """The animation's warp factor: the smallest of the bodies' (none over-drawn), 1 without deformation."""
+    finite = [v for v in scales.values() if math.isfinite(v)]
+    return min(finite) if finite else 1.0
+
+
+def write_animation(folder: Path, h: History, meshes: dict, frames: np.ndarray, warp: float = 1.0) -> list:
+    """The VTU frames of every drawn body and the PVD listing them; returns the frame paths
+    relative to `folder` (the PVD is folder/animation.pvd). `warp`: the suggested warp factor,
+    in each frame's field data and the PVD."""
     entries, files = [], []
-    for part, (i, (stem, nodes, modes, kind, cells, stress)) in enumerate(meshes.items()):
+    for part, (i, (stem, shape)) in enumerate(meshes.items()):
         b = h.bodies[i]
         for k, step in enumerate(frames):
-            x, d = deformed_points(nodes, modes, b.R[step], b.A[step], b.q[step])
+            x, d = deformed_points(shape.points, shape.modes, b.R[step], b.A[step], b.q[step])
             data = {"displacement": d}
-            if stress is not None:
-                data["von_mises"] = von_mises(modal_stress(stress, b.q[step]))
+            if shape.stress_modes is not None:
+                data["von_mises"] = von_mises(modal_stress(shape.stress_modes, b.q[step]))
             rel = f"{ANIMATION_DIR}/{stem}_{k:04d}.vtu"
-            write_vtu(folder / rel, x, kind, cells, data)
+            write_vtu(folder / rel, x, shape.kind, shape.cells, data, {"suggested_warp_factor": warp})
             entries.append((float(h.t[step]), part, rel))
             files.append(rel)
-    write_pvd(folder / "animation.pvd", entries)
+    write_pvd(folder / "animation.pvd", entries, warp)
     return files
+
+
+def write_scales_h5(path: Path, h: History, scales: dict):
+    """The suggested warp factors into results.h5: attr suggested_scale of bodies/<name> (NaN
+    for a body not drawn or not deforming) and of the file (the animation's)."""
+    with h5py.File(path, "a") as f:
+        f.attrs["suggested_scale"] = warp_factor(scales)
+        for i, b in enumerate(h.bodies):
+            f["bodies"][b.name].attrs["suggested_scale"] = scales.get(i, math.nan)
 
 
 def _import_meshio():
@@ -246,15 +310,21 @@ def _import_meshio():
     return meshio
 
 
-def write_vtu(path: Path, points, kind: str, cells, point_data: dict):
-    """An unstructured-grid VTU of one cell kind ("tetra" | "tetra10", VTK node order)."""
+def write_vtu(path: Path, points, kind: str, cells, point_data: dict, field_data: dict | None = None):
+    """An unstructured-grid VTU of one cell kind ("triangle" | "tetra" | "tetra10", VTK node
+    order). float32 values and int32 connectivity, lzma-compressed binary (VTK's
+    vtkLZMADataCompressor, ParaView >= 5.6): a visualisation copy, results.h5 keeps float64;
+    lzma stores float data ~1.2x smaller than zlib (the demo's 100 frames fit 20 MB), for
+    ~0.05 s more per 5000-node frame."""
     meshio = _import_meshio()
+    field_data = {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in (field_data or {}).items()}
     if meshio is not None:
-        # binary, uncompressed: zlib costs ~10x the time for ~1.6x less disk on float data
-        meshio.write(str(path), meshio.Mesh(points, [(kind, cells)], point_data=point_data), file_format="vtu",
-                     binary=True, compression=None)
+        mesh = meshio.Mesh(np.asarray(points, dtype=np.float32), [(kind, np.asarray(cells, dtype=np.int32))],
+                           point_data={k: np.asarray(v, dtype=np.float32) for k, v in point_data.items()},
+                           field_data=field_data)
+        meshio.write(str(path), mesh, file_format="vtu", binary=True, compression="lzma")
     else:
-        _write_vtu_ascii(path, points, kind, cells, point_data)
+        _write_vtu_ascii(path, points, kind, cells, point_data, field_data)
 
 
 def _numbers(a, fmt: str) -> str:
@@ -262,20 +332,25 @@ def _numbers(a, fmt: str) -> str:
     return " ".join(fmt % v for v in a)
 
 
-def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict):
+def _data_array(name: str, v) -> str:
+    v = np.asarray(v, dtype=float)
+    ncomp = "" if v.ndim == 1 else f' NumberOfComponents="{v.shape[1]}"'              # scalars: none
+    count = f' NumberOfTuples="{len(v)}"' if v.ndim == 1 else ""
+    return (f'<DataArray type="Float64" Name={quoteattr(name)}{ncomp}{count} '
+            f'format="ascii">{_numbers(v, "%.17g")}</DataArray>')
+
+
+def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict, field_data: dict | None = None):
     """The fallback VTU writer (ASCII, %.17g, no dependencies)."""
     points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)
     c, k = cells.shape
-    arrays = []
-    for name, v in point_data.items():
-        v = np.asarray(v, dtype=float)
-        ncomp = "" if v.ndim == 1 else f' NumberOfComponents="{v.shape[1]}"'          # scalars: none
-        arrays.append(f'<DataArray type="Float64" Name={quoteattr(name)}{ncomp} '
-                      f'format="ascii">{_numbers(v, "%.17g")}</DataArray>')
+    arrays = [_data_array(name, v) for name, v in point_data.items()]
+    fields = [_data_array(name, np.atleast_1d(v)) for name, v in (field_data or {}).items()]
     text = "\n".join([
         '<?xml version="1.0"?>',
         '<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">',
         "<UnstructuredGrid>",
+        *(["<FieldData>", *fields, "</FieldData>"] if fields else []),
         f'<Piece NumberOfPoints="{len(points)}" NumberOfCells="{c}">',
         f'<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">'
         f'{_numbers(points, "%.17g")}</DataArray></Points>',
@@ -291,9 +366,13 @@ def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict):
     path.write_text(text)
 
 
-def write_pvd(path: Path, entries: list):
-    """A ParaView collection of (time, part, relative file) entries."""
+def write_pvd(path: Path, entries: list, warp: float = 1.0):
+    """A ParaView collection of (time, part, relative file) entries, with a note of the
+    suggested warp factor."""
     lines = ['<?xml version="1.0"?>',
+             f"<!-- elastic deflections are small: in ParaView apply Warp By Vector, vector displacement, "
+             f"scale factor {warp:.3g} (the largest deflection drawn at {SCALE_SHARE:g} of its body's size; "
+             f"also each frame's field data suggested_warp_factor) -->",
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
     lines += [f'    <DataSet timestep="{t!r}" group="" part="{part}" file={quoteattr(rel)}/>'
               for t, part, rel in entries]

@@ -96,7 +96,7 @@ def test_without_an_atomic_exchange_the_folder_is_still_whole(tmp_path, monkeypa
     monkeypatch.setattr(files, "_exchange", lambda a, b: errno.EINVAL)    # a file system without renameat2
     write_results(tmp_path / "out", synthetic_history(N=9, seed=2), max_frames=4)
     second = check_manifest(tmp_path / "out")
-    assert second["run"] != first["run"] and len([f for f in second["files"] if f.startswith("animation/")]) == 4
+    assert second["run"] != first["run"] and len([f for f in second["files"] if f.startswith("animation/rod_")]) == 4
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 

@@ -14,7 +14,7 @@ import pytest
 
 import multibody.results as results
 from contracts.errors import InputError
-from contracts.p2_tetrahedron import EDGES as TET10_EDGES_DOLFINX
+from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10, EDGES as TET10_EDGES_DOLFINX
 from contracts.rom import ROM, check_rom, rigid_rom
 from multibody.history import BodyTrack, History, check_history
 from multibody.results import frame_indices, write_results
@@ -126,7 +126,8 @@ def test_outputs_listed_and_present(run):
     assert set(files) == set(OUTPUTS) | {"animation"}
     for name in OUTPUTS:
         assert files[name] == out / name and files[name].is_file(), name
-    assert sorted(p.name for p in (out / "animation").iterdir()) == [f"rod_{k:04d}.vtu" for k in range(len(h.t))]
+    assert sorted(p.name for p in (out / "animation").iterdir()) == \
+        sorted(f"{b}_{k:04d}.vtu" for b in ("rod", "crank") for k in range(len(h.t)))   # no ROM, no shape
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]          # no temp folder left
 
 
@@ -157,7 +158,7 @@ def test_h5_holds_every_array(run):
             g = f["bodies"][b.name]
             for key in ("R", "A", "q"):
                 assert np.array_equal(g[key][()], getattr(b, key)), (b.name, key)
-            assert g.attrs["animated"] == (b.name == "rod")
+            assert g.attrs["animated"] == (b.rom is not None)
         assert g.attrs["rom"] == "" and f["bodies/rod"].attrs["rom"] == "rod"
         assert np.array_equal(f["animation_frames"][()], np.arange(len(h.t)))
 
@@ -168,22 +169,23 @@ def test_vtu_nodes_displacement_von_mises(tmp_path, order):
     write_results(tmp_path / "out", h)
     rod = h.bodies[0]
     X, Phi, S = rod.rom.nodes, rod.rom.modes, rod.rom.stress_modes
-    entries = read_pvd(tmp_path / "out" / "animation.pvd")
+    entries = [e for e in read_pvd(tmp_path / "out" / "animation.pvd") if e[1] == 0]
     assert [e[0] for e in entries] == h.t.tolist()                                 # exact times
     for k, (time, part, rel) in enumerate(entries):
-        assert (part, rel) == (0, f"animation/rod_{k:04d}.vtu")
+        assert rel == f"animation/rod_{k:04d}.vtu"
         mesh = meshio.read(tmp_path / "out" / rel)
         u = (Phi @ rod.q[k]).reshape(-1, 3)
-        assert np.abs(mesh.points - (rod.R[k] + (X + u) @ rod.A[k].T)).max() < 1e-12
-        assert np.abs(mesh.point_data["displacement"] - u @ rod.A[k].T).max() < 1e-12
+        x, d = rod.R[k] + (X + u) @ rod.A[k].T, u @ rod.A[k].T                     # frames are float32
+        assert np.abs(mesh.points - x).max() < 1e-6 * np.abs(x).max()
+        assert np.abs(mesh.point_data["displacement"] - d).max() < 1e-6 * np.abs(d).max()
         sigma = np.einsum("j,jnc->nc", rod.q[k], S)
         vm = von_mises_reference(sigma)
-        assert np.allclose(mesh.point_data["von_mises"], vm, rtol=1e-12, atol=1e-6 * vm.max())
+        assert np.allclose(mesh.point_data["von_mises"], vm, rtol=1e-6, atol=1e-6 * vm.max())
         kind = "tetra10" if order == 2 else "tetra"
         assert [c.type for c in mesh.cells] == [kind]
         if order == 2:
             vtk = mesh.cells[0].data
-            assert np.array_equal(vtk, rod.rom.cells[:, results.DOLFINX_TO_VTK_TET10])
+            assert np.array_equal(vtk, rod.rom.cells[:, DOLFINX_TO_VTK_TET10])
             for e, (a, b) in enumerate(TET10_EDGES_VTK):                           # VTK edge-node meaning
                 assert np.allclose(X[vtk[:, 4 + e]], 0.5 * (X[vtk[:, a]] + X[vtk[:, b]]), atol=1e-15)
         else:
@@ -205,7 +207,7 @@ def test_builtin_vtu_writer_when_meshio_is_missing(tmp_path, monkeypatch):
         mesh = meshio.read(tmp_path / "out" / "animation" / f"rod_{k:04d}.vtu")
         u = (rod.rom.modes @ rod.q[k]).reshape(-1, 3)
         assert np.abs(mesh.points - (rod.R[k] + (rod.rom.nodes + u) @ rod.A[k].T)).max() < 1e-12
-        assert np.array_equal(mesh.cells[0].data, rod.rom.cells[:, results.DOLFINX_TO_VTK_TET10])
+        assert np.array_equal(mesh.cells[0].data, rod.rom.cells[:, DOLFINX_TO_VTK_TET10])
         assert mesh.cells[0].type == "tetra10"
         vm = von_mises_reference(np.einsum("j,jnc->nc", rod.q[k], rod.rom.stress_modes))
         assert np.allclose(mesh.point_data["von_mises"], vm, rtol=1e-12)
@@ -247,15 +249,16 @@ def test_frame_indices(n_steps, max_frames):
 def test_max_frames_keeps_first_and_last(tmp_path):
     h = synthetic_history(N=37)
     write_results(tmp_path / "out", h, max_frames=5)
-    entries = read_pvd(tmp_path / "out" / "animation.pvd")
+    entries = [e for e in read_pvd(tmp_path / "out" / "animation.pvd") if e[1] == 0]
     steps = [0, 9, 18, 27, 36]
     assert [e[0] for e in entries] == h.t[steps].tolist()
-    assert sorted(p.name for p in (tmp_path / "out" / "animation").iterdir()) == \
+    assert sorted(p.name for p in (tmp_path / "out" / "animation").glob("rod_*")) == \
         [f"rod_{k:04d}.vtu" for k in range(5)]
     rod = h.bodies[0]
     mesh = meshio.read(tmp_path / "out" / "animation" / "rod_0004.vtu")             # the last step
     u = (rod.rom.modes @ rod.q[36]).reshape(-1, 3)
-    assert np.abs(mesh.points - (rod.R[36] + (rod.rom.nodes + u) @ rod.A[36].T)).max() < 1e-12
+    x = rod.R[36] + (rod.rom.nodes + u) @ rod.A[36].T
+    assert np.abs(mesh.points - x).max() < 1e-6 * np.abs(x).max()
     with h5py.File(tmp_path / "out" / "results.h5", "r") as f:
         assert f["animation_frames"][()].tolist() == steps
         assert len(f["t"]) == 37                                                   # tables keep every step
@@ -264,10 +267,10 @@ def test_max_frames_keeps_first_and_last(tmp_path):
 def test_rerun_removes_stale_frames(tmp_path):
     write_results(tmp_path / "out", synthetic_history(N=37), max_frames=10)
     write_results(tmp_path / "out", synthetic_history(N=37), max_frames=3)
-    assert sorted(p.name for p in (tmp_path / "out" / "animation").iterdir()) == \
+    assert sorted(p.name for p in (tmp_path / "out" / "animation").glob("rod_*")) == \
         ["rod_0000.vtu", "rod_0001.vtu", "rod_0002.vtu"]
     h = synthetic_history(N=5)
-    h.bodies = h.bodies[1:]                                                        # no body with a mesh now
+    h.bodies = h.bodies[2:]                                                        # no body with a ROM now
     files = write_results(tmp_path / "out", h)
     assert "animation.pvd" not in files
     assert not (tmp_path / "out" / "animation.pvd").exists() and not (tmp_path / "out" / "animation").exists()
