@@ -197,3 +197,10 @@ def check_output_file(path, field: str):
     if path.is_dir():
         raise InputError(field, str(path), "is an existing folder; allowed: a file path")
     _check_writable(_nearest_existing(path.parent), path, field)
+
+
+def free_bytes(path) -> int:
+    """Bytes free to an unprivileged writer on the file system that holds `path` (or would:
+    its nearest existing ancestor)."""
+    st = os.statvfs(_nearest_existing(Path(path).resolve()))
+    return st.f_bavail * st.f_frsize

@@ -260,6 +260,12 @@ SCENE = Table({
         "floor_m": Field("float", 0.0, non_negative),
         "max_models": Field("int", 8, lambda v: None if v >= 1 else "must be >= 1"),
     }), {}),
+    # the animation's frames (multibody/results.py): at most `frames` (default 100) evenly spread
+    # over the steps, or one every `frame_interval` seconds; first and last step always
+    "output": Field(Table({
+        "frames": Field("int", None, bounded(2, 100_000, "frames of the animation; first and last step are kept")),
+        "frame_interval": Field("float", None, positive),
+    }), {}),
     "bodies": Field(ListOf(BODY), REQUIRED),
     "joints": Field(ListOf(JOINT), []),
     "forces": Field(ListOf(FORCE), []),
@@ -415,6 +421,9 @@ def scene_from_dict(data: dict, base_dir=None, source="<dict>") -> Scene:
     for b in checked["bodies"]:
         _check_body(b, checked["scene"]["planar"])
     _check_steps(checked)
+    if {"frames", "frame_interval"} <= set(checked["output"]):
+        raise InputError("output.frame_interval", checked["output"]["frame_interval"],
+                         "give output.frames or output.frame_interval, not both")
     scene = Scene(checked, Path(base_dir) if base_dir else Path.cwd(), source)
     check_references(checked, scene.resolve)
     return scene

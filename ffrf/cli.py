@@ -71,7 +71,25 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--accuracy", type=float, metavar="X",
                     help="refine dt, modes and stiffening until the estimated error of every flexible sensor's "
                          "deflection is at most X (0 < X < 1) of its deflection signal ([accuracy] target)")
+    sm.add_argument("--frames", type=int, metavar="N",
+                    help="frames of the animation, evenly spread over the run (default: the scene's "
+                         "[output] frames or frame_interval, else 100)")
     common(sm)
+
+    an = sub.add_parser("animate", help="render a results folder's animation without ParaView (PNG, GIF, MP4)",
+                        description="Render the animation of a results folder of `ffrf simulate` off-screen: every "
+                                    "body, its elastic deformation scaled, coloured by von Mises stress (or the "
+                                    "deflection), with the time and a colour bar.")
+    an.add_argument("dir", metavar="DIR", help="results folder (of ffrf simulate or demo)")
+    an.add_argument("-o", "--out", help="movie.gif, movie.mp4 (needs ffmpeg) or frame.png (one frame; default "
+                                        "<DIR>.gif beside DIR)")
+    an.add_argument("--scale", type=float, metavar="S",
+                    help="warp factor of the elastic displacement (default: the suggested one results.h5 stores; "
+                         "1: true size)")
+    an.add_argument("--time", type=float, metavar="T",
+                    help="for a .png: the frame nearest time T (default: the frame of the largest deflection)")
+    an.add_argument("--fps", type=float, default=20.0, help="frames per second of a movie (default 20)")
+    common(an)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
                                       "tables and a Pareto plot", description=(
@@ -153,10 +171,14 @@ def _human_reduce(s: dict) -> str:
     return "\n".join(lines)
 
 
-def _simulate(scene_path, out, build_dir, progress, accuracy=None):
+def _simulate(scene_path, out, build_dir, progress, accuracy=None, frames=None):
     from .pipeline import simulate_scene
     from contracts.scene import load_scene
     scene = load_scene(scene_path)
+    if frames is not None:
+        if not 2 <= frames <= 100_000:
+            raise InputError("--frames", frames, "allowed: an integer from 2 to 100000 (first and last step are kept)")
+        scene.data["output"] = {"frames": frames}                  # instead of the scene's count or interval
     if accuracy is not None:
         if not 0 < accuracy < 1:
             raise InputError("--accuracy", accuracy, "must be > 0 and < 1 (a fraction of the deflection signal, "
@@ -193,6 +215,17 @@ def _human_simulate(s: dict) -> str:
                                  ("time_step", "modes", "mesh", "model_form")))
     lines += [f"  wrote {v}" for v in s["outputs"].values()]
     return "\n".join(lines)
+
+
+def _animate(args, progress):
+    from .animate import animate
+    return animate(args.dir, args.out, args.scale, args.time, args.fps, progress), 0
+
+
+def _human_animate(s: dict) -> str:
+    return (f"rendered {s['frames']} frame(s) of {', '.join(s['bodies'])} (t = {s['t'][0]:.6g} to {s['t'][1]:.6g} s), "
+            f"deformation x {s['scale']:.3g}, colour: {s['colour'].replace('_', ' ')}, "
+            f"{s['per_frame_s']:.2f} s per frame\n  wrote {s['output']}")
 
 
 def _study(args, progress):
@@ -278,7 +311,8 @@ def _check_outputs(args):
     """Output paths are refused before any scene is loaded or anything built."""
     out = getattr(args, "out", None)
     if out is not None:
-        check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir}
+        check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir,
+                 "animate": check_output_file}
         check.get(args.command, check_results_folder)(out, "--out")
     if args.command != "cache" and getattr(args, "build_dir", None) is not None:
         check_output_dir(args.build_dir, "--build-dir")
@@ -316,11 +350,14 @@ def main(argv=None) -> int:
         elif args.command == "study":
             summary, rank = _study(args, progress)
             text = _human_study
+        elif args.command == "animate":
+            summary, rank = _animate(args, progress)
+            text = _human_animate
         elif args.command == "cache":
             summary, rank = _cache(args, progress)
             text = _human_cache
         elif args.command == "simulate":
-            summary, rank = _simulate(args.scene, args.out, args.build_dir, progress, args.accuracy)
+            summary, rank = _simulate(args.scene, args.out, args.build_dir, progress, args.accuracy, args.frames)
             text = _human_simulate
         else:  # demo: the main job on the bundled default scene
             summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 
 from contracts.cache import bound, cache_path, cached
 from contracts.errors import InputError
+from contracts.files import free_bytes
 from contracts.hashing import beam_input_hash, body_input_hash, rom_input_hash
 from contracts.progress import Progress
 from contracts.rom import read_rom, rigid_rom
@@ -155,10 +157,12 @@ class Run:
     estimate_s: float                 # the error estimate's runs (and its models, built once)
 
 
-def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None) -> Run:
+def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None,
+              check=None) -> Run:
     """Build what is missing, integrate, and estimate the errors of the sensors' deflections
     (`sources`: only those, multibody.accuracy.SOURCES by default). `runs`
-    (multibody.runs.Runs): the runs of earlier models, reused where one is asked again."""
+    (multibody.runs.Runs): the runs of earlier models, reused where one is asked again.
+    `check(roms)`: called once the ROMs are known, before the integration (the output's size)."""
     from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
     from multibody.runs import Runs
@@ -172,6 +176,8 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     ahead = compile_ahead.start(scene, progress) if _fe_work([scene, *variants], build_dir) else None
     try:
         roms = body_roms(scene, build_dir, progress)
+        if check is not None:
+            check(roms)
         if ahead is not None and ahead.running() and estimate:   # the estimate's models, while numba compiles
             models = companions(scene, build_dir, progress, sources)
         if ahead is not None:
@@ -217,11 +223,43 @@ def _run_info(scene: Scene) -> dict:
     return {"scene": str(scene.source), "scene_data_sha256": digest, "ffrf_version": __version__}
 
 
+def animation_frames(scene: Scene) -> dict:
+    """The write_results arguments of the scene's [output] table: max_frames, frame_interval."""
+    from multibody.results import DEFAULT_FRAMES
+    out = scene.data["output"]
+    return {"max_frames": out.get("frames", DEFAULT_FRAMES), "frame_interval": out.get("frame_interval")}
+
+
+def check_output_space(scene: Scene, roms: dict, out_dir):
+    """Refuse, before the integration, a run whose results folder (at most results_size's
+    bound) does not fit the free space of `out_dir`'s file system; the error names the knob."""
+    from multibody.results import frame_count
+    from multibody.results_size import results_bytes
+    from multibody.shapes import scene_shapes
+
+    t_end, dt = scene.data["scene"]["t_end"], scene.data["solver"]["dt"]
+    steps = math.ceil(t_end / dt * (1 - 1e-12)) + 1        # adaptive: dt is the first step, the steps grow
+    frames = animation_frames(scene)
+    n_frames = frame_count(steps, frames["max_frames"], t_end, frames["frame_interval"])
+    modes = {name: rom.n_modes for name, rom in roms.items()}
+    coordinates = sum(7 + m for m in modes.values())
+    need = results_bytes(scene_shapes(scene, roms), n_frames, steps, coordinates, coordinates,
+                         len(scene.data["sensors"]), modes)
+    free = free_bytes(out_dir)
+    if need > free:
+        knob = "output.frame_interval" if frames["frame_interval"] is not None else "output.frames"
+        value = frames["frame_interval"] if frames["frame_interval"] is not None else frames["max_frames"]
+        raise InputError(knob, value, f"{n_frames} frames make results of up to {need / 1e6:.3g} MB and "
+                         f"{out_dir} has {free / 1e6:.3g} MB free; allowed: fewer frames (output.frames, "
+                         f"ffrf simulate --frames) or an --out with room")
+
+
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:
     """Build what is missing, integrate (with `[accuracy] target`: refine the model until its
     estimate meets the target, ffrf/accuracy_target.py), write DIR/sensors.csv, results.h5, plots
     and the ParaView animation; return the summary of docs/design.md section 3."""
     from multibody.results import write_results
+    from multibody.shapes import scene_shapes
 
     progress = progress or Progress(enabled=False)
     t0 = time.perf_counter()
@@ -229,11 +267,14 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
     if scene.data["accuracy"].get("target") is not None:
         from .accuracy_target import meet_target
         run, target = meet_target(scene, build_dir, progress)
+        check_output_space(run.scene, {b.name: b.rom for b in run.history.bodies}, out_dir)
     else:
-        run = run_scene(scene, build_dir, progress)
+        run = run_scene(scene, build_dir, progress, check=lambda roms: check_output_space(scene, roms, out_dir))
     history = run.history
+    shapes = scene_shapes(run.scene, {b.name: b.rom for b in history.bodies})
     with progress.stage("results", f"writing results to {out_dir}"):
-        outputs = write_results(Path(out_dir), history, estimates=run.estimates, run_info=_run_info(scene))
+        outputs = write_results(Path(out_dir), history, estimates=run.estimates, run_info=_run_info(scene),
+                                shapes=shapes, **animation_frames(scene))
     E = history.energy["total"]
     out = {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": run.simulate_s,
            "estimate_s": run.estimate_s, "energy": {"initial": float(E[0]), "final": float(E[-1])},
