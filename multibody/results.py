@@ -13,7 +13,7 @@
                      swept centreline, a rigid body's bar or box) in world coordinates,
                      x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
                      `displacement` (A u, world frame) and `von_mises` (when the ROM has stress
-                     modes), field data `suggested_warp_factor`; float32, lzma-compressed binary.
+                     modes); float32, lzma-compressed binary. The PVD notes the suggested warp factor.
                      Frames: at most `max_frames` (default DEFAULT_FRAMES) evenly spread over the
                      steps, or one every `frame_interval` seconds; first and last step always
   manifest.json      the run that wrote the folder: its id (also results.h5's `run`), the scene,
@@ -276,7 +276,7 @@ def warp_factor(scales: dict) -> float:
 def write_animation(folder: Path, h: History, meshes: dict, frames: np.ndarray, warp: float = 1.0) -> list:
     """The VTU frames of every drawn body and the PVD listing them; returns the frame paths
     relative to `folder` (the PVD is folder/animation.pvd). `warp`: the suggested warp factor,
-    in each frame's field data and the PVD."""
+    noted in the PVD."""
     entries, files = [], []
     for part, (i, (stem, shape)) in enumerate(meshes.items()):
         b = h.bodies[i]
@@ -286,7 +286,7 @@ def write_animation(folder: Path, h: History, meshes: dict, frames: np.ndarray, 
             if shape.stress_modes is not None:
                 data["von_mises"] = von_mises(modal_stress(shape.stress_modes, b.q[step]))
             rel = f"{ANIMATION_DIR}/{stem}_{k:04d}.vtu"
-            write_vtu(folder / rel, x, shape.kind, shape.cells, data, {"suggested_warp_factor": warp})
+            write_vtu(folder / rel, x, shape.kind, shape.cells, data)
             entries.append((float(h.t[step]), part, rel))
             files.append(rel)
     write_pvd(folder / "animation.pvd", entries, warp)
@@ -310,21 +310,19 @@ def _import_meshio():
     return meshio
 
 
-def write_vtu(path: Path, points, kind: str, cells, point_data: dict, field_data: dict | None = None):
+def write_vtu(path: Path, points, kind: str, cells, point_data: dict):
     """An unstructured-grid VTU of one cell kind ("triangle" | "tetra" | "tetra10", VTK node
     order). float32 values and int32 connectivity, lzma-compressed binary (VTK's
     vtkLZMADataCompressor, ParaView >= 5.6): a visualisation copy, results.h5 keeps float64;
     lzma stores float data ~1.2x smaller than zlib (the demo's 100 frames fit 20 MB), for
     ~0.05 s more per 5000-node frame."""
     meshio = _import_meshio()
-    field_data = {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in (field_data or {}).items()}
     if meshio is not None:
         mesh = meshio.Mesh(np.asarray(points, dtype=np.float32), [(kind, np.asarray(cells, dtype=np.int32))],
-                           point_data={k: np.asarray(v, dtype=np.float32) for k, v in point_data.items()},
-                           field_data=field_data)
+                           point_data={k: np.asarray(v, dtype=np.float32) for k, v in point_data.items()})
         meshio.write(str(path), mesh, file_format="vtu", binary=True, compression="lzma")
     else:
-        _write_vtu_ascii(path, points, kind, cells, point_data, field_data)
+        _write_vtu_ascii(path, points, kind, cells, point_data)
 
 
 def _numbers(a, fmt: str) -> str:
@@ -332,25 +330,20 @@ def _numbers(a, fmt: str) -> str:
     return " ".join(fmt % v for v in a)
 
 
-def _data_array(name: str, v) -> str:
-    v = np.asarray(v, dtype=float)
-    ncomp = "" if v.ndim == 1 else f' NumberOfComponents="{v.shape[1]}"'              # scalars: none
-    count = f' NumberOfTuples="{len(v)}"' if v.ndim == 1 else ""
-    return (f'<DataArray type="Float64" Name={quoteattr(name)}{ncomp}{count} '
-            f'format="ascii">{_numbers(v, "%.17g")}</DataArray>')
-
-
-def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict, field_data: dict | None = None):
+def _write_vtu_ascii(path: Path, points, kind: str, cells, point_data: dict):
     """The fallback VTU writer (ASCII, %.17g, no dependencies)."""
     points, cells = np.asarray(points, dtype=float), np.asarray(cells, dtype=np.int64)
     c, k = cells.shape
-    arrays = [_data_array(name, v) for name, v in point_data.items()]
-    fields = [_data_array(name, np.atleast_1d(v)) for name, v in (field_data or {}).items()]
+    arrays = []
+    for name, v in point_data.items():
+        v = np.asarray(v, dtype=float)
+        ncomp = "" if v.ndim == 1 else f' NumberOfComponents="{v.shape[1]}"'          # scalars: none
+        arrays.append(f'<DataArray type="Float64" Name={quoteattr(name)}{ncomp} '
+                      f'format="ascii">{_numbers(v, "%.17g")}</DataArray>')
     text = "\n".join([
         '<?xml version="1.0"?>',
         '<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">',
         "<UnstructuredGrid>",
-        *(["<FieldData>", *fields, "</FieldData>"] if fields else []),
         f'<Piece NumberOfPoints="{len(points)}" NumberOfCells="{c}">',
         f'<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">'
         f'{_numbers(points, "%.17g")}</DataArray></Points>',
@@ -372,7 +365,7 @@ def write_pvd(path: Path, entries: list, warp: float = 1.0):
     lines = ['<?xml version="1.0"?>',
              f"<!-- elastic deflections are small: in ParaView apply Warp By Vector, vector displacement, "
              f"scale factor {warp:.3g} (the largest deflection drawn at {SCALE_SHARE:g} of its body's size; "
-             f"also each frame's field data suggested_warp_factor) -->",
+             f"also results.h5's attribute suggested_scale) -->",
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
     lines += [f'    <DataSet timestep="{t!r}" group="" part="{part}" file={quoteattr(rel)}/>'
               for t, part, rel in entries]

@@ -152,6 +152,7 @@ def equivalent_box(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
     `inertia` (about the centre of mass): J_1 = m (b² + c²) / 12 ..., so a² = 6 (J_2 + J_3 − J_1) / m;
     a side the moments make zero (a planar body's) is MIN_BOX x the largest."""
     J, axes = np.linalg.eigh(0.5 * (np.asarray(inertia, dtype=float) + np.asarray(inertia, dtype=float).T))
+    axes[:, 2] *= np.sign(np.linalg.det(axes))                   # right-handed: the faces stay outward
     sides = np.sqrt(np.clip(6.0 * (J.sum() - 2 * J) / mass, 0.0, None))
     return np.maximum(sides, MIN_BOX * sides.max()), axes
 
