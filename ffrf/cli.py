@@ -363,7 +363,8 @@ def main(argv=None) -> int:
             summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress)
             summary["scene"] = str(DEFAULT_SCENE)
             text = lambda s: f"scene {s['scene']}\n" + _human_simulate(s) + \
-                f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView; plots: {args.out}/*.png"  # noqa: E731
+                f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView (or: ffrf animate {args.out}); " \
+                f"plots: {args.out}/*.png"  # noqa: E731
     except (InputError, SimulationError) as e:
         if interrupt.launch_rank() == 0:
             print("ffrf: error: " + " ".join(str(e).splitlines()), file=sys.stderr)

@@ -67,7 +67,8 @@ ANIMATION_DIR = "animation"
 
 VTK_CELL_TYPES = {"triangle": 5, "tetra": 10, "tetra10": 24}
 DEFAULT_FRAMES = 100               # frames of the animation when the scene names none
-SCALE_SHARE = 0.1                  # the suggested warp factor draws the largest deflection at this share of the body's size
+SCALE_SHARE = 0.1                  # the suggested warp factor draws the largest deflection at this
+                                   # share of the body's size
 
 
 # ---------------------------------------------------------------- the entry point
