@@ -28,7 +28,7 @@ FORMATS = (".png", ".gif", ".mp4")
 PLANAR_SHARE = 0.05               # z extent / size under which the view is from +z
 VIEW = (1.0, 0.6, 1.4)            # direction towards the viewer otherwise (y up)
 GREY = (0.72, 0.72, 0.75)
-WIDTH, PLOT_WIDTH, FRAME_HEIGHT, HEIGHTS = 8.0, 6.6, 1.0, (3.0, 7.0)   # in: figure, axes, title + labels, limits
+WIDTH, PLOT_WIDTH, FRAME_HEIGHT, HEIGHTS = 8.0, 6.6, 1.0, (2.2, 7.0)   # in: figure, axes, title + labels, limits
 DPI, MARGIN = 100, 0.06
 TETRA_FACES = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])   # corner nodes, VTK order
 # VTK tetra10 edge nodes: 4 (0,1), 5 (1,2), 6 (0,2), 7 (0,3), 8 (1,3), 9 (2,3)
