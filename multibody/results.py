@@ -589,7 +589,7 @@ def plot_reactions(path: Path, t, reactions: dict, size: float):
     _save_figure(fig, path)
 
 
-MAX_NODAL_SAMPLES = 500     # steps at which a body's largest nodal deflection is drawn
+MAX_NODAL_SAMPLES = 2000    # steps at which a body's largest nodal deflection is drawn
 
 
 def largest_deflections(h: History) -> dict:

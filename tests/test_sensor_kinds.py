@@ -76,7 +76,8 @@ def test_velocity_and_acceleration_of_a_falling_rods_tip(tmp_path, planar):
 def test_stress_and_deflection_of_a_cantilever_under_a_tip_load(tmp_path):
     """Aluminium cantilever 1 m x 40 mm x 40 mm, clamped at x = -0.5, P = 100 N down at the tip,
     critically damped in its first mode (Rayleigh α = 2ω₁) until static at 0.1 s. Euler–Bernoulli:
-    σ_xx = M c / I at mid-span's top fibre (M = P L/2, c = 20 mm) and w = P x²(3L − x)/(6EI) at
+    σ_xx = M c / I at mid-span's top fibre (M = P L/2, c = 20 mm; not at the root, where the
+    clamp's 3-D stress concentration departs from beam theory by Saint-Venant's principle) and w = P x²(3L − x)/(6EI) at
     x = 0.95 m from the root. Tolerances: shear adds (E/4κG)(h/L)² = 0.13 % to w; 16
     Craig–Bampton modes leave < 0.5 % of the static response; P2 at 10 mm gives the linear
     bending stress exactly but the nodal stress recovery near the surface ~1 %: 1 % for w, 2 % for σ."""
