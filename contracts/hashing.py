@@ -31,7 +31,7 @@ def rom_input_hash(fe_hash: str, reduction: dict) -> str:
     return hashlib.sha256(json.dumps([ROM_VERSION, fe_hash, reduction], sort_keys=True).encode()).hexdigest()
 
 
-BEAM_FORMAT_VERSION = 2                # 2: residual flexibility in the ROM
+BEAM_FORMAT_VERSION = 3                # 2: residual flexibility in the ROM; 3: section strains
 BEAM_KEYS = ("centerline", "section", "elements", "material", "reference_conditions", "points")
 
 

@@ -96,6 +96,12 @@ class ROM:
     # cases (load_case_names), U (3n, ncases) m per unit factor, interfaces {name: (3, ncases)}
     # its interface-centre translation (the rigid fit of the interface's Phi_t rows)
     residual_flexibility: dict = field(default_factory=dict)
+    # a beam's section strains (optional, {} for other bodies): at each node, per unit q, the
+    # generalised strains in its element's axes, strains (m, n, 4) [u', v'', w'', θ'] (axial
+    # strain, curvatures in the element's x–y and x–z planes, twist; planar: the last two 0),
+    # frames (n, 3, 3) the element axes (columns, body frame), E and G (Pa): the section's
+    # stresses follow at any fibre (multibody/sensor_signals.py)
+    section: dict = field(default_factory=dict)
     units: str = "SI"
 
     @property
@@ -251,14 +257,28 @@ def check_rom(rom: ROM) -> ROM:
     if gs and rf and gs["cases"] != rf["cases"]:
         raise InputError("ROM residual_flexibility.cases", ",".join(rf["cases"])[:80],
                          "allowed: the cases of geometric_stiffness")
+    section = _check_section(_dict(rom.section, "section"), m, n)
     return replace(
         rom, name=_string(rom.name, "name"), input_hash=_string(rom.input_hash, "input_hash"),
         method=_string(rom.method, "method", METHODS), frame=frame, order=order, nodes=nodes, cells=cells,
         modes=modes, frequencies_hz=_array(rom.frequencies_hz, "frequencies_hz", (m,)),
         K=_array(rom.K, "K", (m, m)), M=_array(rom.M, "M", (m, m)), D=_array(rom.D, "D", (m, m)),
         invariants=inv, interfaces=interfaces, stress_modes=stress, mass_properties=mp,
-        geometric_stiffness=gs, residual_flexibility=rf,
+        geometric_stiffness=gs, residual_flexibility=rf, section=section,
         units=_string(rom.units, "units", UNITS))
+
+
+def _check_section(sec: dict, m: int, n: int) -> dict:
+    if not sec:
+        return {}
+    if set(sec) != {"strains", "frames", "E", "G"}:
+        raise InputError("ROM section", sorted(map(str, sec)), "allowed keys: strains, frames, E, G")
+    out = {"strains": _array(sec["strains"], "section.strains", (m, n, 4)),
+           "frames": _array(sec["frames"], "section.frames", (n, 3, 3)),
+           "E": _scalar(sec["E"], "section.E"), "G": _scalar(sec["G"], "section.G")}
+    if out["E"] <= 0 or out["G"] <= 0:
+        raise InputError("ROM section.E", out["E"], "allowed: E > 0 and G > 0 (Pa)")
+    return out
 
 
 def _check_cases(cases, interfaces: dict, what: str) -> list:
@@ -415,6 +435,12 @@ def _write_arrays(f, rom: ROM):
         gi = g.create_group("interfaces", track_order=True)
         for name, rows in rf["interfaces"].items():
             gi.create_dataset(name, data=rows)
+    sec = rom.section
+    if sec:
+        g = f.create_group("section")
+        g.attrs.update({"E": sec["E"], "G": sec["G"], "strains": "u', v'', w'', theta' per unit q, element axes"})
+        g.create_dataset("strains", data=sec["strains"])
+        g.create_dataset("frames", data=sec["frames"])
 
 
 def _factors(cases: list) -> str:
@@ -521,12 +547,18 @@ def _read(f) -> ROM:
                                 "inertia": gm["inertia"][()]},
                geometric_stiffness=_read_geometric_stiffness(f["geometric_stiffness"]),
                residual_flexibility=_read_residual(f["residual_flexibility"]) if "residual_flexibility" in f else {},
+               section=_read_section(f["section"]) if "section" in f else {},
                units=_attr_str(f.attrs, "units"))
 
 
 def _read_geometric_stiffness(g) -> dict:
     cases = json.loads(_attr_str(g.attrs, "cases"))
     return {"cases": cases, "K_G": g["K_G"][()]} if cases else {}
+
+
+def _read_section(g) -> dict:
+    return {"strains": g["strains"][()], "frames": g["frames"][()], "E": float(g.attrs["E"]),
+            "G": float(g.attrs["G"])}
 
 
 def _read_residual(g) -> dict:

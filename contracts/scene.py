@@ -227,6 +227,9 @@ SENSOR = Table({
     "body": Field("str", REQUIRED),
     "point": Field("point", REQUIRED),
     "kind": Field("str", "position", choices=SENSOR_KINDS),
+    # a stress sensor on a beam: the fibre (y, z) of the section, m, in the element's axes
+    # (x along the centreline, y = e_z × x, z = x × y); default the centreline
+    "fibre": Field("vec2"),
 })
 
 SCENE = Table({

@@ -60,8 +60,9 @@ def _with_modes(rom: ROM, T: np.ndarray) -> ROM:
     gs = rom.geometric_stiffness
     if gs:
         gs = {"cases": gs["cases"], "K_G": np.einsum("ia,cij,jb->cab", T, gs["K_G"], T)}
+    section = rom.section and {**rom.section, "strains": np.einsum("jnk,ja->ank", rom.section["strains"], T)}
     return replace(rom, modes=rom.modes @ T, K=K, M=M, D=D, invariants=new_inv, interfaces=itf,
-                   frequencies_hz=freq, stress_modes=stress, geometric_stiffness=gs)
+                   frequencies_hz=freq, stress_modes=stress, geometric_stiffness=gs, section=section)
 
 
 class PlanarBody:

@@ -6,9 +6,12 @@
   acceleration  the velocity's rate by second-order central differences over the steps
                 (np.gradient; one-sided at the ends), m/s²: the integrator's accelerations are not
                 recorded
-  stress        σ = S(x) q (Pa, Voigt xx, yy, zz, yz, xz, xy, body axes) and its von Mises value,
-                S(x) the ROM's stress modes interpolated at the point like its modes
-                (point_location.py); needs a ROM with stress modes
+  stress        σ = S(x) q (Pa, Voigt xx, yy, zz, yz, xz, xy, body axes) and its von Mises value:
+                solids: S(x) the ROM's stress modes interpolated at the point like its modes
+                (point_location.py); beams: from the section strains ε = [u', v'', w'', θ']
+                (contracts.rom `section`) at the point (on the centreline) and the sensor's
+                `fibre` η = (η_y, η_z) of the section in the element axes: σ_xx = E (u' − η_y v''
+                − η_z w''), shear G θ' (e_x × η) (Saint-Venant torsion, exact for round sections)
   modes         the body's modal coordinates q (–)
 
 numpy only.
@@ -96,7 +99,15 @@ def point_velocity(planar: bool, xbar, Phi_t, x, v, A) -> np.ndarray:
 
 
 def _stress_rows(rom, spec: dict, where: str) -> np.ndarray:
-    """(6, m): the ROM's stress modes at the sensor's point."""
+    """(6, m): the ROM's stress modes (or a beam's section stresses) at the sensor's point."""
+    if rom.section:
+        point = spec["point"]
+        if isinstance(point, str):
+            raise InputError(f"{where}.point", point, "a stress sensor needs coordinates [x, y, z] (geometry frame)")
+        return beam_stress_rows(rom.nodes, rom.section, np.asarray(point, float) - rom.frame["origin_in_geometry"],
+                                spec.get("fibre") or [0.0, 0.0])
+    if spec.get("fibre") is not None:
+        raise InputError(f"{where}.fibre", spec["fibre"], "is for stress sensors on beams; a solid's point is the fibre")
     if rom.stress_modes is None or rom.n_nodes == 0 or len(rom.cells) == 0:
         raise InputError(f"{where}.kind", "stress", f"body '{spec['body']}' has no stress modes in its ROM (a solid "
                          "body's ROM has them); allowed: position, velocity, acceleration, modes")
@@ -110,3 +121,23 @@ def _stress_rows(rom, spec: dict, where: str) -> np.ndarray:
     if rows[0] is None:
         raise InputError(f"{where}.point", list(point), f"lies outside the mesh of body '{rom.name}'")
     return np.vstack(rows)
+
+
+def beam_stress_rows(nodes: np.ndarray, section: dict, x: np.ndarray, fibre) -> np.ndarray:
+    """(6, m) Voigt stress rows (body axes) at fibre (y, z) of the section at x (body frame, on
+    the centreline: its nearest segment between two nodes, the strains linear along it)."""
+    a, b = nodes[:-1], nodes[1:]
+    d = b - a
+    s = np.clip(np.einsum("ij,ij->i", x - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    c = a + s[:, None] * d
+    k = int(np.argmin(np.linalg.norm(c - x, axis=1)))
+    eps = (1 - s[k]) * section["strains"][:, k] + s[k] * section["strains"][:, k + 1]     # (m, 4)
+    C = section["frames"][k]
+    eta = np.array([0.0, *fibre])
+    E, G = section["E"], section["G"]
+    local = np.zeros((eps.shape[0], 3, 3))
+    local[:, 0, 0] = E * (eps[:, 0] - eta[1] * eps[:, 1] - eta[2] * eps[:, 2])
+    local[:, 0, 1] = local[:, 1, 0] = -G * eps[:, 3] * eta[2]
+    local[:, 0, 2] = local[:, 2, 0] = G * eps[:, 3] * eta[1]
+    body = np.einsum("ij,mjk,lk->mil", C, local, C)
+    return np.stack([body[:, 0, 0], body[:, 1, 1], body[:, 2, 2], body[:, 1, 2], body[:, 0, 2], body[:, 0, 1]])

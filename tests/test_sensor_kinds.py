@@ -128,3 +128,32 @@ def test_a_point_on_a_beams_centreline_by_coordinates(tmp_path):
     s.data["sensors"].append({"name": "off", "body": "beam", "point": [5.0, 0.3, 0.0]})
     with pytest.raises(Exception, match=r"sensors.off.point = \[5.0, 0.3, 0.0\]: is not on the centreline"):
         run_scene(scene_from_dict(s.data, s.base_dir), tmp_path)
+
+
+@pytest.mark.parametrize("planar, load, fibre", [(True, [0.0, -100.0, 0.0], [0.02, 0.0]),
+                                                 (False, [0.0, -100.0, 0.0], [0.02, 0.0]),
+                                                 (False, [0.0, 0.0, -100.0], [0.0, 0.02])])
+def test_stress_at_a_beams_fibre_under_a_tip_load(tmp_path, planar, load, fibre):
+    """The beam route's cantilever (1 m, 40 mm square, 10 elements, clamped), P = 100 N at the tip
+    in −y or −z, critically damped to static: σ_xx = M c / I at mid-span's loaded-side top fibre
+    (tension), from the section strains. 16 modes leave ~0.7 % of the mid-span curvature
+    (truncation: the curvature of a tip load converges as the modes' count): 1.5 %."""
+    data = {"scene": {"t_end": 0.1, "gravity": [0.0, 0.0, 0.0], "planar": planar}, "solver": {"dt": 1e-4},
+            "accuracy": {"estimate": False},
+            "bodies": [{"name": "bar", "type": "flexible", "model": "beam", "centerline": [[0, 0, 0], [1.0, 0, 0]],
+                        "section": {"rectangle": [0.04, 0.04]}, "elements": 10,
+                        "material": {"E": 7e10, "nu": 0.33, "rho": 2700.0}, "reference_conditions": "clamped",
+                        "reduction": {"method": "modes", "modes": 16, "rayleigh": [413.0, 0.0]},
+                        "points": {"tip": [1.0, 0.0, 0.0]}}],
+            "joints": [{"type": "fixed", "bodies": ["ground", "bar.start"]}],
+            "forces": [{"type": "force", "at": "bar.tip", "value": load}],
+            "sensors": [{"name": "s", "body": "bar", "point": [0.5, 0.0, 0.0], "fibre": fibre, "kind": "stress"}]}
+    h = _outputs(scene_from_dict(data), tmp_path)
+    sigma = 100.0 * 0.5 * 0.02 / (0.04 ** 4 / 12)
+    s = h.signals["s"]
+    xx, vm = s.values[-1, s.components.index("xx")], s.values[-1, s.components.index("von_mises")]
+    assert abs(xx - sigma) < 0.015 * sigma, (xx, sigma)
+    assert abs(vm - sigma) < 0.015 * sigma
+    data["sensors"][0]["fibre"] = [-f for f in fibre]                                 # the other side: compression
+    h = _outputs(scene_from_dict(data), tmp_path)
+    assert abs(h.signals["s"].values[-1, 0] + sigma) < 0.015 * sigma

@@ -7,6 +7,6 @@
 matrices and shape integrals, and the per-point and per-element data the ROM is built from.
 Modules: section.py (A, I, J) -> element.py (one element, seed eq. 1–11) -> model.py (eq. 12–17).
 """
-from .model import BeamInterface, BeamModel, build_beam_model
+from .model import BeamInterface, BeamModel, build_beam_model, sample_strains
 
-__all__ = ["BeamInterface", "BeamModel", "build_beam_model"]
+__all__ = ["BeamInterface", "BeamModel", "build_beam_model", "sample_strains"]

@@ -22,7 +22,7 @@ from contracts.errors import InputError
 
 from .element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, axial_force, body_rows, element_frame,
                       element_geometric_stiffness, element_section_moments, element_shape_integrals,
-                      element_stiffness)
+                      element_stiffness, nodal_transform, strain_rows)
 from .section import section_properties
 
 SUBDIVISION = 4                  # stored ROM nodes per element (animation, mode rows): ξ = 0, ¼, ½, ¾
@@ -255,6 +255,21 @@ def sample_points(model: BeamModel):
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * len(samples), model.n_dofs))
     return X, T
+
+
+def sample_strains(model: BeamModel, Phi: np.ndarray):
+    """At the sample points of sample_points: the generalised strains [u', v'', w'', θ'] (element
+    axes; planar: [u', v'', 0, 0]) of each column of Phi (N, m), (m, ns, 4), and the element
+    frames (ns, 3, 3). Within an element u' is constant and the curvatures linear in ξ (cubic
+    Hermite deflections), so linear interpolation between its samples is exact; across its last
+    quarter it meets the next element's start (the curvature jumps there by O(h))."""
+    samples = [(j, k / SUBDIVISION) for j in range(len(model.elements)) for k in range(SUBDIVISION)]
+    samples.append((len(model.elements) - 1, 1.0))
+    strains = np.zeros((Phi.shape[1], len(samples), 4))
+    for i, (j, xi) in enumerate(samples):
+        E = strain_rows(model.kind, xi, model.lengths[j]) @ nodal_transform(model.kind, model.frames[j])
+        strains[:, i, :E.shape[0]] = (E @ Phi[model.dofs[j]]).T
+    return strains, np.array([model.frames[j] for j, _ in samples])
 
 
 def beam_kind(scene) -> str:

@@ -23,7 +23,7 @@ from contracts.hashing import beam_input_hash, rom_input_hash
 from contracts.progress import Progress
 from contracts.rom import ROM, load_case_names, write_rom
 from contracts.scene import Scene
-from preprocess.beam import build_beam_model
+from preprocess.beam import build_beam_model, sample_strains
 
 from ..invariants import mass_properties
 from ..modal_basis import damping_matrix
@@ -96,9 +96,17 @@ def build_beam_rom(scene: Scene, name: str, progress: Progress | None = None):
         mass_properties={"mass": mp["mass"], "center_of_mass": mp["center_of_mass"], "inertia": mp["inertia"]},
         geometric_stiffness=stiffening, units="SI",
         residual_flexibility={"cases": cases, "U": model.sample_rows @ Rc,
-                              "interfaces": {k: site.T @ Rc for k, site in model.interfaces.items()}})
+                              "interfaces": {k: site.T @ Rc for k, site in model.interfaces.items()}},
+        section=_section(model, Phi))
     info = {"model": model, "Phi": Phi, "B2": B2, "eigensolver": solver, "conditions": conds}
     return rom, info
+
+
+def _section(model, Phi) -> dict:
+    """The ROM's section strains at its nodes (contracts.rom), for stresses at any fibre."""
+    strains, frames = sample_strains(model, Phi)
+    E, nu = model.material["E"], model.material["nu"]
+    return {"strains": strains, "frames": frames, "E": E, "G": E / (2 * (1 + nu))}
 
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
