@@ -228,10 +228,14 @@ class Renderer:
             ax.set_yticks([])
             ax.set_xlabel(f"view from ({', '.join(f'{c:g}' for c in VIEW)}), y up")
         ax.grid(True, alpha=0.25)
-        bar = self.fig.colorbar(ScalarMappable(Normalize(0.0, factor * self.norm.vmax), self.cmap),
-                                cax=ax.inset_axes([1.03, 0.0, 0.025, 1.0]))      # as tall as the axes box
-        bar.set_label(label + ("" if top > 0 else ": none stored"))
-        ax.set_title(f"{', '.join(p.name for p in parts)}: elastic deformation drawn x {scale:.3g}", fontsize="medium")
+        if top > 0:                            # a colour bar only where some body has a stress or deflection
+            bar = self.fig.colorbar(ScalarMappable(Normalize(0.0, factor * self.norm.vmax), self.cmap),
+                                    cax=ax.inset_axes([1.03, 0.0, 0.025, 1.0]))  # as tall as the axes box
+            bar.set_label(label)
+            ax.set_title(f"{', '.join(p.name for p in parts)}: elastic deformation drawn x {scale:.3g}",
+                         fontsize="medium")
+        else:
+            ax.set_title(f"{', '.join(p.name for p in parts)} (rigid: nothing deforms)", fontsize="medium")
         self.label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", family="monospace",
                              bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
 
