@@ -111,7 +111,11 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--estimate", action="store_true",
                     help="also each run's own error estimate (its companion models built in the study's cache), "
                          "beside its measured error: columns est_*_rel and est_over_true")
-    st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores, runs of a stage))")
+    st.add_argument("--jobs", type=int, help="processes at a time (default: min(cores or MPI workers, runs of a stage))")
+    st.add_argument("--executor", choices=("local", "mpi"), default="local",
+                    help="where the runs' processes start: this machine (default), or the MPI workers of "
+                         "mpirun -n N python -m mpi4py.futures -m ffrf.cli study ... (any node; DIR on a shared "
+                         "file system)")
     st.add_argument("--out", required=True, help="study folder (study.csv, study.md, pareto.png, runs/, build/)")
     common(st)
 
@@ -233,7 +237,7 @@ def _study(args, progress):
     from .study_runner import run_study
     knobs = [parse_vary(v) for v in args.vary]
     return run_study(args.scene, knobs, args.out, args.reference, args.sensor, args.jobs, progress, args.target,
-                     args.estimate), 0
+                     args.estimate, args.executor), 0
 
 
 def _human_study(s: dict) -> str:

@@ -58,6 +58,17 @@ class Task:
     rss_mb: float = math.nan
 
 
+def _mpi_pool():
+    """The MPI workers this study was launched with and their count (mpi4py.futures: `mpirun -n N
+    python -m mpi4py.futures -m ffrf.cli study ...`; N − 1 workers, rank 0 runs the study)."""
+    from mpi4py import MPI
+    from mpi4py.futures import MPIPoolExecutor
+    if MPI.COMM_WORLD.size < 2:
+        raise InputError("--executor", "mpi", "needs MPI workers: run it as mpirun -n N python -m mpi4py.futures "
+                         "-m ffrf.cli study ... --executor mpi (N >= 2)")
+    return MPIPoolExecutor(), MPI.COMM_WORLD.size - 1
+
+
 def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
@@ -116,37 +127,33 @@ def _child_env() -> dict:
     return env
 
 
-def _start(task: Task, env: dict):
+def _command(task: Task) -> list:
+    """Write the task's spec beside its log; the command of its worker process."""
     task.folder.mkdir(parents=True, exist_ok=True)
     spec_path = task.folder / f"{task.id}.task.json"
-    (task.folder / f"{task.id}.result.json").unlink(missing_ok=True)        # of an earlier study in DIR
     result = task.folder / f"{task.id}.result.json"
+    result.unlink(missing_ok=True)                                 # of an earlier study in DIR
     spec_path.write_text(json.dumps(dict(task.spec, kind=task.kind, result=str(result))))
-    log = open(task.folder / f"{task.id}.log", "w")
-    try:
-        return subprocess.Popen([sys.executable, "-m", "ffrf.study_runner", str(spec_path)], stdin=subprocess.DEVNULL,
-                                stdout=log, stderr=subprocess.STDOUT, env=env, cwd=task.folder)
-    finally:
-        log.close()
+    return [sys.executable, "-m", "ffrf.study_runner", str(spec_path)]
 
 
-def _finish(task: Task, proc, status: int, rusage):
-    proc.returncode = os.waitstatus_to_exitcode(status)      # reaped here by wait4, not by Popen
-    task.rss_mb = rusage.ru_maxrss / 1024.0                   # Linux: kilobytes
+def _finish(task: Task, code: int, maxrss_kb: float):
+    task.rss_mb = maxrss_kb / 1024.0                          # Linux: kilobytes
     path = task.folder / f"{task.id}.result.json"
     if path.is_file():
         task.result = json.loads(path.read_text())
         return
-    code = proc.returncode
     why = f"killed by signal {-code}" + (" (out of memory?)" if code == -9 else "") if code < 0 else f"exit code {code}"
     log = (task.folder / f"{task.id}.log").read_text().strip().splitlines()
     task.result = {"ok": False, "error": f"the {task.kind} process ended without a result ({why})"
                    + (f": {log[-1]}" if log else "")}
 
 
-def run_tasks(tasks: dict, jobs: int, progress: Progress):
+def run_tasks(tasks: dict, jobs: int, progress: Progress, pool=None):
     """Run every task in its own process, at most `jobs` at once, each after its dependencies;
-    a task whose dependency failed is not started and fails with that diagnosis."""
+    a task whose dependency failed is not started and fails with that diagnosis. With `pool` (an
+    mpi4py.futures.MPIPoolExecutor) each process is started by an MPI worker, on whichever
+    node it runs (the study folder must be on a file system they share)."""
     env = _child_env()
     pending, running, done = list(tasks.values()), {}, 0
     try:
@@ -163,7 +170,7 @@ def run_tasks(tasks: dict, jobs: int, progress: Progress):
                     pending.remove(task)
                     done += 1
                 elif all(d.result for d in deps):
-                    running[task.id] = (task, _start(task, env))
+                    running[task.id] = (task, LocalProcess(task, env) if pool is None else PoolProcess(task, env, pool))
                     pending.remove(task)
             if not running:
                 if len(pending) == before:        # nothing could start: a dependency that never runs
@@ -171,10 +178,10 @@ def run_tasks(tasks: dict, jobs: int, progress: Progress):
                 continue
             finished = False
             for tid, (task, proc) in list(running.items()):
-                pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
-                if pid == 0:
+                ended = proc.poll()
+                if ended is None:
                     continue
-                _finish(task, proc, status, rusage)
+                _finish(task, *ended)
                 del running[tid]
                 done += 1
                 finished = True
@@ -186,20 +193,69 @@ def run_tasks(tasks: dict, jobs: int, progress: Progress):
     finally:
         for task, proc in running.values():       # interrupted: stop the processes this study started
             proc.kill()
-            proc.wait()
+
+
+class LocalProcess:
+    """A task's process on this machine."""
+
+    def __init__(self, task: Task, env: dict):
+        command = _command(task)
+        with open(task.folder / f"{task.id}.log", "w") as log:
+            self.proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                         env=env, cwd=task.folder)
+
+    def poll(self):
+        """None while it runs, then (exit code, peak RSS in kB) from wait4."""
+        pid, status, rusage = os.wait4(self.proc.pid, os.WNOHANG)
+        if pid == 0:
+            return None
+        self.proc.returncode = os.waitstatus_to_exitcode(status)      # reaped here by wait4, not by Popen
+        return self.proc.returncode, rusage.ru_maxrss
+
+    def kill(self):
+        self.proc.kill()
+        self.proc.wait()
+
+
+class PoolProcess:
+    """A task's process started by an MPI worker (mpi4py.futures): the same command, and the same
+    measurements taken there."""
+
+    def __init__(self, task: Task, env: dict, pool):
+        self.future = pool.submit(run_process, _command(task), str(task.folder / f"{task.id}.log"),
+                                  str(task.folder), env)
+
+    def poll(self):
+        return self.future.result() if self.future.done() else None
+
+    def kill(self):
+        self.future.cancel()
+
+
+def run_process(command: list, log: str, cwd: str, env: dict) -> tuple:
+    """Run `command` to its end (on an MPI worker): (exit code, peak RSS in kB). The child starts
+    MPI on its own: the worker's launcher variables are not passed on."""
+    env = {k: v for k, v in env.items() if not k.startswith(("OMPI_", "PMIX_", "PMI_"))}
+    with open(log, "w") as out:
+        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                cwd=cwd)
+    _, status, rusage = os.wait4(proc.pid, 0)
+    return os.waitstatus_to_exitcode(status), rusage.ru_maxrss
 
 
 # ---------------------------------------------------------------- the study
 
 def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", sensor: str | None = None,
               jobs: int | None = None, progress: Progress | None = None, target: float | None = None,
-              estimate: bool = False) -> dict:
+              estimate: bool = False, executor: str = "local") -> dict:
     """Run the grid of `knobs` over the scene file, measure each run's error against the
     reference (the finest grid point, or a sensors.csv file) and its cost, write DIR/study.csv,
     DIR/study.md and DIR/pareto.png; return the summary, with `target` the cheapest run whose
     headline error meets it. With `estimate`, each run's own error estimate (multibody/accuracy.py)
     beside its measured error: est_*_rel per source and in total, relative to the run's deflection
-    signal, and est_over_true. Bad input raises InputError before anything is written."""
+    signal, and est_over_true. `executor`: "local" (processes on this machine) or "mpi" (started by
+    the MPI workers of `mpirun -n N python -m mpi4py.futures -m ffrf.cli study ...`, N − 1 at a
+    time, on any node). Bad input raises InputError before anything is written."""
     from multibody.results import read_sensors_csv
 
     from contracts.scene import read_scene_file
@@ -233,16 +289,21 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("--out", str(out_dir), "is a file; allowed: a folder (created if missing)")
+    pool, workers = _mpi_pool() if executor == "mpi" else (None, _cores())
     tasks, runs = plan_tasks(points, knobs, out_dir.resolve(), estimate)   # the processes run in their own folders
     width = max(sum(t.kind == k for t in tasks.values()) for k in STAGES)
-    jobs = jobs or max(1, min(_cores(), width))
+    jobs = jobs or max(1, min(workers, width))
     progress.say(f"study of {scene_path}: {len(points)} runs ({' x '.join(str(len(k.values)) for k in knobs)}), "
                  f"{sum(t.kind == 'preprocess' for t in tasks.values())} FE models, "
                  f"{sum(t.kind == 'reduce' for t in tasks.values())} ROMs, {jobs} processes at a time")
     build = out_dir.resolve() / "build"              # every entry is in use: never bounded (contracts/cache.py)
     build.mkdir(parents=True, exist_ok=True)
     (build / UNBOUNDED).touch()
-    run_tasks(tasks, jobs, progress)
+    try:
+        run_tasks(tasks, jobs, progress, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     rows = _rows(points, tasks, runs, sensor)
     if ref_track is None:
         ref = rows[ref_index]

@@ -52,3 +52,35 @@ def test_reduce_mpirun_2_matches_serial(tmp_path):
     assert _schema(par["rom"]) == _schema(serial["rom"])
     suffixes = sorted(p.name.removeprefix("rod-")[12:] for p in (tmp_path / "mpi").iterdir())
     assert suffixes == [".fe.h5", ".mesh.vtu", ".rom.h5"]
+
+
+TIMING = {"preprocess_s", "reduce_s", "simulate_s", "total_s", "peak_rss_mb", "estimate_s", "pareto"}
+
+
+def test_a_study_on_mpi_workers_gives_the_local_rows(tmp_path):
+    """`ffrf study --executor mpi` under mpirun (mpi4py.futures: rank 0 plans, the other ranks
+    start the runs' processes, on any node) gives the rows of the local executor but for the
+    timing columns (and the Pareto front, which follows from them); FE model and ROMs built there."""
+    import csv
+    import os
+    import subprocess
+    import sys
+
+    scene = tmp_path / "flex.toml"
+    scene.write_text(SCENE.read_text().replace("t_end = 1.0", "t_end = 0.01").replace("size = 0.01", "size = 0.04")
+                     .replace("mesh_size = 0.005", "mesh_size = 0.02"))
+    args = ["study", scene, "--vary", "modes=2,4", "--vary", "solver.dt=1e-3,5e-4", "--quiet"]
+    run_json(*args, "--out", tmp_path / "local")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    cmd = ["mpirun", "-n", "3", "--oversubscribe", sys.executable, "-m", "mpi4py.futures", "-m", "ffrf.cli",
+           *map(str, args), "--out", str(tmp_path / "mpi"), "--executor", "mpi", "--json"]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = {}
+    for kind in ("local", "mpi"):
+        with open(tmp_path / kind / "study.csv", newline="") as f:
+            rows[kind] = [{k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader(f)]
+    assert len(rows["mpi"]) == 4 and all(r["status"] == "ok" for r in rows["mpi"])
+    assert rows["mpi"] == [{**r, "sensors_csv": r["sensors_csv"].replace("/local/", "/mpi/")} if "sensors_csv" in r
+                           else r for r in rows["local"]]
