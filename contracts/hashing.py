@@ -6,7 +6,7 @@ import hashlib
 import json
 
 from .rom import ROM_VERSION
-from .scene import Scene
+from .scene import FE_MODEL_FILES, Scene
 
 FE_FORMAT_VERSION = 2             # 2: content checksum
 GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
@@ -14,9 +14,19 @@ GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
 
 def body_input_hash(scene: Scene, body: dict) -> str:
     """Everything the FE model depends on: the body's geometry, material, mesh and interface
-    keys, the geometry file's bytes, and the FE format version."""
+    keys, the geometry file's bytes, and the FE format version; for an imported FE model its
+    settings and the bytes of each of its files (deck and matrices)."""
     keys = {k: body.get(k) for k in ("geometry", "material", "regions", "mesh", "interfaces")}
+    if "fe_model" in body:                     # only then: meshed bodies keep their hashes
+        keys["fe_model"] = body["fe_model"]
     h = hashlib.sha256(json.dumps([FE_FORMAT_VERSION, keys], sort_keys=True).encode())
+    for role in FE_MODEL_FILES:
+        if role in body.get("fe_model", {}):
+            path = scene.resolve(body["fe_model"][role])
+            if path.is_file():
+                data = path.read_bytes()
+                h.update(f"{role}:{len(data)}:".encode())     # lengths keep file boundaries apart
+                h.update(data)
     geom = body.get("geometry", {})
     for kind in GEOMETRY_FILE_KINDS:
         if kind in geom:

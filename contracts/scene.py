@@ -127,7 +127,8 @@ SELECT = Table({
     "within": Field("float", None, positive),
     "plane": Field(PLANE),
     "group": Field("str"),
-}, one_of=("within", "plane", "group"))
+    "nset": Field("str"),                          # a node set (*NSET) of an imported FE model's .inp
+}, one_of=("within", "plane", "group", "nset"))
 
 INTERFACE = Table({
     "center": Field("vec3", REQUIRED),
@@ -153,6 +154,26 @@ REDUCTION = Table({
     "fix": Field(MapOf("strlist")),                # interface -> fixed components, e.g. ["x", "y", "z", "rx"]
 })
 
+# An FE model exported by another code instead of geometry (preprocess/fe_import): the .inp deck
+# (nodes, elements, node sets) and the mass and stiffness matrices, in one consistent unit system
+# named by its length unit (FE_UNIT_SYSTEMS). CalculiX's matrices default to the files
+# `*FREQUENCY, SOLVER=MATRIXSTORAGE` writes beside the deck: <jobname>.mas, .sti and .dof.
+FE_FORMATS = ("abaqus", "calculix")
+# length unit -> (metre, kilogram, newton) per unit of length, mass and force of the system:
+# m-kg-s-N (SI), mm-t-s-N (the usual "SI-mm": t = 1000 kg, N/mm = 1000 N/m), in-lbf-s (mass
+# unit lbf s²/in = 4.4482216152605 / 0.0254 kg; lbf exact by its definition, NIST SP 811)
+FE_UNIT_SYSTEMS = {"m": (1.0, 1.0, 1.0), "mm": (1e-3, 1e3, 1.0),
+                   "in": (0.0254, 4.4482216152605 / 0.0254, 4.4482216152605)}
+FE_MODEL = Table({
+    "format": Field("str", REQUIRED, choices=FE_FORMATS),
+    "inp": Field("path", REQUIRED),
+    "mass": Field("path"),
+    "stiffness": Field("path"),
+    "dof": Field("path"),                          # CalculiX: the row -> node.direction map
+    "unit": Field("str", "m", choices=tuple(FE_UNIT_SYSTEMS)),
+})
+FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof")
+
 SECTION = Table({
     "rectangle": Field("vec2", None, lambda v: None if min(v) > 0 else "both sides must be > 0"),
     "circle": Field("float", None, positive),
@@ -168,6 +189,7 @@ BODY = Table({
     "type": Field("str", "flexible", choices=("rigid", "flexible")),
     "model": Field("str", "solid", choices=("solid", "beam")),
     "geometry": Field(GEOMETRY),
+    "fe_model": Field(FE_MODEL),
     "material": Field(MATERIAL),
     "regions": Field(MapOf(REGION)),
     "mesh": Field(MESH),
@@ -462,16 +484,48 @@ def _check_body(b: dict, planar: bool):
                                                                "and points need distinct names")
     if "inertia" in b:
         _check_inertia(f"{where}.inertia", b["inertia"], planar)
-    if b["type"] == "flexible" and b["model"] == "solid" and "rom" not in b:
+    if "fe_model" in b:
+        _check_fe_model(b, where)
+    elif b["type"] == "flexible" and b["model"] == "solid" and "rom" not in b:
         for key in ("geometry", "material", "mesh"):
             if key not in b:
                 raise InputError(f"{where}.{key}", None, "is required for a flexible solid body")
-    if b["type"] == "rigid" and "geometry" not in b and "mass" not in b:
-        raise InputError(f"{where}.mass", None, "a rigid body needs either geometry+material or mass")
+    if b["type"] == "rigid" and "geometry" not in b and "fe_model" not in b and "mass" not in b:
+        raise InputError(f"{where}.mass", None, "a rigid body needs either geometry+material, fe_model or mass")
     if "geometry" in b and "material" not in b:
         raise InputError(f"{where}.material", None, "is required with geometry")
     if "geometry" in b and "mesh" not in b:
         raise InputError(f"{where}.mesh", None, "is required with geometry (mesh = { size = ... })")
+
+
+def _check_fe_model(b: dict, where: str):
+    """An imported FE model stands in for geometry, material and mesh; its matrix files are
+    named (Abaqus) or default to CalculiX's beside the deck. It has no element stresses, so
+    no geometric stiffening; its mesh is given, so no local mesh sizes."""
+    fe = b["fe_model"]
+    for key in ("geometry", "material", "regions", "mesh", "rom"):
+        if key in b:
+            raise InputError(f"{where}.{key}", b[key], "give either fe_model or geometry/material/mesh/rom, not both")
+    if b["model"] != "solid":
+        raise InputError(f"{where}.model", b["model"], "allowed: solid with fe_model")
+    if fe["format"] == "calculix":
+        stem = fe["inp"][:-4] if fe["inp"].lower().endswith(".inp") else fe["inp"]
+        for key, ext in (("mass", ".mas"), ("stiffness", ".sti"), ("dof", ".dof")):
+            fe.setdefault(key, stem + ext)
+    else:
+        for key in ("mass", "stiffness"):
+            if key not in fe:
+                raise InputError(f"{where}.fe_model.{key}", None, "is required with format 'abaqus' "
+                                 "(the *MATRIX OUTPUT file, e.g. job_MASS1.mtx)")
+        if "dof" in fe:
+            raise InputError(f"{where}.fe_model.dof", fe["dof"], "is for format 'calculix' only")
+    if b.get("reduction", {}).get("geometric_stiffening"):
+        raise InputError(f"{where}.reduction.geometric_stiffening", True, "allowed: false with fe_model (an "
+                         "imported model has no element stresses for the geometric stiffness)")
+    for name, itf in b.get("interfaces", {}).items():
+        if "mesh_size" in itf:
+            raise InputError(f"{where}.interfaces.{name}.mesh_size", itf["mesh_size"],
+                             "has no meaning with fe_model (the mesh is imported); remove it")
 
 
 def _check_inertia(where: str, inertia, planar: bool):

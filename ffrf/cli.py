@@ -294,7 +294,8 @@ def _human_cache(s: dict) -> str:
 
 def _human(summary: dict) -> str:
     lines = [f"body {summary['body']}: {summary['cells']} cells P{summary['order']}, {summary['nodes']} nodes, "
-             f"{summary['dofs']} dofs, mesh quality min {summary['quality']['min']:.3f}"]
+             f"{summary['dofs']} dofs"
+             + (f", mesh quality min {summary['quality']['min']:.3f}" if summary["quality"] else ", imported")]
     lines.append(f"  mass {summary['mass']:.6g} kg, volume {summary['volume']:.6g} m^3"
                  + (f" (CAD {summary['cad_volume']:.6g})" if summary.get("cad_volume") else ""))
     lines.append("  center of mass [" + ", ".join(f"{c:.6g}" for c in summary["center_of_mass"]) + "] m")

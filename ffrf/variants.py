@@ -32,6 +32,8 @@ def more_modes(body: dict) -> bool:
 
 
 def stiffened(body: dict) -> bool:
+    if "fe_model" in body:                 # an imported model has no element stresses
+        return False
     was = body["reduction"].get("geometric_stiffening", False)
     body["reduction"]["geometric_stiffening"] = True
     return not was
@@ -40,6 +42,8 @@ def stiffened(body: dict) -> bool:
 def mesh_scaled(body: dict, factor: float) -> bool:
     """Element size x factor (solid: the mesh and every interface's local size; beam: the element
     count / factor); False when a beam cannot be coarser."""
+    if "fe_model" in body:                 # an imported mesh is what it is
+        return False
     if body["model"] == "beam":
         n = round(body["elements"] / factor)
         if n < 1 or n == body["elements"]:

@@ -38,10 +38,12 @@ def select_points(X: np.ndarray, points: np.ndarray, tol: float) -> np.ndarray:
     return np.unique(idx[np.isfinite(dist)])
 
 
-def select_interfaces(X: np.ndarray, specs: dict, group_points: dict, where: str) -> dict[str, Interface]:
+def select_interfaces(X: np.ndarray, specs: dict, group_points: dict, where: str,
+                      node_sets: dict | None = None) -> dict[str, Interface]:
     """Apply each interface's `select` to the node coordinates; an empty selection is an error.
 
-    `group_points` maps a surface physical group name to the coordinates of its mesh nodes."""
+    `group_points` maps a surface physical group name to the coordinates of its mesh nodes;
+    `node_sets` an imported model's node set name to its node indices."""
     size = float(np.linalg.norm(X.max(0) - X.min(0)))
     tol = 1e-9 * size                              # round-off of node coordinates, not a modelling choice
     out = {}
@@ -53,6 +55,12 @@ def select_interfaces(X: np.ndarray, specs: dict, group_points: dict, where: str
         elif "plane" in sel:
             nodes = select_plane(X, sel["plane"]["point"], sel["plane"]["normal"], tol)
             value = sel["plane"]
+        elif "nset" in sel:
+            value, sets = sel["nset"], node_sets or {}
+            if value not in sets:
+                raise InputError(f"{field}.nset", value, "no such node set; allowed: "
+                                 + (", ".join(sorted(sets)) or "none (the model's .inp has no *NSET)"))
+            nodes = sets[value]
         else:
             value = sel["group"]
             if value not in group_points:

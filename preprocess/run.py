@@ -12,7 +12,7 @@ from contracts.scene import Scene
 
 from .body_model import build_body_model
 from .fe_file import write_fe_body, write_mesh_vtu
-from contracts.parallel import bcast_json
+from contracts.parallel import bcast_json, on_root
 
 
 def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:
@@ -22,7 +22,11 @@ def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, prog
     t0 = time.perf_counter()
     if progress is None or comm.rank != 0:
         progress = Progress(enabled=False)
-    body = build_body_model(scene, name, comm, progress)            # None on ranks other than 0
+    if "fe_model" in scene.body(name):                              # an export of another FE code
+        from .fe_import import import_body_model
+        body = on_root(comm, lambda: import_body_model(scene, name, progress))
+    else:
+        body = build_body_model(scene, name, comm, progress)        # None on ranks other than 0
     summary = None
     if comm.rank == 0:
         out = Path(out) if out else cache_path(BUILD_DIR, name, body.input_hash, "fe")

@@ -192,6 +192,15 @@ def _condensed_loads(fe, plan: Plan, tr, cases: list) -> np.ndarray:
     return np.hstack(out)
 
 
+def _stress_modes(fe, X: np.ndarray, Phi: np.ndarray) -> np.ndarray | None:
+    """Nodal stresses per unit modal coordinate, from each cell's material; None for an imported
+    FE model (preprocess/fe_import): its K comes from another code, and no material per cell."""
+    if not fe.materials:
+        return None
+    lm = fe.cell_lame
+    return nodal_stress_modes(X, fe.cells, lm[:, 0], lm[:, 1], Phi)
+
+
 def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) -> ROM:
     red = body["reduction"]
     origin = np.asarray(plan.origin, float)
@@ -203,7 +212,6 @@ def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) 
         rows = rigid_fit(X[itf.nodes], itf.center - origin, w[itf.nodes]) @ Phi[interface_dofs(itf.nodes)]
         interfaces[k] = {"center": itf.center - origin, "coupling": itf.coupling,
                          "Phi_t": rows[:3], "Phi_r": rows[3:]}
-    lm = fe.cell_lame
     mp = fe.mass_properties(origin)
     fixed = plan.fixed
     return ROM(
@@ -213,6 +221,6 @@ def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) 
         order=fe.order, nodes=X, cells=fe.cells, modes=Phi, frequencies_hz=omega / (2 * np.pi),
         K=np.diag(lam), M=np.eye(len(lam)), D=damping_matrix(omega, red.get("rayleigh"), red.get("damping_ratio")),
         invariants=invariants(fe.M_s, X, Phi), interfaces=interfaces,
-        stress_modes=nodal_stress_modes(X, fe.cells, lm[:, 0], lm[:, 1], Phi),
+        stress_modes=_stress_modes(fe, X, Phi),
         mass_properties={"mass": mp["mass"], "center_of_mass": mp["center_of_mass"], "inertia": mp["inertia"]},
         geometric_stiffness={}, units="SI")
