@@ -1,0 +1,371 @@
+"""Bodies from FE exports (preprocess/fe_import): Abaqus's block (tests/data/interop/README.md)
+and decks the tests run through CalculiX, checked against physics, against ffrf's own
+discretisation and against CalculiX's own eigenvalues."""
+import csv
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from mpi4py import MPI
+
+from conftest import ROOT, run_ffrf, run_json
+from contracts.errors import InputError
+from contracts.hashing import body_input_hash
+from contracts.progress import Progress
+from contracts.scene import scene_from_dict
+
+DATA = ROOT / "tests" / "data" / "interop"
+RHO, E, NU = 2900.0, 2e11, 0.3            # the decks' material "steel" (SI: m, kg, N, Pa)
+A, B, C = 4.0, 1.0, 1.0                   # the block's edges along x, y, z
+MASS = RHO * A * B * C                    # 11 600 kg
+
+
+def abaqus_body(kind="C3D10", base=DATA, **extra):
+    body = {"name": "block", "fe_model": {"format": "abaqus", "inp": f"block{kind}.inp",
+                                          "mass": f"block{kind}_MASS1.mtx", "stiffness": f"block{kind}_STIF1.mtx"},
+            "reduction": {"method": "free-free", "modes": 6}}
+    body.update(extra)
+    return body
+
+
+def imported(body, base=DATA, progress=None):
+    from preprocess.fe_import import import_body_model
+    return import_body_model(scene_from_dict({"bodies": [body]}, base_dir=base), body["name"], progress)
+
+
+def lowest_eigenvalues(K, M, k=12):
+    """The k lowest ω² of (K, M), free–free: shift-invert below zero (reduce/eigensolver.py)."""
+    from reduce.eigensolver import ShiftInvertEigensolver, petsc_matrix
+    n = K.shape[0]
+    sigma = -1e-7 * K.diagonal().mean() / M.diagonal().mean()
+    solver = ShiftInvertEigensolver(petsc_matrix(MPI.COMM_WORLD, K, n), petsc_matrix(MPI.COMM_WORLD, M, n), sigma)
+    lam, _, _ = solver.solve(k)
+    solver.destroy()
+    return lam
+
+
+def elastic_hz(lam):
+    """The six rigid-body modes are near zero (round-off of K's rigid-motion residual,
+    |ω²| <= 1e-9 of the first elastic one); the frequencies of the others."""
+    assert np.all(np.abs(lam[:6]) <= 1e-9 * lam[6]) and lam[6] > 0, lam[:7]
+    return np.sqrt(lam[6:]) / (2 * np.pi)
+
+
+# --- the Abaqus block: mass properties -------------------------------------------------------
+
+UNIFORM = MASS / 12 * np.diag([B**2 + C**2, A**2 + C**2, A**2 + B**2])      # about the centre
+
+
+@pytest.mark.parametrize("kind", ["C3D10", "C3D20"])
+def test_abaqus_consistent_mass_gives_the_uniform_block_exactly(kind):
+    """Isoparametric shape functions sum to one and interpolate x, so 1ᵀM_s1, Xᵀ M_s 1 and
+    Xᵀ M_s X are ∫ρ dV, ∫ρ x dV and ∫ρ x xᵀ dV: integrands of degree <= 2 in x on straight-sided
+    elements, which the elements' mass quadratures integrate exactly. Round-off: 16 printed
+    digits, sums over ~1e3 entries."""
+    fe = imported(abaqus_body(kind))
+    mp = fe.mass_properties()
+    assert mp["mass"] == pytest.approx(MASS, rel=1e-12)
+    assert np.allclose(mp["center_of_mass"], [A / 2, B / 2, C / 2], rtol=0, atol=1e-12 * A)
+    assert np.allclose(mp["inertia"], UNIFORM, rtol=0, atol=1e-11 * UNIFORM.max())
+    assert fe.volume == pytest.approx(A * B * C, rel=1e-12)
+
+
+def test_abaqus_c3d4_lumped_mass_is_the_row_sum_lumping():
+    """The C3D4 export is diagonal (lumped: a quarter of each element's mass at each corner).
+    Mass and first moment stay exact (a tetrahedron's centroid is its corners' mean); the second
+    moments exceed the uniform block's by (1/5) Σ_e m_e Σ_v (x_v − c_e)(x_v − c_e)ᵀ, the
+    difference of the lumped ((m_e/4) Σ_v x_v x_vᵀ) and exact ((m_e/20)(Σ_v x_v x_vᵀ + 16 c_e c_eᵀ))
+    tetrahedron."""
+    fe = imported(abaqus_body("C3D4"))
+    assert (fe.M_s - sp.diags(fe.M_s.diagonal())).nnz == 0
+    mp = fe.mass_properties()
+    assert mp["mass"] == pytest.approx(MASS, rel=1e-12)
+    assert np.allclose(mp["center_of_mass"], [A / 2, B / 2, C / 2], rtol=0, atol=1e-12 * A)
+    corners = fe.nodes[fe.cells]                                       # (cells, 4, 3)
+    a, b, c, d = (corners[:, k] for k in range(4))
+    m_e = RHO * np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)) / 6
+    r = corners - corners.mean(axis=1, keepdims=True)
+    dP = np.einsum("e,evk,evl->kl", m_e, r, r) / 5
+    want = UNIFORM + np.trace(dP) * np.eye(3) - dP
+    assert np.allclose(mp["inertia"], want, rtol=0, atol=1e-11 * want.max())
+
+
+# --- the Abaqus block: free–free frequencies against ffrf's own discretisation ---------------
+
+def test_abaqus_c3d10_frequencies_match_ffrf_on_the_same_mesh_and_bracket_its_own_mesh():
+    """(1) ffrf's P2 assembly (dolfinx) on the export's own nodes and cells gives the export's
+    frequencies to 1e-9: both integrate the P2 tetrahedron's K and M exactly, the export has 16
+    digits, the eigensolver's tolerance is 1e-10 (this also checks the C3D10 -> dolfinx node
+    order). (2) Against ffrf's own mesh of a `box` of the same size and material (P2,
+    mesh size 0.25): conforming P2 with consistent mass is a Rayleigh–Ritz approximation, so the
+    coarse export (one quadratic element through the 1 m section) lies above the converged
+    frequencies, less the reference's own error (5e-3: its torsion moved 4.9e-3 from size 0.5 to
+    0.25), and within a loose 5 % of them (that coarse mesh's P2 discretisation error)."""
+    import ufl
+    from dolfinx.mesh import create_mesh, meshtags
+
+    from contracts.parallel import gather_csr
+    from preprocess import fe_assembly
+    from preprocess.body_model import build_body_model
+
+    fe = imported(abaqus_body("C3D10"))
+    f_import = elastic_hz(lowest_eigenvalues(fe.K, fe.M))
+
+    mesh = create_mesh(MPI.COMM_WORLD, fe.cells, fe.nodes, ufl.Mesh(ufl.VectorElement("Lagrange", ufl.tetrahedron, 2)))
+    n_cells = mesh.topology.index_map(3).size_local
+    tags = meshtags(mesh, 3, np.arange(n_cells, dtype=np.int32), np.ones(n_cells, dtype=np.int32))
+    V_s, V = fe_assembly.function_spaces(mesh, 2)
+    rho, lam, mu = fe_assembly.material_fields(mesh, tags, {1: {"E": E, "nu": NU, "rho": RHO}})
+    M_s = gather_csr(MPI.COMM_WORLD, fe_assembly.scalar_mass(V_s, rho))
+    K = gather_csr(MPI.COMM_WORLD, fe_assembly.stiffness(V, lam, mu))
+    f_same = elastic_hz(lowest_eigenvalues(K, sp.kron(M_s, sp.identity(3), format="csr")))
+    assert np.allclose(f_import, f_same, rtol=1e-9, atol=0)
+
+    own = scene_from_dict({"bodies": [{"name": "box", "geometry": {"box": [A, B, C]},
+                                       "material": {"E": E, "nu": NU, "rho": RHO}, "mesh": {"size": 0.25, "order": 2}}]})
+    box = build_body_model(own, "box")
+    f_own = elastic_hz(lowest_eigenvalues(box.K, box.M))
+    assert np.all(f_import >= f_own * (1 - 5e-3)), f_import / f_own
+    assert np.all(f_import <= f_own * 1.05), f_import / f_own
+
+
+# --- CalculiX: matrices from *FREQUENCY, SOLVER=MATRIXSTORAGE, eigenvalues from *FREQUENCY -----
+
+CCX_E, CCX_NU, CCX_RHO = 2.1e11, 0.3, 7850.0
+CCX_BOX = (0.4, 0.1, 0.1)
+
+
+# gmsh's 10-node tetrahedron numbers its last two edge nodes (2-3, 1-3) the other way round from
+# VTK's (1-3, 2-3) (gmsh reference manual, "Node ordering"; VTK's vtkQuadraticTetra)
+GMSH_TO_VTK_TET10 = [0, 1, 2, 3, 4, 5, 6, 7, 9, 8]
+
+
+def box_deck(size=0.05):
+    """The *NODE, *ELEMENT (C3D10), *NSET (the x = 0 face) and material lines of a gmsh P2 box.
+    VTK's quadratic tetrahedron's node order is C3D10's."""
+    from preprocess.gmsh_api import gmsh
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.addBox(0, 0, 0, *CCX_BOX)
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.model.mesh.generate(3)
+        gmsh.model.mesh.setOrder(2)
+        _, x, _ = gmsh.model.mesh.getNodes()
+        types, _, conn = gmsh.model.mesh.getElements(3)
+        tags, _, _ = gmsh.model.mesh.getNodes()
+    finally:
+        gmsh.finalize()
+    X = x.reshape(-1, 3)
+    order = np.argsort(tags)
+    X, tags = X[order], tags[order]
+    gmsh_tet10 = conn[list(types).index(11)].reshape(-1, 10)
+    cells = gmsh_tet10[:, GMSH_TO_VTK_TET10]
+    lines = ["*NODE"] + [f"{t}, {p[0]:.17g}, {p[1]:.17g}, {p[2]:.17g}" for t, p in zip(tags, X)]
+    lines += ["*ELEMENT, TYPE=C3D10, ELSET=EALL"] + [", ".join(map(str, [k + 1, *c])) for k, c in enumerate(cells)]
+    lines += ["*NSET, NSET=END0"] + [str(t) for t, p in zip(tags, X) if abs(p[0]) < 1e-12]
+    lines += ["*MATERIAL, NAME=STEEL", "*ELASTIC", f"{CCX_E}, {CCX_NU}", "*DENSITY", f"{CCX_RHO}",
+              "*SOLID SECTION, ELSET=EALL, MATERIAL=STEEL"]
+    return "\n".join(lines) + "\n"
+
+
+def run_ccx(folder, job, deck):
+    (folder / f"{job}.inp").write_text(deck)
+    p = subprocess.run(["ccx", "-i", job], cwd=folder, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "Job finished" in p.stdout, p.stdout[-500:] + p.stderr
+
+
+def dat_frequencies_hz(text):
+    """The CYCLES/TIME column of the .dat's eigenvalue table (CalculiX 2.20: mode, eigenvalue,
+    rad/time, cycles/time, imaginary part; 7 significant digits)."""
+    table = text.split("E I G E N V A L U E   O U T P U T")[1].split("P A R T I C I P A T I O N")[0]
+    rows = [ln.split() for ln in table.splitlines() if re.match(r"\s+\d+\s+[-\d.]", ln)]
+    return np.array([float(r[3]) for r in rows])
+
+
+@pytest.fixture(scope="module")
+def calculix_box(tmp_path_factory):
+    if shutil.which("ccx") is None:
+        pytest.skip("CalculiX (ccx) is not installed: `make setup` installs calculix-ccx")
+    folder = tmp_path_factory.mktemp("ccx")
+    deck = box_deck()
+    run_ccx(folder, "box", deck + "*STEP\n*FREQUENCY, SOLVER=MATRIXSTORAGE\n*END STEP\n")
+    run_ccx(folder, "freq", deck + "*STEP\n*FREQUENCY\n12\n*END STEP\n")
+    return folder
+
+
+def calculix_body(**extra):
+    body = {"name": "box", "fe_model": {"format": "calculix", "inp": "box.inp"},
+            "reduction": {"method": "free-free", "modes": 6}}
+    body.update(extra)
+    return body
+
+
+def test_calculix_import_matches_calculix_frequencies_and_mass(calculix_box):
+    """ffrf's free–free frequencies of CalculiX's own matrices equal CalculiX's *FREQUENCY
+    results to its printed 7 digits (half a unit of the 7th: 5e-7 relative). Its C3D10 mass is
+    integrated on 4 points: M is only positive semi-definite, which the import says and the
+    negative shift allows; the 4-point rule is exact to degree 2, so the box's mass properties
+    stay exact (1e-11: 13 printed digits)."""
+    stream = __import__("io").StringIO()
+    fe = imported(calculix_body(), calculix_box, Progress(stream=stream))
+    assert "mass matrix is singular" in stream.getvalue()
+    f_ffrf = elastic_hz(lowest_eigenvalues(fe.K, fe.M))
+    f_ccx = dat_frequencies_hz((calculix_box / "freq.dat").read_text())[6:]
+    assert len(f_ccx) == 6
+    assert np.allclose(f_ffrf, f_ccx, rtol=5e-7, atol=0), f_ffrf / f_ccx - 1
+    a, b, c = CCX_BOX
+    m = CCX_RHO * a * b * c
+    mp = fe.mass_properties()
+    assert mp["mass"] == pytest.approx(m, rel=1e-11)
+    assert np.allclose(mp["center_of_mass"], [a / 2, b / 2, c / 2], rtol=0, atol=1e-11 * a)
+    J = m / 12 * np.diag([b**2 + c**2, a**2 + c**2, a**2 + b**2])
+    assert np.allclose(mp["inertia"], J, rtol=0, atol=1e-10 * J.max())
+
+
+def test_calculix_craig_bampton_on_a_node_set(calculix_box, tmp_path):
+    """Craig–Bampton with the frame on the deck's *NSET of the x = 0 face: a clamped 0.4 m steel
+    cantilever of 0.1 m square section. Its first bending frequency is Euler–Bernoulli's
+    1.875²/(2π) sqrt(EI/(ρAL⁴)) within 10 % (at L/h = 4 shear and rotary inertia lower it by a
+    few percent, Timoshenko; the rigidly held face raises it); the ROM keeps the body's mass and
+    has no stress modes (no material per cell)."""
+    from reduce import reduce_body
+    body = calculix_body(reduction={"method": "craig-bampton", "modes": 4, "frame": "root"},
+                         interfaces={"root": {"center": [0.0, 0.05, 0.05], "select": {"nset": "END0"}}})
+    scene = scene_from_dict({"bodies": [body]}, base_dir=calculix_box)
+    out = reduce_body(scene, "box", tmp_path / "box.rom.h5", tmp_path / "build")
+    a, b, _ = CCX_BOX
+    f_eb = 1.875104**2 / (2 * np.pi) * np.sqrt(CCX_E * b**4 / 12 / (CCX_RHO * b**2 * a**4))
+    assert out["frequencies_hz"][0] == pytest.approx(f_eb, rel=0.10)
+    from contracts.rom import read_rom
+    rom = read_rom(tmp_path / "box.rom.h5")
+    assert rom.mass_properties["mass"] == pytest.approx(CCX_RHO * np.prod(CCX_BOX), rel=1e-11)
+    assert rom.stress_modes is None
+
+
+# --- end to end through the CLI --------------------------------------------------------------
+
+SCENE = """
+[scene]
+t_end = 0.01
+gravity = [0.0, -9.81, 0.0]
+[solver]
+dt = 1.0e-3
+[[bodies]]
+name = "block"
+fe_model = {{ format = "abaqus", inp = "blockC3D10.inp", mass = "blockC3D10_MASS1.mtx", stiffness = "{stiffness}", unit = "m" }}
+reduction = {{ method = "craig-bampton", modes = 4, frame = "pin" }}
+[bodies.interfaces.pin]
+center = [0.0, 0.5, 0.5]
+select = {{ plane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0] }} }}
+[[joints]]
+type = "revolute"
+bodies = ["ground", "block.pin"]
+axis = [0.0, 0.0, 1.0]
+[[sensors]]
+name = "tip"
+body = "block"
+point = [4.0, 0.5, 0.5]
+"""
+
+
+def block_folder(tmp_path, kind="C3D10"):
+    for f in DATA.glob(f"block{kind}*"):
+        shutil.copy(f, tmp_path / f.name)
+    return tmp_path
+
+
+def test_imported_block_pinned_at_one_end_falls_through_the_cli(tmp_path):
+    folder = block_folder(tmp_path)
+    scene = folder / "scene.toml"
+    scene.write_text(SCENE.format(stiffness="blockC3D10_STIF1.mtx"))
+    summary = run_json("simulate", scene, "--out", folder / "out", cwd=folder)
+    assert summary["steps"] == 10
+    with open(folder / "out" / "sensors.csv") as f:
+        rows = list(csv.DictReader(f))
+    d = np.array([[float(r[f"tip.d{k}"]) for k in "xyz"] for r in rows])
+    assert np.isfinite(d).all() and np.abs(d).max() > 0
+    # the FE file is cached under the input hash: a second reduce reads it
+    again = run_ffrf("reduce", scene, "--body", "block", cwd=folder)
+    assert again.returncode == 0 and "is up to date" in again.stderr, again.stderr
+
+
+def test_input_hash_covers_the_export_files_and_settings(tmp_path):
+    folder = block_folder(tmp_path)
+    body = abaqus_body()
+    h0 = body_input_hash(scene_from_dict({"bodies": [body]}, base_dir=folder), body)
+    with open(folder / "blockC3D10_MASS1.mtx", "a") as f:
+        f.write("1 1 0.0\n")
+    h1 = body_input_hash(scene_from_dict({"bodies": [body]}, base_dir=folder), body)
+    body["fe_model"]["unit"] = "mm"
+    h2 = body_input_hash(scene_from_dict({"bodies": [body]}, base_dir=folder), body)
+    assert len({h0, h1, h2}) == 3
+
+
+def test_geometric_stiffening_of_an_import_is_refused():
+    body = abaqus_body(reduction={"method": "free-free", "geometric_stiffening": True})
+    with pytest.raises(InputError, match=r"bodies\.block\.reduction\.geometric_stiffening"):
+        scene_from_dict({"bodies": [body]}, base_dir=DATA)
+
+
+# --- bad input: one line, exit 2 -------------------------------------------------------------
+
+def _five_columns(text, labels_shift=0):
+    """An Abaqus FORMAT=MATRIX INPUT file (node, dof, node, dof, value) of a coordinate one."""
+    out = []
+    for line in text.splitlines():
+        r, c, v = line.split()
+        r, c = int(r) - 1, int(c) - 1
+        out.append(f"{r // 3 + 1 + labels_shift}, {r % 3 + 1}, {c // 3 + 1}, {c % 3 + 1}, {v}")
+    return "\n".join(out) + "\n"
+
+
+def _missing(folder):
+    (folder / "blockC3D10_STIF1.mtx").unlink()
+    return "blockC3D10_STIF1.mtx", "does not exist"
+
+
+def _foreign_node(folder):
+    text = (folder / "blockC3D10_STIF1.mtx").read_text()
+    (folder / "foreign.mtx").write_text(_five_columns(text, labels_shift=9000))
+    return "foreign.mtx", "is not in the .inp"
+
+
+def _asymmetric(folder):
+    lines = (folder / "blockC3D10_STIF1.mtx").read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.split()[0] != ln.split()[1])
+    r, c, v = lines[k].split()
+    lines[k] = f"{r} {c} {2 * float(v):.16e}"
+    (folder / "asym.mtx").write_text("\n".join(lines) + "\n")
+    return "asym.mtx", "asymmetry"
+
+
+def _mismatched(folder):
+    shutil.copy(DATA / "blockC3D4_STIF1.mtx", folder / "c3d4.mtx")
+    return "c3d4.mtx", "mismatched DOF counts"
+
+
+@pytest.mark.parametrize("make", [_missing, _foreign_node, _asymmetric, _mismatched])
+def test_bad_export_is_one_line_exit_2(tmp_path, make):
+    folder = block_folder(tmp_path)
+    stiffness, words = make(folder)
+    scene = folder / "scene.toml"
+    scene.write_text(SCENE.format(stiffness=stiffness))
+    p = run_ffrf("preprocess", scene, "--body", "block", "--quiet", cwd=folder)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bodies.block.fe_model.stiffness" in lines[0] and words in lines[0], p.stderr
+
+
+def test_unknown_format_is_one_line_exit_2(tmp_path):
+    folder = block_folder(tmp_path)
+    scene = folder / "scene.toml"
+    scene.write_text(SCENE.format(stiffness="blockC3D10_STIF1.mtx").replace('format = "abaqus"', 'format = "nastran"'))
+    p = run_ffrf("preprocess", scene, "--body", "block", "--quiet", cwd=folder)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bodies.block.fe_model.format" in lines[0] and "abaqus, calculix" in lines[0], p.stderr
