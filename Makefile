@@ -5,7 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-petsc4py python3-slepc4py \
 	python3-mpi4py python3-h5py python3-pytest python3-matplotlib python3-meshio \
-	python3-rich python3-numba python3-pil python3-venv libopenblas0-pthread openmpi-bin
+	python3-rich python3-numba python3-pil python3-venv libopenblas0-pthread openmpi-bin \
+	calculix-ccx
 APT_STAMP := $(VENV)/.apt-installed
 INSTALL_STAMP := $(VENV)/.installed
 
