@@ -23,7 +23,7 @@ A, B, C = 4.0, 1.0, 1.0                   # the block's edges along x, y, z
 MASS = RHO * A * B * C                    # 11 600 kg
 
 
-def abaqus_body(kind="C3D10", base=DATA, **extra):
+def abaqus_body(kind="C3D10", **extra):
     body = {"name": "block", "fe_model": {"format": "abaqus", "inp": f"block{kind}.inp",
                                           "mass": f"block{kind}_MASS1.mtx", "stiffness": f"block{kind}_STIF1.mtx"},
             "reduction": {"method": "free-free", "modes": 6}}

@@ -8,8 +8,6 @@ arrays into the FEBody's.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from contracts.errors import InputError
@@ -31,10 +29,10 @@ def _read(scene: Scene, fe: dict, key: str, where: str) -> tuple[str, str]:
     """(text, path) of the file `fe_model.<key>` names."""
     path = scene.resolve(fe[key])
     field = f"{where}.fe_model.{key}"
-    if not Path(path).is_file():
-        raise InputError(field, str(path), "does not exist" if not Path(path).exists() else "is not a file")
+    if not path.is_file():
+        raise InputError(field, str(path), "does not exist" if not path.exists() else "is not a file")
     try:
-        return Path(path).read_text(encoding="utf-8", errors="strict"), str(path)
+        return path.read_text(encoding="utf-8"), str(path)
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(field, str(path), f"cannot be read as text ({e})") from None
 
