@@ -158,7 +158,7 @@ REDUCTION = Table({
 # (nodes, elements, node sets) and the mass and stiffness matrices, in one consistent unit system
 # named by its length unit (FE_UNIT_SYSTEMS). CalculiX's matrices default to the files
 # `*FREQUENCY, SOLVER=MATRIXSTORAGE` writes beside the deck: <jobname>.mas, .sti and .dof.
-FE_FORMATS = ("abaqus", "calculix")
+FE_FORMATS = ("abaqus", "calculix", "ansys")
 # length unit -> (metre, kilogram, newton) per unit of length, mass and force of the system:
 # m-kg-s-N (SI), mm-t-s-N (the usual "SI-mm": t = 1000 kg, N/mm = 1000 N/m), in-lbf-s (mass
 # unit lbf s²/in = 4.4482216152605 / 0.0254 kg; lbf exact by its definition, NIST SP 811)
@@ -166,13 +166,18 @@ FE_UNIT_SYSTEMS = {"m": (1.0, 1.0, 1.0), "mm": (1e-3, 1e3, 1.0),
                    "in": (0.0254, 4.4482216152605 / 0.0254, 4.4482216152605)}
 FE_MODEL = Table({
     "format": Field("str", REQUIRED, choices=FE_FORMATS),
-    "inp": Field("path", REQUIRED),
+    "inp": Field("path"),                          # Abaqus, CalculiX: the deck
     "mass": Field("path"),
     "stiffness": Field("path"),
     "dof": Field("path"),                          # CalculiX: the row -> node.direction map
+    "dof_map": Field("path"),                      # ANSYS: the matrix's node blocks (MatrixMarket array)
+    "nodes": Field("path"),                        # ANSYS: the node table
+    "elements": Field("path"),                     # ANSYS: the element table
     "unit": Field("str", "m", choices=tuple(FE_UNIT_SYSTEMS)),
 })
-FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof")
+FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements")
+FE_MODEL_NEEDS = {"abaqus": ("inp", "mass", "stiffness"), "calculix": ("inp",),
+                  "ansys": ("mass", "stiffness", "dof_map", "nodes", "elements")}
 
 SECTION = Table({
     "rectangle": Field("vec2", None, lambda v: None if min(v) > 0 else "both sides must be > 0"),
@@ -511,17 +516,20 @@ def _check_fe_model(b: dict, where: str):
             raise InputError(f"{where}.{key}", b[key], "give either fe_model or geometry/material/mesh/rom, not both")
     if b["model"] != "solid":
         raise InputError(f"{where}.model", b["model"], "allowed: solid with fe_model")
-    if fe["format"] == "calculix":
+    kind = fe["format"]
+    for key in FE_MODEL_NEEDS[kind]:
+        if key not in fe:
+            raise InputError(f"{where}.fe_model.{key}", None, f"is required with format '{kind}' (needs: "
+                             f"{', '.join(FE_MODEL_NEEDS[kind])})")
+    if kind == "calculix":
         stem = fe["inp"][:-4] if fe["inp"].lower().endswith(".inp") else fe["inp"]
         for key, ext in (("mass", ".mas"), ("stiffness", ".sti"), ("dof", ".dof")):
             fe.setdefault(key, stem + ext)
-    else:
-        for key in ("mass", "stiffness"):
-            if key not in fe:
-                raise InputError(f"{where}.fe_model.{key}", None, "is required with format 'abaqus' "
-                                 "(the *MATRIX OUTPUT file, e.g. job_MASS1.mtx)")
-        if "dof" in fe:
-            raise InputError(f"{where}.fe_model.dof", fe["dof"], "is for format 'calculix' only")
+    allowed = set(FE_MODEL_NEEDS[kind]) | ({"mass", "stiffness", "dof"} if kind == "calculix" else set())
+    for key in sorted(set(FE_MODEL_FILES) - allowed):
+        if key in fe:
+            raise InputError(f"{where}.fe_model.{key}", fe[key], f"is not a file of format '{kind}'; allowed: "
+                             f"{', '.join(sorted(allowed))}")
     if b.get("reduction", {}).get("geometric_stiffening"):
         raise InputError(f"{where}.reduction.geometric_stiffening", True, "allowed: false with fe_model (an "
                          "imported model has no element stresses for the geometric stiffness)")

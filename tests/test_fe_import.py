@@ -369,3 +369,61 @@ def test_unknown_format_is_one_line_exit_2(tmp_path):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "bodies.block.fe_model.format" in lines[0] and "abaqus, calculix" in lines[0], p.stderr
+
+
+# --- ANSYS: the rotor ------------------------------------------------------------------------
+
+def ansys_rotor(**fe):
+    return {"name": "rotor", "fe_model": {"format": "ansys", "mass": "rotorAnsysMassMatrixSparse.txt",
+                                          "stiffness": "rotorAnsysStiffnessMatrixSparse.txt",
+                                          "dof_map": "rotorAnsysMatrixDofMappingVector.txt",
+                                          "nodes": "rotorAnsysNodalCoordinates.txt",
+                                          "elements": "rotorAnsysElements.txt", **fe},
+            "reduction": {"method": "free-free", "modes": 6}}
+
+
+def test_ansys_rotor_gives_its_first_elastic_frequency():
+    """The rotor's first elastic free–free frequency from the ANSYS matrices is 104.637 Hz, a pair
+    (tests/data/interop/README.md): to half a unit of its last printed digit. Its mass matrix is
+    lumped: M_s is the diagonal, the same for x, y, z (ANSYS's export of a lumped mass)."""
+    body = imported(ansys_rotor())
+    assert len(body.nodes) == 115 and body.order == 1
+    assert (body.M_s - sp.diags(body.M_s.diagonal())).count_nonzero() == 0
+    f = elastic_hz(lowest_eigenvalues(body.K, sp.kron(body.M_s, sp.identity(3), format="csr")))
+    assert abs(f[0] - 104.637) < 5e-4 and abs(f[1] - 104.637) < 5e-4, f[:3]
+    assert f[2] > 1.5 * f[0]
+
+
+def test_ansys_rotor_reduces_and_simulates_through_the_cli(tmp_path):
+    for f in DATA.glob("rotorAnsys*"):
+        shutil.copy(f, tmp_path / f.name)
+    scene = tmp_path / "rotor.toml"
+    fe = ansys_rotor()["fe_model"]
+    scene.write_text("[scene]\nt_end = 0.01\ngravity = [0.0, 0.0, -9.81]\n[accuracy]\nestimate = false\n"
+                     "[[bodies]]\nname = \"rotor\"\nreduction = { method = \"free-free\", modes = 4 }\n"
+                     "[bodies.fe_model]\n" + "".join(f'{k} = "{v}"\n' for k, v in fe.items()))
+    s = run_json("reduce", scene, "--body", "rotor", cwd=tmp_path)
+    assert abs(s["frequencies_hz"][0] - 104.637) < 5e-4
+    run_json("simulate", scene, "--out", tmp_path / "out", cwd=tmp_path)
+
+
+@pytest.mark.parametrize("edit, field, words", [
+    (lambda d: (d / "rotorAnsysMatrixDofMappingVector.txt").write_text(
+        (d / "rotorAnsysMatrixDofMappingVector.txt").read_text().replace("115 1", "114 1", 1)),
+     "fe_model.dof_map", "114 x 1, 115 entries"),
+    (lambda d: (d / "rotorAnsysElements.txt").write_text(
+        (d / "rotorAnsysElements.txt").read_text().replace("Hex8", "Wedge6", 1)), "fe_model.elements", "Wedge6"),
+    (lambda d: (d / "rotorAnsysMassMatrixSparse.txt").write_text("not a matrix\n"), "fe_model.mass", "MatrixMarket"),
+])
+def test_bad_ansys_export_is_one_line_exit_2(tmp_path, edit, field, words):
+    for f in DATA.glob("rotorAnsys*"):
+        shutil.copy(f, tmp_path / f.name)
+    edit(tmp_path)
+    scene = tmp_path / "rotor.toml"
+    fe = ansys_rotor()["fe_model"]
+    scene.write_text("[[bodies]]\nname = \"rotor\"\nreduction = { method = \"free-free\", modes = 4 }\n"
+                     "[bodies.fe_model]\n" + "".join(f'{k} = "{v}"\n' for k, v in fe.items()))
+    p = run_ffrf("preprocess", scene, "--body", "rotor", "--quiet", cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and words in lines[0], p.stderr

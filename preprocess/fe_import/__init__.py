@@ -1,10 +1,10 @@
-"""FE models exported by other codes (Abaqus, CalculiX) as FE bodies: the preprocess stage's
+"""FE models exported by other codes (Abaqus, CalculiX, ANSYS) as FE bodies: the preprocess stage's
 route for a body with `fe_model` instead of geometry (contracts/scene.py FE_MODEL).
 
     body = import_body_model(scene, "block")      # an FEBody, as build_body_model returns
 
-Files are read here (the edge); inp, abaqus and calculix parse their text, fe_body turns the
-arrays into the FEBody's.
+Files are read here (the edge); inp, abaqus, calculix and ansys parse their text, fe_body turns
+the arrays into the FEBody's.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from contracts.scene import FE_UNIT_SYSTEMS, Scene
 
 from ..body_model import FEBody
 from ..interfaces import select_interfaces
-from . import abaqus, calculix
+from . import abaqus, ansys, calculix
 from .fe_body import (body_cells, global_matrix, mass_rank_deficit, node_coordinates, node_set_indices,
                       oriented, scalar_mass, tet_volume)
 from .inp import parse_deck
@@ -43,11 +43,19 @@ def import_body_model(scene: Scene, name: str, progress: Progress | None = None)
     body = scene.body(name)
     fe, where = body["fe_model"], f"bodies.{name}"
     with progress.stage("import", f"reading the {fe['format']} export of {name}"):
-        text, path = _read(scene, fe, "inp", where)
-        deck = parse_deck(text, f"{where}.fe_model.inp")
-        labels, cells, order = body_cells(deck, f"{where}.fe_model.inp")
+        if fe["format"] == "ansys":
+            deck = ansys.deck(_read(scene, fe, "nodes", where)[0], _read(scene, fe, "elements", where)[0],
+                              f"{where}.fe_model")
+        else:
+            deck = parse_deck(_read(scene, fe, "inp", where)[0], f"{where}.fe_model.inp")
+        mesh_field = f"{where}.fe_model.{'elements' if fe['format'] == 'ansys' else 'inp'}"
+        labels, cells, order = body_cells(deck, mesh_field)
         files = {key: _read(scene, fe, key, where) for key in ("stiffness", "mass")}
-        if fe["format"] == "abaqus":
+        if fe["format"] == "ansys":
+            blocks = ansys.parse_dof_map(_read(scene, fe, "dof_map", where)[0], f"{where}.fe_model.dof_map")
+            entries = {key: ansys.entries(ansys.parse_matrix_market(t, f"{where}.fe_model.{key}"), blocks,
+                                          f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
+        elif fe["format"] == "abaqus":
             entries = {key: abaqus.parse_mtx(t, deck.labels, f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
         else:
             dof = calculix.parse_dof(_read(scene, fe, "dof", where)[0], f"{where}.fe_model.dof")
