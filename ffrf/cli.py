@@ -64,6 +64,20 @@ def _parser() -> argparse.ArgumentParser:
     rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
                                                          "bounded after a build (default build)")
 
+    ex = sub.add_parser("export", help="one body in another tool's format: its FE model as a CalculiX/Abaqus deck "
+                                       "(--to inp) or its ROM for Exudyn (--to exudyn)", description=(
+        "Build (through the build cache) or read the body's FE model, and with --to exudyn its ROM, and write it for "
+        "another tool: --to inp a CalculiX/Abaqus .inp (nodes, C3D4/C3D10, materials, interface *NSETs; SI units), "
+        "--to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays. docs/rom-format.md, 'ROMs in other "
+        "tools', says what each carries."))
+    ex.add_argument("source", metavar="SOURCE", help="scene file (TOML, with --body), or with --to inp an FE body "
+                                                     "file (.fe.h5)")
+    ex.add_argument("--body", help="name of the body in the scene")
+    ex.add_argument("--to", required=True, metavar="{inp,exudyn}", help="the format: inp or exudyn")
+    ex.add_argument("-o", "--out", required=True, help="file to write (e.g. rod.inp, rod.exudyn.npz)")
+    ex.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
+    common(ex)
+
     sm = sub.add_parser("simulate", help="build missing ROMs, integrate the scene, write results")
     sm.add_argument("scene", help="scene file (TOML)")
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
@@ -169,6 +183,18 @@ def _human_reduce(s: dict) -> str:
     lines.append(f"  wrote {s['rom']}")
     lines.append(f"  wall time {s['wall_s']:.2f} s")
     return "\n".join(lines)
+
+
+def _export(args, progress):
+    from .export import check_target, export_body
+    check_target(args.to)
+    return export_body(args.source, args.body, args.to, args.out, args.build_dir, progress), 0
+
+
+def _human_export(s: dict) -> str:
+    modes = f", {s['modes']} {s['method']} modes" if "modes" in s else ""
+    return (f"body {s['body']}: {s['nodes']} nodes, {s['cells']} P{s['order']} cells{modes}, interfaces "
+            f"{', '.join(s['interfaces']) or 'none'}\n  wrote {s['output']} ({s['to']})\n  wall time {s['wall_s']:.2f} s")
 
 
 def _simulate(scene_path, out, build_dir, progress, accuracy=None, frames=None):
@@ -312,7 +338,7 @@ def _check_outputs(args):
     out = getattr(args, "out", None)
     if out is not None:
         check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir,
-                 "animate": check_output_file}
+                 "animate": check_output_file, "export": check_output_file}
         check.get(args.command, check_results_folder)(out, "--out")
     if args.command != "cache" and getattr(args, "build_dir", None) is not None:
         check_output_dir(args.build_dir, "--build-dir")
@@ -347,6 +373,9 @@ def main(argv=None) -> int:
         elif args.command == "reduce":
             summary, rank = _reduce(args.scene, args.body, args.out, args.build_dir, progress)
             text = _human_reduce
+        elif args.command == "export":
+            summary, rank = _export(args, progress)
+            text = _human_export
         elif args.command == "study":
             summary, rank = _study(args, progress)
             text = _human_study

@@ -1,0 +1,107 @@
+"""`ffrf export`: one body of a scene taken to another tool.
+
+- `--to inp`: its FE model as a CalculiX / Abaqus deck (ffrf/export/inp.py), built through the
+  build cache as `ffrf preprocess` builds it, or read from an FE body file (.fe.h5);
+- `--to exudyn`: its ROM (and the FE model's interface node sets) as one .npz for Exudyn's
+  ObjectFFRFreducedOrder (ffrf/export/exudyn.py), built through the cache as `ffrf reduce` does.
+
+What each route carries and loses: docs/rom-format.md, "ROMs in other tools".
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from contracts.errors import InputError
+from contracts.progress import Progress
+
+TARGETS = ("inp", "exudyn")
+
+
+def check_target(to: str):
+    if to not in TARGETS:
+        from contracts.errors import did_you_mean
+        raise InputError("--to", to, f"{did_you_mean(to, TARGETS)}allowed: {', '.join(TARGETS)}")
+
+
+def _exportable(scene, name: str, to: str) -> dict:
+    """The scene's body `name`, refused unless ffrf builds an FE model and a ROM of it."""
+    b = scene.body(name)
+    where = f"bodies.{name}"
+    if b["type"] != "flexible":
+        raise InputError(f"{where}.type", b["type"], f"--to {to} needs an FE model with elastic modes; allowed: a "
+                         "flexible solid body (a rigid body has none)")
+    if b["model"] != "solid":
+        raise InputError(f"{where}.model", b["model"], f"--to {to} needs a tetrahedral FE model; allowed: 'solid' "
+                         "(a beam body has no FE model)")
+    if "rom" in b:
+        raise InputError(f"{where}.rom", b["rom"], f"--to {to} needs the FE model the ROM is built from; allowed: a "
+                         "body built from its geometry (no rom = ... file)")
+    return b
+
+
+def export_body(source, body: str | None, to: str, out, build_dir="build", progress: Progress | None = None) -> dict:
+    """Export body `body` of scene file `source` (or, --to inp, the FE body file `source`) to
+    `out`; the summary `ffrf export --json` prints."""
+    from mpi4py import MPI
+
+    from contracts.cache import bound
+    from preprocess import read_fe_body
+
+    progress = progress or Progress(enabled=False)
+    t0 = time.perf_counter()
+    check_target(to)
+    source = Path(source)
+    if source.suffix == ".h5":
+        if to != "inp":
+            raise InputError("SOURCE", str(source), f"--to {to} needs a scene and --body (the ROM and its FE "
+                             "model's interface node sets); allowed with an FE file (.fe.h5): --to inp")
+        fe, rom = read_fe_body(source), None
+    else:
+        from contracts.scene import load_scene
+        from reduce.run import fe_model
+        if body is None:
+            raise InputError("--body", None, "is required with a scene; allowed: the name of a flexible solid body")
+        scene = load_scene(source)
+        _exportable(scene, body, to)
+        fe = fe_model(scene, body, Path(build_dir), MPI.COMM_WORLD, progress)
+        rom = _rom(scene, body, Path(build_dir), progress) if to == "exudyn" else None
+        bound(Path(build_dir), body, progress)
+    with progress.stage("export", f"writing {out}"):
+        if to == "inp":
+            from .inp import deck_text
+            note = f"FE model input hash {fe.input_hash[:12]}, Lagrange P{fe.order}"
+            _write_text(out, deck_text(fe.name, fe.nodes, fe.cells, fe.cell_regions, fe.regions, fe.materials,
+                                       {k: v.nodes for k, v in fe.interfaces.items()}, note))
+        else:
+            from .exudyn import exudyn_arrays, metadata, write_exudyn
+            write_exudyn(out, exudyn_arrays(rom, {k: v.nodes for k, v in fe.interfaces.items()}, fe.nodal_masses),
+                         metadata(rom))
+    summary = {"body": fe.name, "to": to, "output": str(out), "nodes": int(len(fe.nodes)),
+               "cells": int(len(fe.cells)), "order": int(fe.order), "interfaces": sorted(fe.interfaces),
+               "wall_s": time.perf_counter() - t0}
+    if rom is not None:
+        summary.update(modes=rom.n_modes, method=rom.method, frequencies_hz=rom.frequencies_hz.tolist())
+    return summary
+
+
+def _rom(scene, name: str, build_dir: Path, progress: Progress):
+    """The body's ROM from the build cache when its input hash matches, else built there."""
+    from contracts.cache import cache_path, cached
+    from contracts.rom import read_rom
+    from ffrf.pipeline import built_inputs
+    from reduce import reduce_body
+
+    _, want = built_inputs(scene, scene.body(name))
+    path = cache_path(build_dir, name, want, "rom")
+    rom = cached(path, want, read_rom, progress)
+    if rom is None:
+        reduce_body(scene, name, path, build_dir, progress=progress)
+        rom = read_rom(path)
+    return rom
+
+
+def _write_text(path, text: str):
+    from contracts.files import atomic_path
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
