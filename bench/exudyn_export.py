@@ -30,8 +30,9 @@ What runs
 What is compared: the elastic tip deflection d(t) = tip − (R + A x̄_tip) (the tip minus where
 the pin-face frame carries it rigidly), max over t of |d_ffrf − d_Exudyn| relative to max |d|,
 at each dt; and each code's step error at dt, max |d(dt) − d(dt/2)| / max |d| (the finer dt
-of the list stands in for the converged motion). The codes agree when their difference is of
-the size of their step errors.
+of the list stands in for the converged motion), and of the tip position. The codes agree
+when their difference is below their step errors. (The deflection's step error exceeds the
+tip's: the frame angle's phase error and the deflection's partly cancel in the tip.)
 """
 from __future__ import annotations
 
@@ -230,6 +231,7 @@ def main(argv=None):
             fine_o, fine_e = ours[-1], theirs[-1]
             row["ffrf_step_error_rel"] = float(np.linalg.norm(o["d"] - on(o["t"], fine_o["t"], fine_o["d"]), axis=1).max()) / signal
             row["exudyn_step_error_rel"] = float(np.linalg.norm(e["d"] - on(e["t"], fine_e["t"], fine_e["d"]), axis=1).max()) / signal
+            row["ffrf_tip_step_error_m"] = float(np.linalg.norm(o["tip"] - on(o["t"], fine_o["t"], fine_o["tip"]), axis=1).max())
         rows.append(row)
     result = {"t_end": args.t_end, "modes": rom.n_modes, "nodes": rom.n_nodes, "export_s": t_export,
               "export_bytes": export.stat().st_size, "max_deflection_m": signal,
@@ -240,11 +242,11 @@ def main(argv=None):
           f"{t_export:.2f} s, {export.stat().st_size / 1e6:.1f} MB; Exudyn {result['exudyn_version']}; max elastic tip "
           f"deflection {1e3 * signal:.4f} mm\n")
     print("| dt (s) | steps | ffrf (s) | Exudyn (s) | deflection diff. / max defl. | tip diff. (m) | ffrf step error | "
-          "Exudyn step error |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+          "Exudyn step error | ffrf tip step error (m) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        se = (f"{100 * r['ffrf_step_error_rel']:.3g} % | {100 * r['exudyn_step_error_rel']:.3g} %"
-              if "ffrf_step_error_rel" in r else "(reference) | (reference)")
+        se = (f"{100 * r['ffrf_step_error_rel']:.3g} % | {100 * r['exudyn_step_error_rel']:.3g} % | "
+              f"{r['ffrf_tip_step_error_m']:.3g}" if "ffrf_step_error_rel" in r else "(reference) | (reference) | (reference)")
         print(f"| {r['dt']:g} | {r['steps']} | {r['ffrf_s']:.2f} | {r['exudyn_s']:.2f} | "
               f"{100 * r['deflection_diff_rel']:.3g} % | {r['tip_diff_m']:.3g} | {se} |")
     import shutil
