@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from contracts.errors import InputError
+from contracts.errors import InputError, did_you_mean
 from contracts.progress import Progress
 
 TARGETS = ("inp", "exudyn")
@@ -20,7 +20,6 @@ TARGETS = ("inp", "exudyn")
 
 def check_target(to: str):
     if to not in TARGETS:
-        from contracts.errors import did_you_mean
         raise InputError("--to", to, f"{did_you_mean(to, TARGETS)}allowed: {', '.join(TARGETS)}")
 
 
