@@ -243,8 +243,10 @@ def check_output_space(scene: Scene, roms: dict, out_dir):
     n_frames = frame_count(steps, frames["max_frames"], t_end, frames["frame_interval"])
     modes = {name: rom.n_modes for name, rom in roms.items()}
     coordinates = sum(7 + m for m in modes.values())
+    width = {"position": 0, "velocity": 3, "acceleration": 3, "stress": 7}     # sensors.csv columns of each kind
+    signals = sum(modes[s["body"]] if s["kind"] == "modes" else width[s["kind"]] for s in scene.data["sensors"])
     need = results_bytes(scene_shapes(scene, roms), n_frames, steps, coordinates, coordinates,
-                         len(scene.data["sensors"]), modes)
+                         len(scene.data["sensors"]), modes, len(scene.data["joints"]), signals)
     free = free_bytes(out_dir)
     if need > free:
         knob = "output.frame_interval" if frames["frame_interval"] is not None else "output.frames"

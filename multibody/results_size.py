@@ -26,11 +26,14 @@ def frame_bytes(shape) -> float:
 
 
 def results_bytes(shapes: dict, frames: int, steps: int, coordinates: int, multipliers: int, sensors: int,
-                  modes: dict) -> float:
+                  modes: dict, joints: int = 0, signal_columns: int = 0) -> float:
     """At most the bytes of a results folder: `frames` frames of every shape ({body: Shape}),
     and `steps` rows of `coordinates` coordinates and velocities, `multipliers`, `sensors`
-    sensors (position and deflection) and each body's frame and `modes` ({body: m})."""
-    per_step = 2 * coordinates + multipliers + 8 + 6 * sensors + sum(3 + 9 + m for m in modes.values())
+    sensors (position and deflection), each body's frame and `modes` ({body: m}), each joint's
+    reaction (force, torque) and drive power, and the sensors' `signal_columns` (other kinds)."""
+    per_step = (2 * coordinates + multipliers + 8 + 6 * sensors + sum(3 + 9 + m for m in modes.values())
+                + 7 * joints + signal_columns)
     animation = frames * sum(frame_bytes(s) for s in shapes.values())
-    return float(animation + 8 * per_step * steps + CSV_NUMBER * (1 + 6 * sensors) * steps + 5 * PLOT_BYTES
+    csv = CSV_NUMBER * (1 + 6 * sensors + signal_columns) * steps
+    return float(animation + 8 * per_step * steps + csv + 6 * PLOT_BYTES
                  + 1000 * np.ceil(frames * len(shapes) / 10))                   # PVD and manifest entries
