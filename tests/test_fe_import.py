@@ -132,6 +132,51 @@ def test_abaqus_c3d10_frequencies_match_ffrf_on_the_same_mesh_and_bracket_its_ow
     assert np.all(f_import <= f_own * 1.05), f_import / f_own
 
 
+def test_abaqus_block_converges_from_c3d4_through_c3d10_to_c3d20():
+    """The block's first six elastic free–free frequencies from the three Abaqus exports approach
+    ffrf's converged P2 box (size 0.25) in the order C3D4 (linear, locking: +3 to +18 %), C3D10
+    (+0.6 to +2.8 %), C3D20 (+0.3 to +1.3 %): each error no larger than the coarser element's
+    (modes by frequency rank), all from above (Rayleigh–Ritz for conforming elements; the C3D4
+    export's lumped mass lowers its frequencies, its stiffness's locking raises them more), and
+    C3D20 within 1.5 % (twenty quadratic bricks, two through the section)."""
+    from preprocess.body_model import build_body_model
+
+    own = scene_from_dict({"bodies": [{"name": "box", "geometry": {"box": [A, B, C]},
+                                       "material": {"E": E, "nu": NU, "rho": RHO}, "mesh": {"size": 0.25, "order": 2}}]})
+    box = build_body_model(own, "box")
+    ref = elastic_hz(lowest_eigenvalues(box.K, box.M))[:6]
+    errors = []
+    for kind in ("C3D4", "C3D10", "C3D20"):
+        fe = imported(abaqus_body(kind))
+        f = elastic_hz(lowest_eigenvalues(fe.K, sp.kron(fe.M_s, sp.identity(3), format="csr")))[:6]
+        assert np.all(f >= ref * (1 - 5e-3)), (kind, f / ref)       # less the reference's own error
+        errors.append(f / ref - 1)
+    assert np.all(errors[0] >= errors[1] - 5e-3) and np.all(errors[1] >= errors[2] - 5e-3), errors
+    assert np.all(errors[2] < 0.015), errors[2]
+
+
+def test_abaqus_block_clamped_at_its_left_face_converges_too(tmp_path):
+    """The same with the left face held rigidly (a Craig–Bampton frame on the face x = 0, rigid
+    coupling as an RBE2): its first four fixed-interface frequencies, C3D4 → C3D10 → C3D20,
+    toward ffrf's own P2 box with the same interface, from above, C3D20 within 1.5 %."""
+    from ffrf.pipeline import body_roms
+
+    def clamped(body, x0):
+        body = {**body, "reduction": {"method": "craig-bampton", "modes": 4, "frame": "left"},
+                "interfaces": {"left": {"center": [x0, 0.5 * B if x0 == 0 else 0.0, 0.5 * C if x0 == 0 else 0.0],
+                                        "select": {"plane": {"point": [x0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}},
+                                        "coupling": "rigid"}}}
+        rom = body_roms(scene_from_dict({"bodies": [body]}, base_dir=DATA), tmp_path)[body["name"]]
+        return np.sort(rom.frequencies_hz)[:4]
+
+    ref = clamped({"name": "box", "geometry": {"box": [A, B, C]}, "material": {"E": E, "nu": NU, "rho": RHO},
+                   "mesh": {"size": 0.25, "order": 2}}, -A / 2)
+    errors = [clamped(abaqus_body(kind), 0.0) / ref - 1 for kind in ("C3D4", "C3D10", "C3D20")]
+    assert all(np.all(e >= -5e-3) for e in errors), errors
+    assert np.all(errors[0] >= errors[1] - 5e-3) and np.all(errors[1] >= errors[2] - 5e-3), errors
+    assert np.all(errors[2] < 0.015), errors[2]
+
+
 # --- CalculiX: matrices from *FREQUENCY, SOLVER=MATRIXSTORAGE, eigenvalues from *FREQUENCY -----
 
 CCX_E, CCX_NU, CCX_RHO = 2.1e11, 0.3, 7850.0
