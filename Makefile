@@ -7,6 +7,9 @@ APT_PACKAGES := python3-dolfinx python3-gmsh python3-petsc4py python3-slepc4py \
 	python3-mpi4py python3-h5py python3-pytest python3-matplotlib python3-meshio \
 	python3-rich python3-numba python3-pil python3-venv libopenblas0-pthread openmpi-bin \
 	calculix-ccx
+# from PyPI, without their dependencies (Debian's numpy, scipy and matplotlib serve them): the
+# Nastran reader of the FE import (pyNastran reads BDF and OP4 files beside numpy 1.24)
+PYPI_PACKAGES := pyNastran==1.4.1 cpylog==1.6.0 docopt-ng==0.9.0 colorama==0.4.6
 APT_STAMP := $(VENV)/.apt-installed
 INSTALL_STAMP := $(VENV)/.installed
 
@@ -41,9 +44,10 @@ $(APT_STAMP):
 	fi
 	@mkdir -p $(VENV) && touch $@
 
-$(INSTALL_STAMP): $(APT_STAMP) pyproject.toml constraints.txt
+$(INSTALL_STAMP): $(APT_STAMP) pyproject.toml constraints.txt Makefile
 	@test -x $(PY) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	$(PY) -m pip install -q --no-build-isolation --no-deps -c constraints.txt --config-settings editable_mode=compat -e .
+	$(PY) -m pip install -q --no-deps $(PYPI_PACKAGES)
 	$(PY) -c "import numpy, scipy, h5py, numba, mpi4py, petsc4py, slepc4py, dolfinx, gmsh, matplotlib, meshio, ffrf"
 	@touch $@
 

@@ -158,7 +158,7 @@ REDUCTION = Table({
 # (nodes, elements, node sets) and the mass and stiffness matrices, in one consistent unit system
 # named by its length unit (FE_UNIT_SYSTEMS). CalculiX's matrices default to the files
 # `*FREQUENCY, SOLVER=MATRIXSTORAGE` writes beside the deck: <jobname>.mas, .sti and .dof.
-FE_FORMATS = ("abaqus", "calculix", "ansys")
+FE_FORMATS = ("abaqus", "calculix", "ansys", "nastran")
 # length unit -> (metre, kilogram, newton) per unit of length, mass and force of the system:
 # m-kg-s-N (SI), mm-t-s-N (the usual "SI-mm": t = 1000 kg, N/mm = 1000 N/m), in-lbf-s (mass
 # unit lbf s²/in = 4.4482216152605 / 0.0254 kg; lbf exact by its definition, NIST SP 811)
@@ -173,11 +173,14 @@ FE_MODEL = Table({
     "dof_map": Field("path"),                      # ANSYS: the matrix's node blocks (MatrixMarket array)
     "nodes": Field("path"),                        # ANSYS: the node table
     "elements": Field("path"),                     # ANSYS: the element table
+    "bdf": Field("path"),                          # Nastran: GRID, CTETRA/CHEXA and the DMIG matrices
+    "stiffness_dmig": Field("str", None),          # Nastran: their DMIG names (default KAAX, MAAX)
+    "mass_dmig": Field("str", None),
     "unit": Field("str", "m", choices=tuple(FE_UNIT_SYSTEMS)),
 })
-FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements")
+FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements", "bdf")
 FE_MODEL_NEEDS = {"abaqus": ("inp", "mass", "stiffness"), "calculix": ("inp",),
-                  "ansys": ("mass", "stiffness", "dof_map", "nodes", "elements")}
+                  "ansys": ("mass", "stiffness", "dof_map", "nodes", "elements"), "nastran": ("bdf",)}
 
 SECTION = Table({
     "rectangle": Field("vec2", None, lambda v: None if min(v) > 0 else "both sides must be > 0"),
@@ -525,6 +528,12 @@ def _check_fe_model(b: dict, where: str):
         stem = fe["inp"][:-4] if fe["inp"].lower().endswith(".inp") else fe["inp"]
         for key, ext in (("mass", ".mas"), ("stiffness", ".sti"), ("dof", ".dof")):
             fe.setdefault(key, stem + ext)
+    if kind == "nastran":
+        fe.setdefault("stiffness_dmig", "KAAX")
+        fe.setdefault("mass_dmig", "MAAX")
+    elif "stiffness_dmig" in fe or "mass_dmig" in fe:
+        key = "stiffness_dmig" if "stiffness_dmig" in fe else "mass_dmig"
+        raise InputError(f"{where}.fe_model.{key}", fe[key], "is for format 'nastran' only")
     allowed = set(FE_MODEL_NEEDS[kind]) | ({"mass", "stiffness", "dof"} if kind == "calculix" else set())
     for key in sorted(set(FE_MODEL_FILES) - allowed):
         if key in fe:

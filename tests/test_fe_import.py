@@ -409,7 +409,7 @@ def test_bad_export_is_one_line_exit_2(tmp_path, make):
 def test_unknown_format_is_one_line_exit_2(tmp_path):
     folder = block_folder(tmp_path)
     scene = folder / "scene.toml"
-    scene.write_text(SCENE.format(stiffness="blockC3D10_STIF1.mtx").replace('format = "abaqus"', 'format = "nastran"'))
+    scene.write_text(SCENE.format(stiffness="blockC3D10_STIF1.mtx").replace('format = "abaqus"', 'format = "marc"'))
     p = run_ffrf("preprocess", scene, "--body", "block", "--quiet", cwd=folder)
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
@@ -472,3 +472,54 @@ def test_bad_ansys_export_is_one_line_exit_2(tmp_path, edit, field, words):
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and words in lines[0], p.stderr
+
+
+# --- Nastran: a bulk data deck with DMIG matrices, written by pyNastran ------------------------
+
+def nastran_block(folder, field_width=16):
+    """The Abaqus C3D10 block as a Nastran deck written by pyNastran: its GRIDs, CTETRAs (the
+    same corner-then-edge node order), and its K and M as symmetric DMIG matrices KAAX, MAAX
+    (upper triangles, large-field double precision: 11 significant digits)."""
+    from pyNastran.bdf.bdf import BDF
+
+    fe = imported(abaqus_body("C3D10"))
+    labels = np.arange(1, len(fe.nodes) + 1)
+    model = BDF(debug=None)
+    for label, x in zip(labels, fe.nodes):
+        model.add_grid(int(label), list(map(float, x)))
+    model.add_mat1(1, E, None, NU, rho=RHO)
+    model.add_psolid(1, 1)
+    from preprocess.fe_import.fe_body import ABAQUS_TO_DOLFINX_TET10
+    deck_order = np.argsort(ABAQUS_TO_DOLFINX_TET10)
+    for eid, cell in enumerate(fe.cells[:, deck_order], start=1):
+        model.add_ctetra(eid, 1, [int(labels[i]) for i in cell])
+    M = sp.kron(fe.M_s, sp.identity(3), format="coo")
+    for name, A in (("KAAX", sp.triu(fe.K).tocoo()), ("MAAX", sp.triu(M).tocoo())):
+        gcj = [[int(labels[c // 3]), int(c % 3 + 1)] for c in A.col]
+        gci = [[int(labels[r // 3]), int(r % 3 + 1)] for r in A.row]
+        model.add_dmig(name, 6, 2, 2, 0, 0, GCj=gcj, GCi=gci, Real=list(map(float, A.data)))
+    path = folder / "block.bdf"
+    model.write_bdf(str(path), size=field_width, is_double=True)
+    return fe, path
+
+
+def test_nastran_deck_gives_the_abaqus_blocks_frequencies(tmp_path):
+    """The same K and M through a BDF and its DMIG cards: the imported frequencies equal the
+    Abaqus import's within what rounding every entry to 11 digits allows (ε = 5e-12 moves an
+    eigenvalue by at most ε λ_max, up to ~1e-7 of the first ones here: 1e-7), and the mass is
+    11 600 kg."""
+    pytest.importorskip("pyNastran")
+    fe, path = nastran_block(tmp_path)
+    body = {"name": "block", "fe_model": {"format": "nastran", "bdf": path.name},
+            "reduction": {"method": "free-free", "modes": 6}}
+    nas = imported(body, tmp_path)
+    assert nas.M_s.sum() == pytest.approx(MASS, rel=1e-10) and nas.order == 2
+    lam = lowest_eigenvalues(nas.K, sp.kron(nas.M_s, sp.identity(3), format="csr"))
+    # rigid modes at the 11 digits' round-off of K: ~1e-11 of its largest eigenvalue, 1e-8 of the first elastic
+    assert np.all(np.abs(lam[:6]) <= 1e-6 * lam[6]), lam[:7]
+    f_abq = elastic_hz(lowest_eigenvalues(fe.K, sp.kron(fe.M_s, sp.identity(3), format="csr")))
+    f_nas = np.sqrt(lam[6:]) / (2 * np.pi)
+    assert np.allclose(f_nas, f_abq, rtol=1e-7, atol=0), f_nas / f_abq - 1
+    body["fe_model"]["stiffness_dmig"] = "K2GG"
+    with pytest.raises(InputError, match=r"fe_model.stiffness_dmig = 'K2GG': no DMIG of that name.*KAAX, MAAX"):
+        imported(body, tmp_path)

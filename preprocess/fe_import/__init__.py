@@ -1,10 +1,10 @@
-"""FE models exported by other codes (Abaqus, CalculiX, ANSYS) as FE bodies: the preprocess stage's
+"""FE models exported by other codes (Abaqus, CalculiX, ANSYS, Nastran) as FE bodies: the preprocess stage's
 route for a body with `fe_model` instead of geometry (contracts/scene.py FE_MODEL).
 
     body = import_body_model(scene, "block")      # an FEBody, as build_body_model returns
 
-Files are read here (the edge); inp, abaqus, calculix and ansys parse their text, fe_body turns
-the arrays into the FEBody's.
+Files are read here (the edge); inp, abaqus, calculix and ansys parse their text, nastran reads
+its deck with pyNastran, fe_body turns the arrays into the FEBody's.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from contracts.scene import FE_UNIT_SYSTEMS, Scene
 
 from ..body_model import FEBody
 from ..interfaces import select_interfaces
-from . import abaqus, ansys, calculix
+from . import abaqus, ansys, calculix, nastran
 from .fe_body import (body_cells, global_matrix, mass_rank_deficit, node_coordinates, node_set_indices,
                       oriented, scalar_mass, tet_volume)
 from .inp import parse_deck
@@ -37,35 +37,48 @@ def _read(scene: Scene, fe: dict, key: str, where: str) -> tuple[str, str]:
         raise InputError(field, str(path), f"cannot be read as text ({e})") from None
 
 
+def _export(scene: Scene, fe: dict, where: str) -> tuple:
+    """(deck of nodes and elements, the fe_model key of the mesh's file, {stiffness, mass:
+    EntryList}, {stiffness, mass: the path each came from}) of an export, by its format."""
+    kind = fe["format"]
+    if kind == "nastran":                          # one deck: the matrices are its DMIG cards
+        bdf = _read(scene, fe, "bdf", where)[1]
+        model = nastran.read_model(bdf, f"{where}.fe_model")
+        entries = {k: nastran.dmig_entries(model, fe[f"{k}_dmig"], f"{where}.fe_model.{k}_dmig")
+                   for k in ("stiffness", "mass")}
+        return nastran.deck(model, f"{where}.fe_model"), "bdf", entries, {"stiffness": bdf, "mass": bdf}
+    files = {key: _read(scene, fe, key, where) for key in ("stiffness", "mass")}
+    paths = {key: path for key, (_, path) in files.items()}
+    if kind == "ansys":
+        deck = ansys.deck(_read(scene, fe, "nodes", where)[0], _read(scene, fe, "elements", where)[0],
+                          f"{where}.fe_model")
+        blocks = ansys.parse_dof_map(_read(scene, fe, "dof_map", where)[0], f"{where}.fe_model.dof_map")
+        entries = {key: ansys.entries(ansys.parse_matrix_market(t, f"{where}.fe_model.{key}"), blocks,
+                                      f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
+        return deck, "elements", entries, paths
+    deck = parse_deck(_read(scene, fe, "inp", where)[0], f"{where}.fe_model.inp")
+    if kind == "abaqus":
+        entries = {key: abaqus.parse_mtx(t, deck.labels, f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
+    else:
+        dof = calculix.parse_dof(_read(scene, fe, "dof", where)[0], f"{where}.fe_model.dof")
+        entries = {key: calculix.parse_matrix(t, dof, f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
+    return deck, "inp", entries, paths
+
+
 def import_body_model(scene: Scene, name: str, progress: Progress | None = None) -> FEBody:
     """The FEBody of body `name`'s exported FE model, in SI units."""
     progress = progress or Progress(enabled=False)
     body = scene.body(name)
     fe, where = body["fe_model"], f"bodies.{name}"
     with progress.stage("import", f"reading the {fe['format']} export of {name}"):
-        if fe["format"] == "ansys":
-            deck = ansys.deck(_read(scene, fe, "nodes", where)[0], _read(scene, fe, "elements", where)[0],
-                              f"{where}.fe_model")
-        else:
-            deck = parse_deck(_read(scene, fe, "inp", where)[0], f"{where}.fe_model.inp")
-        mesh_field = f"{where}.fe_model.{'elements' if fe['format'] == 'ansys' else 'inp'}"
-        labels, cells, order = body_cells(deck, mesh_field)
-        files = {key: _read(scene, fe, key, where) for key in ("stiffness", "mass")}
-        if fe["format"] == "ansys":
-            blocks = ansys.parse_dof_map(_read(scene, fe, "dof_map", where)[0], f"{where}.fe_model.dof_map")
-            entries = {key: ansys.entries(ansys.parse_matrix_market(t, f"{where}.fe_model.{key}"), blocks,
-                                          f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
-        elif fe["format"] == "abaqus":
-            entries = {key: abaqus.parse_mtx(t, deck.labels, f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
-        else:
-            dof = calculix.parse_dof(_read(scene, fe, "dof", where)[0], f"{where}.fe_model.dof")
-            entries = {key: calculix.parse_matrix(t, dof, f"{where}.fe_model.{key}") for key, (t, _) in files.items()}
-        K, M = (global_matrix(entries[k], labels, deck.labels, f"{where}.fe_model.{k}", files[k][1])
+        deck, mesh_key, entries, paths = _export(scene, fe, where)
+        labels, cells, order = body_cells(deck, f"{where}.fe_model.{mesh_key}")
+        K, M = (global_matrix(entries[k], labels, deck.labels, f"{where}.fe_model.{k}", paths[k])
                 for k in ("stiffness", "mass"))
     length, mass, force = FE_UNIT_SYSTEMS[fe["unit"]]
     nodes = node_coordinates(deck, labels) * length
     K = K * (force / length)
-    M_s = scalar_mass(M, f"{where}.fe_model.mass", files["mass"][1]) * mass
+    M_s = scalar_mass(M, f"{where}.fe_model.mass", paths["mass"]) * mass
     deficit = mass_rank_deficit(M_s)
     if deficit:
         progress.say(f"  note: {name}'s mass matrix is singular (about {3 * deficit} of {3 * len(nodes)} DOFs "
