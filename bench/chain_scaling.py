@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""Step cost against the size of a mechanism: a chain of k flexible links (bench/step_cost.py's
+chain: aluminium bars 1.0 x 0.02 x 0.02 m, 4 Craig–Bampton modes each, pinned end to end, the
+first to the ground, falling from horizontal), 3-D, dt 1e-3, rho_inf 0.9, tol 1e-12. Each chain
+is timed on the integrator's loop alone (`advance`, 200 steps after a 20-step warm-up that
+compiles or loads the kernels), best of --rounds, with the system's size n, its constraint
+count nc and Newton iterations per step.
+
+    .venv/bin/python bench/chain_scaling.py                    # 1, 8, 16, 32, 64 links
+    .venv/bin/python bench/chain_scaling.py --links 8 64 --rounds 3
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from harness import machine, say  # noqa: E402
+from step_cost import bar, chain_scene  # noqa: E402
+
+STEPS = 200
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--links", type=int, nargs="+", default=[1, 8, 16, 32, 64])
+    ap.add_argument("--rounds", type=int, default=2)
+    args = ap.parse_args()
+
+    from contracts.scene import scene_from_dict
+    from ffrf.pipeline import body_roms
+    from multibody.generalized_alpha import GeneralizedAlpha, consistent_initial_state
+    from multibody.initial_state import project_rigid
+    from multibody.model import build_model
+
+    link = {**bar("l0"), "reduction": {**bar("l0")["reduction"], "modes": 4}}
+    rom = body_roms(scene_from_dict({"bodies": [link]}), tempfile.mkdtemp(prefix="ffrf-chain-"))["l0"]
+    say(machine())
+    print("| links | n | nc | µs/step | µs/step per link | it./step |")
+    print("|---|---|---|---|---|---|")
+    for links in args.links:
+        scene = scene_from_dict(chain_scene(links, True, False, STEPS))
+        model = build_model(scene, {f"l{i}": dataclasses.replace(rom, name=f"l{i}") for i in range(links)})
+        sys_ = model.system
+        rigid = np.array([i for i, nm in enumerate(model.coordinate_names) if ".q." not in nm])
+        x0, xd0 = project_rigid(sys_, model.x0, model.xd0, 0.0, rigid)
+        s0 = consistent_initial_state(sys_, x0, xd0, 0.0)
+        n, nc = sys_.n, sys_.n_constraints
+
+        def run(k):
+            integ = GeneralizedAlpha(sys_, 1e-3, 0.9, 1e-12, 20)
+            t0 = time.perf_counter()
+            integ.advance(s0, k, np.empty(k), np.empty((k, n)), np.empty((k, n)), np.empty((k, nc)))
+            return time.perf_counter() - t0, float(np.mean(integ.iterations))
+
+        run(20)
+        wall, its = min(run(STEPS) for _ in range(args.rounds))
+        us = wall / STEPS * 1e6
+        print(f"| {links} | {n} | {nc} | {us:.0f} | {us / links:.1f} | {its:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
