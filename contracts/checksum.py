@@ -5,13 +5,21 @@ SHA-256 over every group, dataset and attribute in the order a reader sees them 
 own iteration order: by name, or by creation where the group tracks it; attributes by name):
 each dataset's name, dtype, shape and bytes, each attribute's name and value. Stored as the
 root attribute CHECKSUM_ATTR, which is itself left out. numpy and h5py only.
+
+`read_checked` opens such a file for a reader (the ROM and the FE file): its format, version and
+checksum first, and every refusal one line naming the file and the command that rebuilds it.
 """
 from __future__ import annotations
 
 import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
 
 import h5py
 import numpy as np
+
+from .errors import InputError, UnusableFile
 
 CHECKSUM_ATTR = "content_sha256"
 BLOCK_BYTES = 1 << 26               # datasets are hashed in slabs of about this size: bounded memory
@@ -39,6 +47,77 @@ def checksum_problem(f: h5py.File) -> str | None:
     if stored != content_checksum(f):
         return "its content does not match its checksum (the file changed after it was written)"
     return None
+
+
+@dataclass(frozen=True)
+class FileKind:
+    """A kind of checksummed file: its name in messages, what a path must be, its format and
+    version, the root attribute that names its body, and the command that rebuilds it
+    (`{name}`, `{path}` filled in)."""
+    label: str
+    allowed: str
+    format_name: str
+    version: int
+    name_attr: str
+    rebuild: str
+
+
+def unusable(kind: FileKind, path, problem: str, name=None) -> UnusableFile:
+    """The refusal of file `path` of `kind`, with the command that rebuilds it."""
+    name = name if isinstance(name, str) and name and "`" not in name else "<body>"
+    return UnusableFile(kind.label, path, problem, "rebuild it with `" + kind.rebuild.format(name=name, path=path) + "`")
+
+
+def read_checked(path, kind: FileKind, read):
+    """`read(f)` of the open file at `path` once its format, version and checksum are right;
+    a folder or a missing file is an InputError, anything else wrong an UnusableFile."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(kind.label, str(path), f"is a folder; allowed: {kind.allowed}")
+    if not path.is_file():
+        raise InputError(kind.label, str(path), "does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise unusable(kind, path, f"it cannot be opened as HDF5 ({_line(e)})") from None
+    with f:
+        try:
+            problem = _format_problem(f, kind) or checksum_problem(f)
+            value = None if problem else read(f)
+        except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
+            problem = f"it is truncated or corrupt ({_line(e)})"
+        if problem:
+            raise unusable(kind, path, problem, _stored_name(f, kind))
+    return value
+
+
+def _format_problem(f, kind: FileKind) -> str | None:
+    """What is wrong with an open file's format and version for this reader, or None."""
+    fmt, version = f.attrs.get("format"), f.attrs.get("version")
+    if fmt != kind.format_name:
+        return f"its format is {fmt!r}, allowed: '{kind.format_name}'"
+    try:
+        version = int(version)
+    except (TypeError, ValueError):
+        return f"its version is {version!r}, allowed: {kind.version}"
+    if version > kind.version:
+        return f"its version is {version}, allowed: <= {kind.version} (written by a newer ffrf)"
+    if version < kind.version:
+        return (f"its version is {version}, allowed: {kind.version} (written by an older ffrf, without a "
+                "content checksum)")
+    return None
+
+
+def _stored_name(f, kind: FileKind):
+    """The body name an open file says, None if unreadable (for the remedy only)."""
+    try:
+        return f.attrs.get(kind.name_attr)
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError):
+        return None
+
+
+def _line(e: Exception) -> str:
+    return " ".join(str(e).split())
 
 
 def _field(h, tag: bytes, payload: bytes):

@@ -17,8 +17,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .checksum import checksum_problem, stamp
-from .errors import InputError, UnusableFile
+from .checksum import FileKind, read_checked, stamp, unusable
+from .errors import InputError
 from .files import atomic_path
 
 FORMAT_NAME = "ffrf-rom"
@@ -459,67 +459,22 @@ def _write_interfaces(f, rom: ROM):
 
 # ---------------------------------------------------------------- reading
 
+ROM_FILE = FileKind("ROM file", "a ROM file (.rom.h5)", FORMAT_NAME, ROM_VERSION, "name",
+                    "ffrf reduce <scene> --body {name} -o {path}")
+
+
 def read_rom(path) -> ROM:
-    """Read and check a ROM file: its format and version, its content against its checksum,
-    shapes and values (check_rom), and K, M and frequencies (check_rom_physics). Every refusal
-    is one line naming the file, what is wrong and how to rebuild it (UnusableFile)."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("ROM file", str(path), "is a folder; allowed: a ROM file (.rom.h5)")
-    if not path.is_file():
-        raise InputError("ROM file", str(path), "does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise _unusable(path, f"it cannot be opened as HDF5 ({_line(e)})") from None
-    with f:
-        try:
-            problem = _format_problem(f) or checksum_problem(f)
-            rom = None if problem else _read(f)
-        except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
-            problem = f"it is truncated or corrupt ({_line(e)})"
-        if problem:
-            raise _unusable(path, problem, _stored_name(f))
+    """Read and check a ROM file: its format and version, its content against its checksum
+    (contracts/checksum.py read_checked), shapes and values (check_rom), and K, M and
+    frequencies (check_rom_physics). Every refusal is one line naming the file, what is wrong
+    and how to rebuild it (UnusableFile)."""
+    rom = read_checked(path, ROM_FILE, _read)
     try:
         rom = check_rom(rom)
         check_rom_physics(rom)
     except InputError as e:
-        raise _unusable(path, f"it is inconsistent: {e}", rom.name) from None
+        raise unusable(ROM_FILE, Path(path), f"it is inconsistent: {e}", rom.name) from None
     return rom
-
-
-def _format_problem(f) -> str | None:
-    """What is wrong with an open file's format and version for this reader, or None."""
-    fmt, version = f.attrs.get("format"), f.attrs.get("version")
-    if fmt != FORMAT_NAME:
-        return f"its format is {fmt!r}, allowed: '{FORMAT_NAME}'"
-    try:
-        version = int(version)
-    except (TypeError, ValueError):
-        return f"its version is {version!r}, allowed: {ROM_VERSION}"
-    if version > ROM_VERSION:
-        return f"its version is {version}, allowed: <= {ROM_VERSION} (written by a newer ffrf)"
-    if version < ROM_VERSION:
-        return f"its version is {version}, allowed: {ROM_VERSION} (written by an older ffrf, without a content checksum)"
-    return None
-
-
-def _unusable(path, problem: str, name=None) -> UnusableFile:
-    """The refusal of ROM file `path`, with the command that rebuilds it."""
-    name = name if isinstance(name, str) and name and "`" not in name else "<body>"
-    return UnusableFile("ROM file", path, problem, f"rebuild it with `ffrf reduce <scene> --body {name} -o {path}`")
-
-
-def _stored_name(f):
-    """The body name an open ROM file says, None if unreadable (for the remedy only)."""
-    try:
-        return f.attrs.get("name")
-    except (OSError, KeyError, RuntimeError, ValueError, TypeError):
-        return None
-
-
-def _line(e: Exception) -> str:
-    return " ".join(str(e).split())
 
 
 def _attr_str(attrs, key) -> str:

@@ -13,8 +13,8 @@ import h5py
 import numpy as np
 import scipy.sparse as sp
 
-from contracts.checksum import checksum_problem, stamp
-from contracts.errors import InputError, UnusableFile
+from contracts.checksum import FileKind, read_checked, stamp, unusable
+from contracts.errors import InputError
 from contracts.files import atomic_path
 from contracts.hashing import FE_FORMAT_VERSION
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
@@ -83,30 +83,18 @@ def stored_input_hash(path) -> str | None:
         return None
 
 
+FE_FILE = FileKind("FE file", "an FE body file (.fe.h5)", FORMAT_NAME, FE_FORMAT_VERSION, "body",
+                   "ffrf preprocess <scene> --body {name} -o {path}")
+
+
 def read_fe_body(path) -> FEBody:
-    """Read and check an FE body file: format and version, content against its checksum,
-    shapes and finiteness, and physics_problem. Every refusal is one line naming the file, what
-    is wrong and how to rebuild it (UnusableFile)."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("FE file", str(path), "is a folder; allowed: an FE body file (.fe.h5)")
-    if not path.is_file():
-        raise InputError("FE file", str(path), "does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise _unusable(path, f"it cannot be opened as HDF5 ({_line(e)})") from None
-    with f:
-        try:
-            problem = _format_problem(f) or checksum_problem(f)
-            body, stored_mass = (None, None) if problem else _read(f)
-        except (KeyError, ValueError, TypeError, OSError, RuntimeError, json.JSONDecodeError) as e:
-            problem = f"it is truncated or corrupt ({_line(e)})"
-        if problem:
-            raise _unusable(path, problem, _stored_name(f))
+    """Read and check an FE body file: format and version, content against its checksum
+    (contracts/checksum.py read_checked), shapes and finiteness, and physics_problem. Every
+    refusal is one line naming the file, what is wrong and how to rebuild it (UnusableFile)."""
+    body, stored_mass = read_checked(path, FE_FILE, _read)
     problem = _shape_problem(body) or physics_problem(body, stored_mass)
     if problem:
-        raise _unusable(path, f"it is inconsistent: {problem}", body.name)
+        raise unusable(FE_FILE, Path(path), f"it is inconsistent: {problem}", body.name)
     return body
 
 
@@ -124,23 +112,6 @@ def _read(f) -> tuple:
                   cad_volume=None if np.isnan(mp.attrs["cad_volume"]) else float(mp.attrs["cad_volume"]),
                   quality=json.loads(f.attrs["quality"]), input_hash=str(f.attrs["input_hash"]))
     return body, float(mp.attrs["mass"])
-
-
-def _format_problem(f) -> str | None:
-    """What is wrong with an open file's format and version for this reader, or None."""
-    fmt, version = f.attrs.get("format"), f.attrs.get("version")
-    if fmt != FORMAT_NAME:
-        return f"its format is {fmt!r}, allowed: '{FORMAT_NAME}'"
-    try:
-        version = int(version)
-    except (TypeError, ValueError):
-        return f"its version is {version!r}, allowed: {FE_FORMAT_VERSION}"
-    if version > FE_FORMAT_VERSION:
-        return f"its version is {version}, allowed: <= {FE_FORMAT_VERSION} (written by a newer ffrf)"
-    if version < FE_FORMAT_VERSION:
-        return (f"its version is {version}, allowed: {FE_FORMAT_VERSION} (written by an older ffrf, without a "
-                "content checksum)")
-    return None
 
 
 def _shape_problem(body: FEBody) -> str | None:
@@ -228,24 +199,6 @@ def physics_problem(body: FEBody, stored_mass: float) -> str | None:
             if not abs(got - want) <= MATERIAL_RTOL * abs(want):
                 return f"{what} {got:.9g}, allowed: {want:.9g} from the material and the volume"
     return None
-
-
-def _unusable(path, problem: str, name=None) -> UnusableFile:
-    """The refusal of FE file `path`, with the command that rebuilds it."""
-    name = name if isinstance(name, str) and name and "`" not in name else "<body>"
-    return UnusableFile("FE file", path, problem, f"rebuild it with `ffrf preprocess <scene> --body {name} -o {path}`")
-
-
-def _stored_name(f):
-    """The body name an open FE file says, None if unreadable (for the remedy only)."""
-    try:
-        return f.attrs.get("body")
-    except (OSError, KeyError, RuntimeError, ValueError, TypeError):
-        return None
-
-
-def _line(e: Exception) -> str:
-    return " ".join(str(e).split())
 
 
 def write_mesh_vtu(path, body: FEBody) -> Path:
