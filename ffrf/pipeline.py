@@ -235,6 +235,7 @@ def check_output_space(scene: Scene, roms: dict, out_dir):
     bound) does not fit the free space of `out_dir`'s file system; the error names the knob."""
     from multibody.results import frame_count
     from multibody.results_size import results_bytes
+    from multibody.sensor_signals import components
     from multibody.shapes import scene_shapes
 
     t_end, dt = scene.data["scene"]["t_end"], scene.data["solver"]["dt"]
@@ -243,8 +244,7 @@ def check_output_space(scene: Scene, roms: dict, out_dir):
     n_frames = frame_count(steps, frames["max_frames"], t_end, frames["frame_interval"])
     modes = {name: rom.n_modes for name, rom in roms.items()}
     coordinates = sum(7 + m for m in modes.values())
-    width = {"position": 0, "velocity": 3, "acceleration": 3, "stress": 7}     # sensors.csv columns of each kind
-    signals = sum(modes[s["body"]] if s["kind"] == "modes" else width[s["kind"]] for s in scene.data["sensors"])
+    signals = sum(len(components(s["kind"], modes[s["body"]])) for s in scene.data["sensors"])
     need = results_bytes(scene_shapes(scene, roms), n_frames, steps, coordinates, coordinates,
                          len(scene.data["sensors"]), modes, len(scene.data["joints"]), signals)
     free = free_bytes(out_dir)

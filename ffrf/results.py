@@ -17,17 +17,7 @@ import numpy as np
 
 from contracts.errors import InputError
 from multibody.results import FORMAT_NAME, RESULTS_VERSION, check_manifest
-
-
-@dataclass
-class Signal:
-    kind: str                         # velocity | acceleration | stress | modes
-    unit: str
-    components: list                  # column names, e.g. ["vx", "vy", "vz"]
-    values: np.ndarray                # (N, len(components))
-
-    def __getitem__(self, component: str) -> np.ndarray:
-        return self.values[:, self.components.index(component)]
+from multibody.sensor_signals import Signal
 
 
 @dataclass
@@ -42,7 +32,7 @@ class Results:
     t: np.ndarray                                     # (N,) s
     sensors: dict                                     # name -> (N, 3) world position, m
     deflections: dict                                 # name -> (N, 3) elastic deflection, body axes, m
-    signals: dict                                     # name -> Signal (sensors of other kinds)
+    signals: dict                                     # name -> sensor_signals.Signal (sensors of other kinds)
     reactions: dict                                   # joint -> {"force" (N, 3) N, "torque" (N, 3) N m, "on"}
     drive_power: dict                                 # joint -> (N,) W
     energy: dict                                      # kinetic, potential, elastic, total -> (N,) J

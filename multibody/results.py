@@ -520,13 +520,15 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
 
 # ---------------------------------------------------------------- plots
 
-def _figure(rows: int, height: float):
+def _figure(rows: int, height: float, columns: int = 1, width: float = 8.0):
+    """An Agg figure and its (rows,) axes, or (rows, columns) axes with columns > 1, sharing x."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, height), layout="constrained")
+    fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, columns, sharex=True, squeeze=False)
+    return fig, axes[:, 0] if columns == 1 else axes
 
 
 def _save_figure(fig, path: Path):
@@ -562,13 +564,8 @@ def plot_sensors(path: Path, t, sensors: dict):
 def plot_reactions(path: Path, t, reactions: dict, size: float):
     """Per joint, a row: the force and the torque it applies (world axes), the components that
     are not round-off (a torque below 1e-9 of force x the mechanism's size is none)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     names = list(reactions)
-    fig = Figure(figsize=(10.0, 1.0 + 2.4 * len(names)), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(len(names), 2, sharex=True, squeeze=False)
+    fig, axes = _figure(len(names), 1.0 + 2.4 * len(names), columns=2, width=10.0)
     for row, name in zip(axes, names):
         r = reactions[name]
         F, T = np.asarray(r["force"]), np.asarray(r["torque"])

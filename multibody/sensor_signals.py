@@ -33,10 +33,19 @@ VOIGT = ("xx", "yy", "zz", "yz", "xz", "xy")
 
 @dataclass
 class Signal:
-    kind: str
+    kind: str                 # velocity | acceleration | stress | modes
     unit: str
     components: list          # column suffixes: <sensor>.<component> in sensors.csv
     values: np.ndarray        # (N, len(components))
+
+    def __getitem__(self, component: str) -> np.ndarray:
+        return self.values[:, self.components.index(component)]
+
+
+def components(kind: str, m: int) -> list:
+    """The columns a sensor of `kind` adds (on a body of m modes)."""
+    return {"position": [], "velocity": ["vx", "vy", "vz"], "acceleration": ["ax", "ay", "az"],
+            "stress": list(VOIGT) + ["von_mises"], "modes": [f"q{k}" for k in range(m)]}[kind]
 
 
 def signals(scene, model, t, X, V) -> dict:
@@ -59,19 +68,18 @@ def signals(scene, model, t, X, V) -> dict:
             if m == 0:
                 raise InputError(f"{where}.kind", kind, f"body '{spec['body']}' has no modes; allowed: position, "
                                  "velocity, acceleration")
-            out[name] = Signal(kind, "1", [f"q{k}" for k in range(m)], x[:, n_rigid:].copy())
+            out[name] = Signal(kind, "1", components(kind, m), x[:, n_rigid:].copy())
         elif kind == "stress":
             rows = _stress_rows(model.roms[i], spec, where)
             sigma = x[:, n_rigid:] @ rows.T
-            out[name] = Signal(kind, "Pa", list(VOIGT) + ["von_mises"],
-                               np.column_stack([sigma, von_mises(sigma)]))
+            out[name] = Signal(kind, "Pa", components(kind, 0), np.column_stack([sigma, von_mises(sigma)]))
         else:
             vel = point_velocity(planar, mk.x, mk.Phi_t, x, v, *system.frame_history(X, i)[1:])
             if kind == "velocity":
-                out[name] = Signal(kind, "m/s", ["vx", "vy", "vz"], vel)
+                out[name] = Signal(kind, "m/s", components(kind, 0), vel)
             else:
                 acc = np.gradient(vel, t, axis=0, edge_order=2) if len(t) > 2 else np.zeros_like(vel)
-                out[name] = Signal(kind, "m/s^2", ["ax", "ay", "az"], acc)
+                out[name] = Signal(kind, "m/s^2", components(kind, 0), acc)
     return out
 
 
