@@ -46,22 +46,19 @@ def joint_rows(system) -> list:
 def reactions(system, t, X, L, body_names: list) -> dict:
     """{joint name: {"force": (N, 3), "torque": (N, 3), "on": body name}} at every step."""
     planar = system.n_rigid == 3
-    rows = joint_rows(system)
+    # each joint's rows and the end its reaction is on (the second, the first when that is ground)
+    joints = [(j, start, n, j.m2 if j.m2.body is not None else j.m1)
+              for j, (start, n) in zip(system.joints, joint_rows(system))]
     N = len(t)
-    out = {}
-    for j, (start, n) in zip(system.joints, rows):
-        end = j.m2 if j.m2.body is not None else j.m1
-        b = end.body
-        out[j.name] = {"force": np.zeros((N, 3)), "torque": np.zeros((N, 3)), "on": body_names[b]}
+    out = {j.name: {"force": np.zeros((N, 3)), "torque": np.zeros((N, 3)), "on": body_names[end.body]}
+           for j, _, _, end in joints}
     for k in range(N):
         _, J = system.constraints(X[k], t[k])
         states = system.state(X[k])
-        for j, (start, n) in zip(system.joints, rows):
-            end = j.m2 if j.m2.body is not None else j.m1
-            b = end.body
-            sl = system.slices(b)
+        for j, start, n, end in joints:
+            sl = system.slices(end.body)
             Q = -J[start:start + n, sl].T @ L[k, start:start + n]
-            st = states[b]
+            st = states[end.body]
             if planar:
                 F, tau = np.array([Q[0], Q[1], 0.0]), np.array([0.0, 0.0, Q[2]])
             else:
