@@ -46,7 +46,7 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None,
         elif b["type"] == "rigid":
             roms[name] = _rigid_from_geometry(scene, b, build_dir, progress, build)
         else:
-            roms[name] = _flexible_rom(scene, b, build_dir, progress, build)
+            roms[name] = flexible_rom(scene, b, build_dir, progress, build)
     return roms
 
 
@@ -71,7 +71,7 @@ def _not_built(path: Path):
     return RuntimeError(f"{path} is missing or stale and building is off")
 
 
-def _flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool):
+def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool = True):
     """The body's ROM from build_dir when its input hash matches, else built: the seed's beam
     route (numpy/scipy, no meshing) or the solid route (FE code imported only then)."""
     name = b["name"]

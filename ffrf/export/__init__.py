@@ -58,13 +58,14 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
         fe, rom = read_fe_body(source), None
     else:
         from contracts.scene import load_scene
+        from ffrf.pipeline import flexible_rom
         from reduce.run import fe_model
         if body is None:
             raise InputError("--body", None, "is required with a scene; allowed: the name of a flexible solid body")
         scene = load_scene(source)
         _exportable(scene, body, to)
         fe = fe_model(scene, body, Path(build_dir), MPI.COMM_WORLD, progress)
-        rom = _rom(scene, body, Path(build_dir), progress) if to == "exudyn" else None
+        rom = flexible_rom(scene, scene.body(body), Path(build_dir), progress) if to == "exudyn" else None
         bound(Path(build_dir), body, progress)
     with progress.stage("export", f"writing {out}"):
         if to == "inp":
@@ -82,22 +83,6 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
     if rom is not None:
         summary.update(modes=rom.n_modes, method=rom.method, frequencies_hz=rom.frequencies_hz.tolist())
     return summary
-
-
-def _rom(scene, name: str, build_dir: Path, progress: Progress):
-    """The body's ROM from the build cache when its input hash matches, else built there."""
-    from contracts.cache import cache_path, cached
-    from contracts.rom import read_rom
-    from ffrf.pipeline import built_inputs
-    from reduce import reduce_body
-
-    _, want = built_inputs(scene, scene.body(name))
-    path = cache_path(build_dir, name, want, "rom")
-    rom = cached(path, want, read_rom, progress)
-    if rom is None:
-        reduce_body(scene, name, path, build_dir, progress=progress)
-        rom = read_rom(path)
-    return rom
 
 
 def _write_text(path, text: str):
