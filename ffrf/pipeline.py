@@ -155,6 +155,7 @@ class Run:
     estimates: dict                   # sensor -> multibody.accuracy.SensorEstimate ({} when off)
     simulate_s: float                 # building what was missing and integrating
     estimate_s: float                 # the error estimate's runs (and its models, built once)
+    roms: dict                        # body name -> the ROM it ran with
 
 
 def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None,
@@ -194,7 +195,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
             models = models or companions(scene, build_dir, progress, sources)
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources)
         t_est = time.perf_counter() - t0 - t_sim
-    return Run(scene, history, estimates, t_sim, t_est)
+    return Run(scene, history, estimates, t_sim, t_est, roms)
 
 
 def _fe_work(scenes, build_dir) -> bool:
@@ -269,12 +270,12 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
     if scene.data["accuracy"].get("target") is not None:
         from .accuracy_target import meet_target
         run, target = meet_target(scene, build_dir, progress)
-        check_output_space(run.scene, {b.name: b.rom for b in run.history.bodies}, out_dir)
+        check_output_space(run.scene, run.roms, out_dir)
     else:
         run = run_scene(scene, build_dir, progress, check=lambda roms: check_output_space(scene, roms, out_dir))
     from multibody.outputs import with_outputs
     with progress.stage("outputs", "joint reactions, drive power, sensor signals"):
-        history = with_outputs(run.scene, body_roms(run.scene, build_dir, progress, build=False), run.history)
+        history = with_outputs(run.scene, run.roms, run.history)
     shapes = scene_shapes(run.scene, {b.name: b.rom for b in history.bodies})
     with progress.stage("results", f"writing results to {out_dir}"):
         outputs = write_results(Path(out_dir), history, estimates=run.estimates, run_info=_run_info(scene),
