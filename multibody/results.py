@@ -139,17 +139,21 @@ def _write_all(folder: Path, h: History, meshes: dict, frames: np.ndarray, estim
 def write_manifest(folder: Path, files: list, run: str, run_info: dict):
     """manifest.json: the run that wrote the folder (its id is also results.h5's `run`
     attribute), what ran, and each file's size and SHA-256, so a folder can be checked whole."""
-    listing = {}
-    for name in sorted(files):
-        digest = hashlib.sha256()
-        with open(folder / name, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-        listing[name] = {"bytes": (folder / name).stat().st_size, "sha256": digest.hexdigest()}
+    listing = {name: {"bytes": (folder / name).stat().st_size, "sha256": file_sha256(folder / name)}
+               for name in sorted(files)}
     manifest = {"format": MANIFEST_FORMAT, "version": 1, "run": run,
                 "written_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 **run_info, "files": listing}
     (folder / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+
+
+def file_sha256(path: Path) -> str:
+    """The hex SHA-256 of a file's bytes, read in blocks of 1 MiB."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def check_manifest(out_dir) -> dict:
@@ -166,7 +170,7 @@ def check_manifest(out_dir) -> dict:
         raise InputError(f"{out_dir} files", sorted(present ^ set(manifest["files"])),
                          "differ from its manifest.json")
     for name, entry in manifest["files"].items():
-        if hashlib.sha256((out_dir / name).read_bytes()).hexdigest() != entry["sha256"]:
+        if file_sha256(out_dir / name) != entry["sha256"]:
             raise InputError(f"{out_dir / name} SHA-256", entry["sha256"], "differs from its manifest.json")
     with h5py.File(out_dir / "results.h5", "r") as f:
         if f.attrs.get("run") != manifest["run"]:
