@@ -42,7 +42,7 @@ from contracts.progress import Progress  # noqa: E402
 from contracts.scene import load_scene, scene_from_dict  # noqa: E402
 from ffrf.pipeline import body_roms, companions  # noqa: E402
 from ffrf.variants import mesh_scaled  # noqa: E402
-from multibody.accuracy import difference, estimate_errors  # noqa: E402
+from multibody.accuracy import combined, difference, estimate_errors  # noqa: E402
 from multibody.simulate import simulate  # noqa: E402
 
 DISCRETISATION = ("time_step", "modes", "mesh")
@@ -129,8 +129,8 @@ def main(argv=None):
         print(line, flush=True)
     rows = []
     print()
-    print("\n".join(md_head(["mesh", "modes", "dt (s)", "true", "estimate", "time step", "modes est.",
-                              "mesh est.", "estimate / true", "model form est."])))
+    print("\n".join(md_head(["mesh", "modes", "dt (s)", "true", "estimate", "sum of sources", "time step", "modes est.",
+                              "mesh est.", "estimate / true", "sum / true", "model form est."])))
     for f in case.meshes:
         for m in case.modes:
             for dt in case.dts:
@@ -140,22 +140,30 @@ def main(argv=None):
                 est = estimate_errors(s, roms, h, companions=companions(s, build, quiet))[case.sensor]
                 true = max_error(ref, h, case.sensor)
                 parts = [est.sources[k] for k in DISCRETISATION]
-                total = sum(p for p in parts if p is not None)
-                rows.append((mesh_label(s, case), m, dt, true / signal, total / signal))
+                total = float(combined(est.t, [p for k in DISCRETISATION for p in est.series.get(k, [])]).max())
+                bound = sum(p for p in parts if p is not None)               # the sources' maxima
+                rows.append((mesh_label(s, case), m, dt, true / signal, total / signal, bound / signal))
                 mf = est.sources["model_form"]
-                print(md_row([mesh_label(s, case), m, f"{dt:g}", f"{true / signal:.3g}", f"{total / signal:.3g}"]
+                print(md_row([mesh_label(s, case), m, f"{dt:g}", f"{true / signal:.3g}", f"{total / signal:.3g}",
+                              f"{bound / signal:.3g}"]
                              + ["–" if p is None else f"{p / signal:.3g}" for p in parts]
-                             + [f"{total / true:.3g}", "–" if mf is None else f"{mf / signal:.3g}"]), flush=True)
-    true, est = np.array([r[3] for r in rows]), np.array([r[4] for r in rows])
+                             + [f"{total / true:.3g}", f"{bound / true:.3g}",
+                                "–" if mf is None else f"{mf / signal:.3g}"]), flush=True)
+    true, est, bound = (np.array([r[k] for r in rows]) for k in (3, 4, 5))
     counted = true > 1e-3
-    inside = (est >= true / 3) & (est <= 3 * true)
+    inside = _inside(true, est)
     print(f"\n{int(inside[counted].sum())} of {int(counted.sum())} points with a true error above 1e-3 of the signal "
           f"have estimate / true in [1/3, 3]; below 1/3 where the true error exceeds 10 %: "
-          f"{int(((est < true / 3) & (true > 0.1)).sum())}. {time.perf_counter() - t0:.0f} s; load average at the "
-          f"end {loadavg()}")
+          f"{int(((est < true / 3) & (true > 0.1)).sum())}. The sum of the sources' maxima instead: "
+          f"{int(_inside(true, bound)[counted].sum())} of {int(counted.sum())}. {time.perf_counter() - t0:.0f} s; "
+          f"load average at the end {loadavg()}")
     plot(args.out / f"effectivity_{args.case}.png", rows,
          f"{case.scene}: sensor {case.sensor}, {case.t_end:g} s; reference dt {dt_ref:g} s, {m_ref} modes, "
          f"mesh {mesh_label(ref_scene, case)}")
+
+
+def _inside(true, est):
+    return (est >= true / 3) & (est <= 3 * true)
 
 
 def plot(path: Path, rows: list, title: str):

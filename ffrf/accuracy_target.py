@@ -101,7 +101,8 @@ def _label(k: dict) -> str:
 
 def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
     """Fill each sensor's sources not `asked` of this model from the previous model's estimate
-    (its band raised by them); their notes name the model that estimated them."""
+    (their magnitudes added to its total and band: their series belong to the other model's
+    run); their notes name the model that estimated them."""
     for name, e in estimates.items():
         p = previous.get(name)
         if p is None:
@@ -114,6 +115,7 @@ def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
             e.notes[s] = f"{note} [model {origin[s]}'s estimate: its knob is unchanged since]"
             if p.sources[s] is not None:
                 e.band = e.band + p.sources[s]
+                e.carried_m += p.sources[s]
 
 
 def meet_target(scene: Scene, build_dir="build", progress: Progress | None = None) -> tuple:

@@ -27,9 +27,16 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              (r = √2; solid: mesh and interface sizes; beam: element count / r, / r²), with the
              order observed: e = D1 / (ρ − 1), ρ = D2/D1 clamped to [MIN_RHO, r^MESH_ORDER].
 
-The total is the sum of the sources estimated (a bound when they add in phase). A source that
-cannot be estimated (no coarser mesh of a beam of one element, a ROM file given, a stiffened
-model's model form) is listed as such, never counted as zero.
+Each source also gives its error as a signed series e_s(t) (body axes, m), as an estimate of
+d_run(t) − d_converged(t): time step −(d_h − d_2h)·f, mesh −(d_h − d_rh)·f, modes
+(d_m − d_M) − Σ_c λ_c r_c, model form d − d_stiffened. To first order in the knobs the errors
+add as vectors, so the total is max_t |Σ_s e_s(t)|: it sees a time-step phase error that a mode
+truncation's cancels (the sum of the sources' maxima, `bound_m`, would call that run 10x worse
+than it is). Where a source has no series whose phase can be trusted (a step that does not
+resolve the motion, the differences of a time-step or mesh ladder past the linear range, a
+stiffened model's S²/ℓ) its magnitude is added instead: e(t) = |Σ_signed e_s(t)| + Σ_rest |e_s(t)|.
+A source that cannot be estimated (no coarser mesh of a beam of one element, a ROM file given,
+a stiffened model's model form) is listed as such, never counted as zero.
 """
 from __future__ import annotations
 
@@ -62,13 +69,25 @@ class SensorEstimate:
     sources: dict                                 # source -> max_t |e(t)| (m); None where not estimated
     notes: dict = field(default_factory=dict)     # source -> what limits or replaces its estimate
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))      # times of the band
-    band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # Σ_sources max_{s<=t} |e(s)| (m)
+    band: np.ndarray = field(default_factory=lambda: np.zeros(0))   # max_{s<=t} e(s) (m), e of the module docstring
     unresolved: bool = False                      # the step does not resolve the motion (time-step differences
                                                   # saturate: the error is at least the whole difference)
+    series: dict = field(default_factory=dict)    # source -> [(times, e (M, 3) signed, or |e| (M,) where its
+                                                  # phase is not trusted)] (module docstring)
+    carried_m: float = 0.0                        # magnitudes of sources estimated by another model (added)
+
+    @property
+    def bound_m(self) -> float:
+        """The sum of the sources' maxima: a bound when they add in phase."""
+        return float(sum(v for v in self.sources.values() if v is not None))
 
     @property
     def total_m(self) -> float:
-        return float(sum(v for v in self.sources.values() if v is not None))
+        """max_t |e(t)| over the sources with a series (module docstring), plus those carried."""
+        if not self.series:
+            return self.bound_m
+        parts = [p for s in self.series.values() for p in s]
+        return float(combined(self.t, parts).max(initial=0.0)) + self.carried_m
 
     def relative(self, value: float | None) -> float | None:
         return None if value is None or self.signal_m == 0 else value / self.signal_m
@@ -76,11 +95,23 @@ class SensorEstimate:
     def summary(self) -> dict:
         """The JSON summary's entry: per source and total, in m and relative to the signal."""
         out = {"signal_m": self.signal_m, "total_m": self.total_m, "total_rel": self.relative(self.total_m),
-               "complete": all(self.sources.get(s) is not None for s in SOURCES)}
+               "bound_m": self.bound_m, "complete": all(self.sources.get(s) is not None for s in SOURCES)}
         for s in SOURCES:
             v = self.sources.get(s)
             out[s] = {"m": v, "rel": self.relative(v), **({"note": self.notes[s]} if s in self.notes else {})}
         return out
+
+
+def combined(t: np.ndarray, series: list) -> np.ndarray:
+    """|e(t)| on times t of the sources' series [(times, e)]: the signed (M, 3) ones summed as
+    vectors, the magnitudes (M,) added (module docstring); each interpolated onto t."""
+    signed, rest = np.zeros((len(t), 3)), np.zeros(len(t))
+    for ts, e in series:
+        if e.ndim == 2:
+            signed += np.column_stack([np.interp(t, ts, e[:, c]) for c in range(3)])
+        else:
+            rest += np.interp(t, ts, e)
+    return np.linalg.norm(signed, axis=1) + rest
 
 
 def deflection_signal(d: np.ndarray) -> float:
@@ -143,7 +174,7 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     runs = runs or Runs()
     out = {name: SensorEstimate(deflection_signal(d), {s: None for s in SOURCES}, dict(NOT_ESTIMATED))
            for name, d in history.deflections.items()}
-    bands = {name: [] for name in out}
+    bands = {name: {} for name in out}          # sensor -> source -> (times, e): SensorEstimate.series
     sources = set(sources or SOURCES)
     if "time_step" in sources:
         _time_step(scene, roms, history, out, bands, progress, runs)
@@ -157,8 +188,8 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
         est.notes.update({s: "not asked" for s in SOURCES if s not in sources})
     for name, est in out.items():
         est.t = history.t
-        est.band = sum((np.maximum.accumulate(np.interp(history.t, ts, e)) for ts, e in bands[name]),
-                       np.zeros(len(history.t)))
+        est.series = bands[name]
+        est.band = np.maximum.accumulate(combined(history.t, [p for parts in bands[name].values() for p in parts]))
     return out
 
 
@@ -191,7 +222,7 @@ def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dic
             for name, est in out.items():
                 if sizes.get(name, 0.0) > 0:
                     est.sources["model_form"] = est.signal_m ** 2 / sizes[name]
-                    bands[name].append((history.t, np.full(len(history.t), est.sources["model_form"])))
+                    bands[name]["model_form"] = [(history.t, np.full(len(history.t), est.sources["model_form"]))]
                     est.notes["model_form"] = (f"the model is stiffened: the order of the geometric nonlinearity it "
                                                f"leaves out, S²/ℓ with ℓ = {sizes[name]:.3g} m the body's size")
                 else:
@@ -208,7 +239,7 @@ def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dic
         est.sources["model_form"] = float(np.max(np.linalg.norm(e, axis=1)))
         est.notes["model_form"] = ("against the same run with geometric stiffening (first order in the axial "
                                    "stress of inertia, gravity and joint loads)")
-        bands[name].append((t2, np.linalg.norm(e, axis=1)))
+        bands[name]["model_form"] = [(t2, e)]
 
 
 def mesh_factor(D1: float, D2: float, ratio: float, order: int) -> float:
@@ -235,25 +266,25 @@ def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progre
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
         return
     for name, est in out.items():
-        t2, dist, D1, D2 = _ladder(history, coarse_runs, name)
+        t2, e, D1, D2 = _ladder(history, coarse_runs, name)
         f = mesh_factor(D1, D2, ratio, MESH_ORDER)
         est.sources["mesh"] = f * D1
         est.notes["mesh"] = (f"max|d_h − d_rh| = {D1:.3g} m, max|d_rh − d_r²h| = {D2:.3g} m (h the element size, "
                              f"r = {ratio:.3g}), observed order "
                              f"{np.log(max(D2 / D1, 1e-300)) / np.log(ratio) if D1 > 0 else float('nan'):.2g}")
-        bands[name].append((t2, f * dist))
+        bands[name]["mesh"] = [(t2, -f * e)]
 
 
 def _ladder(fine: History, coarse: list, name: str) -> tuple:
-    """(times, |d − d_1|(t), D1 = its max, D2 = max|d_1 − d_2| or None) of a run and one or two
-    coarser runs of the same scene, at sensor `name`."""
+    """(times, d − d_1 (M, 3), D1 = max |d − d_1|, D2 = max|d_1 − d_2| or None) of a run and one or
+    two coarser runs of the same scene, at sensor `name`."""
     t2, e = difference(fine.t, fine.deflections[name], coarse[0].t, coarse[0].deflections[name])
     dist = np.linalg.norm(e, axis=1)
     D2 = None
     if len(coarse) > 1:
         D2 = float(np.linalg.norm(difference(coarse[0].t, coarse[0].deflections[name], coarse[1].t,
                                              coarse[1].deflections[name])[1], axis=1).max())
-    return t2, dist, float(dist.max()), D2
+    return t2, e, float(dist.max()), D2
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress, runs: Runs):
@@ -279,14 +310,14 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         if not longer:
             est.notes["time_step"] = f"{why}: dt is too large to estimate"
             continue
-        t2, dist, D1, D2 = _ladder(history, longer, name)
+        t2, e, D1, D2 = _ladder(history, longer, name)
         f = richardson_factor(D1, D2, order, est.signal_m)
         est.unresolved = f == 1.0
         est.sources["time_step"] = f * D1
         est.notes["time_step"] = (f"max|d_h − d_2h| = {D1:.3g} m" + (f", max|d_2h − d_4h| = {D2:.3g} m" if D2
                                   is not None else f" ({why}; order {order} assumed)") +
                                   ("; the step does not resolve the motion" if est.unresolved else ""))
-        bands[name].append((t2, f * dist))
+        bands[name]["time_step"] = [(t2, f * np.linalg.norm(e, axis=1) if est.unresolved else -f * e)]
 
 
 def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress, runs: Runs):
@@ -306,7 +337,7 @@ def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands:
         parts = []
         if richer is not None:
             t2, e = difference(history.t, history.deflections[name], base[2].t, base[2].deflections[name])
-            parts.append((t2, np.linalg.norm(e, axis=1)))
+            parts.append((t2, e))
             m_run = model.roms[model.sensors[name].body].n_modes
             note = f"against the run with {m_run} modes"
         else:
@@ -317,7 +348,7 @@ def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands:
                 factors[mk.body] = _factor_history(model, base[2], mk.body, r.shape[1])
             ts, lc = factors[mk.body]
             e = residual_deflection(r, lc)
-            parts.append((ts, np.linalg.norm(e, axis=1)))
+            parts.append((ts, -e))
             f_top = float(model.roms[mk.body].frequencies_hz.max(initial=0.0))
             share = power_above(ts, e, CUTOFF_SHARE * f_top)
             note += (f"; residual flexibility (quasi-static) {np.linalg.norm(e, axis=1).max():.3g} m, "
@@ -327,8 +358,8 @@ def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands:
             note += "; the ROM holds no residual flexibility (a ROM file written without it)"
         est.notes["modes"] = note
         if parts:
-            est.sources["modes"] = float(sum(np.max(p) for _, p in parts))
-            bands[name].extend(parts)
+            est.sources["modes"] = float(combined(parts[0][0], parts).max())
+            bands[name]["modes"] = parts
 
 
 def _factor_history(model: Model, history: History, body: int, n_cases: int) -> tuple:

@@ -490,12 +490,13 @@ def write_results_h5(path: Path, h: History, frames: np.ndarray, meshes: dict, e
         g = f.create_group("estimates", track_order=True)
         for k, e in estimates.items():
             ge = g.create_group(k)
-            ge.attrs.update({"signal_m": e.signal_m, "total_m": e.total_m})
+            ge.attrs.update({"signal_m": e.signal_m, "total_m": e.total_m, "bound_m": e.bound_m})
             for src, v in e.sources.items():
                 ge.attrs[f"{src}_m"] = np.nan if v is None else v
                 if src in e.notes:
                     ge.attrs[f"{src}_note"] = e.notes[src]
-            ge.create_dataset("band", data=e.band).attrs["definition"] = "sum over the sources of max_{s<=t} |e(s)|, m"
+            ge.create_dataset("band", data=e.band).attrs["definition"] = \
+                "max_{s<=t} e(s), e the sources' signed errors summed (docs/theory.md eq. 10.4), m"
         g = f.create_group("signals", track_order=True)
         for k, sig in h.signals.items():
             d = g.create_dataset(k, data=sig.values)

@@ -25,7 +25,7 @@ import pytest
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
 from ffrf.pipeline import body_roms, companions
-from multibody.accuracy import difference, estimate_errors, richardson_factor
+from multibody.accuracy import combined, difference, estimate_errors, richardson_factor
 from multibody.point_location import point_rows
 from multibody.results import read_sensors_csv
 from multibody.simulate import simulate
@@ -123,6 +123,20 @@ def test_richardson_with_the_observed_order():
     assert richardson_factor(1.0, None, 4, 1.0) == pytest.approx(1 / 15)  # no 4·dt run: RK4's order assumed
 
 
+def test_sources_add_as_vectors_and_untrusted_phases_as_magnitudes():
+    """Two sources' phase errors of opposite sign, ±φ ω cos ωt (the first-order error of
+    sin(ω t ± φ)): the run that carries both is right to O(φ²), and so is the total; the sum of
+    their maxima calls it 2φ. A magnitude series adds whatever the phases; a coarser series is
+    interpolated onto the run's times."""
+    t = np.linspace(0.0, 1.0, 2001)
+    w, phi = 2 * np.pi * 3, 0.01
+    e = np.column_stack([phi * np.cos(w * t), np.zeros_like(t), np.zeros_like(t)])
+    tc = t[::2]
+    assert combined(t, [(t, e), (tc, -e[::2])]).max() <= 1e-3 * phi          # interpolation: O((ω Δt)²)
+    assert combined(t, [(t, e), (t, e)]).max() == pytest.approx(2 * phi, rel=1e-6)
+    assert combined(t, [(t, e), (t, -e), (t, np.full(len(t), 0.5 * phi))]).max() == pytest.approx(0.5 * phi)
+
+
 def test_simulate_reports_the_estimate_everywhere(tmp_path, build):
     """The JSON summary, results.h5, sensors.csv and deflection.png carry the deflection and its
     estimate; a stiffened model's model form is the order of its geometric nonlinearity, S²/ℓ
@@ -134,8 +148,9 @@ def test_simulate_reports_the_estimate_everywhere(tmp_path, build):
     a = s["accuracy"]["tip"]
     size = math.sqrt(L**2 + 2 * B**2)
     assert a["complete"] is True and a["model_form"]["m"] == pytest.approx(a["signal_m"] ** 2 / size, rel=1e-6)
-    assert a["total_m"] == pytest.approx(sum(a[k]["m"] for k in ("time_step", "modes", "mesh", "model_form")),
+    assert a["bound_m"] == pytest.approx(sum(a[k]["m"] for k in ("time_step", "modes", "mesh", "model_form")),
                                          rel=1e-12)
+    assert a["model_form"]["m"] <= a["total_m"] <= a["bound_m"] * (1 + 1e-12)   # S²/ℓ is added as a magnitude
     assert a["total_rel"] == pytest.approx(a["total_m"] / a["signal_m"], rel=1e-12)
     header = (tmp_path / "out" / "sensors.csv").read_text().splitlines()[0]
     assert header == "t,tip.x,tip.y,tip.z,tip.dx,tip.dy,tip.dz"
