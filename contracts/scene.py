@@ -176,9 +176,12 @@ FE_MODEL = Table({
     "bdf": Field("path"),                          # Nastran: GRID, CTETRA/CHEXA and the DMIG matrices
     "stiffness_dmig": Field("str", None),          # Nastran: their DMIG names (default KAAX, MAAX)
     "mass_dmig": Field("str", None),
+    "op4": Field("path"),                          # Nastran: K and M in an OP4 file instead of DMIG cards
+    "stiffness_op4": Field("str", None),           # their matrix names in it (default KAA, MAA)
+    "mass_op4": Field("str", None),
     "unit": Field("str", "m", choices=tuple(FE_UNIT_SYSTEMS)),
 })
-FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements", "bdf")
+FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements", "bdf", "op4")
 FE_MODEL_NEEDS = {"abaqus": ("inp", "mass", "stiffness"), "calculix": ("inp",),
                   "ansys": ("mass", "stiffness", "dof_map", "nodes", "elements"), "nastran": ("bdf",)}
 
@@ -528,13 +531,9 @@ def _check_fe_model(b: dict, where: str):
         stem = fe["inp"][:-4] if fe["inp"].lower().endswith(".inp") else fe["inp"]
         for key, ext in (("mass", ".mas"), ("stiffness", ".sti"), ("dof", ".dof")):
             fe.setdefault(key, stem + ext)
-    if kind == "nastran":
-        fe.setdefault("stiffness_dmig", "KAAX")
-        fe.setdefault("mass_dmig", "MAAX")
-    elif "stiffness_dmig" in fe or "mass_dmig" in fe:
-        key = "stiffness_dmig" if "stiffness_dmig" in fe else "mass_dmig"
-        raise InputError(f"{where}.fe_model.{key}", fe[key], "is for format 'nastran' only")
-    allowed = set(FE_MODEL_NEEDS[kind]) | ({"mass", "stiffness", "dof"} if kind == "calculix" else set())
+    _matrix_names(fe, kind, where)
+    allowed = set(FE_MODEL_NEEDS[kind]) | ({"mass", "stiffness", "dof"} if kind == "calculix" else set()) \
+        | ({"op4"} if kind == "nastran" else set())
     for key in sorted(set(FE_MODEL_FILES) - allowed):
         if key in fe:
             raise InputError(f"{where}.fe_model.{key}", fe[key], f"is not a file of format '{kind}'; allowed: "
@@ -546,6 +545,23 @@ def _check_fe_model(b: dict, where: str):
         if "mesh_size" in itf:
             raise InputError(f"{where}.interfaces.{name}.mesh_size", itf["mesh_size"],
                              "has no meaning with fe_model (the mesh is imported); remove it")
+
+
+def _matrix_names(fe: dict, kind: str, where: str):
+    """Nastran's K and M by name: DMIG cards of the deck (default KAAX, MAAX), or with `op4` the
+    matrices of that OP4 file (default KAA, MAA, the a-set names of Nastran's OUTPUT4)."""
+    source = "op4" if "op4" in fe else "dmig"
+    for other in ("dmig", "op4"):
+        for key in (f"stiffness_{other}", f"mass_{other}"):
+            if key in fe and (kind != "nastran" or other != source):
+                allowed = "is for format 'nastran' only" if kind != "nastran" else \
+                    ("names a DMIG card, but op4 is given; allowed with op4: stiffness_op4, mass_op4" if other == "dmig"
+                     else "names a matrix of an op4 file; give op4 = \"FILE.op4\" with it, or stiffness_dmig")
+                raise InputError(f"{where}.fe_model.{key}", fe[key], allowed)
+    if kind == "nastran":
+        defaults = {"dmig": ("KAAX", "MAAX"), "op4": ("KAA", "MAA")}[source]
+        fe.setdefault(f"stiffness_{source}", defaults[0])
+        fe.setdefault(f"mass_{source}", defaults[1])
 
 
 def _check_inertia(where: str, inertia, planar: bool):

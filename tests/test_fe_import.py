@@ -523,3 +523,67 @@ def test_nastran_deck_gives_the_abaqus_blocks_frequencies(tmp_path):
     body["fe_model"]["stiffness_dmig"] = "K2GG"
     with pytest.raises(InputError, match=r"fe_model.stiffness_dmig = 'K2GG': no DMIG of that name.*KAAX, MAAX"):
         imported(body, tmp_path)
+
+
+# --- Nastran: the BDF's GRIDs and elements, K and M in an OP4 file written by pyNastran -----------
+
+def op4_block(folder, layout: str):
+    """The Abaqus C3D10 block's deck (nastran_block) and its K and M as an ASCII OP4 file written
+    by pyNastran (sparse columns, 17 significant digits: E23.16): layout "a", 3 rows per GRID
+    (an a-set without rotations), or "g", 6 rows per GRID with empty rotation rows (KGG, MGG as
+    OUTPUT4 writes them). pyNastran 1.4.1 writes no usable binary OP4 (its dense binary writer
+    packs one value too many per column, struct.error), so the binary form is not tested here."""
+    from pyNastran.op4.op4 import OP4
+
+    fe, bdf = nastran_block(folder)
+    M = sp.kron(fe.M_s, sp.identity(3), format="csr")
+    if layout == "g":
+        n = len(fe.nodes)
+        g = (np.arange(3 * n) // 3) * 6 + np.arange(3 * n) % 3            # translation rows of the g-set
+        P = sp.csr_matrix((np.ones(3 * n), (g, np.arange(3 * n))), shape=(6 * n, 3 * n))
+        mats = {"KGG": (6, (P @ fe.K @ P.T).tocoo()), "MGG": (6, (P @ M @ P.T).tocoo())}
+    else:
+        mats = {"KAA": (6, fe.K.tocoo()), "MAA": (6, M.tocoo())}
+    path = folder / f"block_{layout}.op4"
+    OP4(debug=False).write_op4(str(path), mats, is_binary=False, precision="double")
+    return fe, bdf, path
+
+
+@pytest.mark.parametrize("layout", ["a", "g"])
+def test_nastran_op4_gives_the_abaqus_blocks_matrices_and_frequencies(tmp_path, layout):
+    """K and M through an OP4 file: 17 significant digits give back every float64 exactly (17
+    digits round-trip an IEEE double), so the imported K and M equal the Abaqus import's bit
+    for bit, and the frequencies agree to the eigensolver's own tolerance (1e-10, as above),
+    far inside the DMIG route's 1e-7 (11 digits); the mass is 11 600 kg."""
+    pytest.importorskip("pyNastran")
+    fe, bdf, op4 = op4_block(tmp_path, layout)
+    names = {"stiffness_op4": "KGG", "mass_op4": "MGG"} if layout == "g" else {}
+    body = {"name": "block", "fe_model": {"format": "nastran", "bdf": bdf.name, "op4": op4.name, **names},
+            "reduction": {"method": "free-free", "modes": 6}}
+    nas = imported(body, tmp_path)
+    assert nas.order == 2 and len(nas.nodes) == len(fe.nodes)
+    assert nas.M_s.sum() == pytest.approx(MASS, rel=1e-12)
+    assert abs(nas.K - fe.K).max() == 0 and abs(nas.M_s - fe.M_s).max() == 0
+    f_abq = elastic_hz(lowest_eigenvalues(fe.K, sp.kron(fe.M_s, sp.identity(3), format="csr")))
+    f_op4 = elastic_hz(lowest_eigenvalues(nas.K, sp.kron(nas.M_s, sp.identity(3), format="csr")))
+    assert np.allclose(f_op4, f_abq, rtol=1e-10, atol=0), f_op4 / f_abq - 1
+
+
+def test_nastran_op4_unknown_matrix_is_one_line_exit_2(tmp_path):
+    """A matrix name the OP4 file does not hold: one line naming the field, the name and the
+    matrices present (exit 2 from the CLI)."""
+    pytest.importorskip("pyNastran")
+    _, bdf, op4 = op4_block(tmp_path, "a")
+    body = {"name": "block", "fe_model": {"format": "nastran", "bdf": bdf.name, "op4": op4.name,
+                                          "stiffness_op4": "KGG"}}
+    with pytest.raises(InputError, match=r"fe_model.stiffness_op4 = 'KGG': no matrix of that name in .*block_a.op4; "
+                                         r"allowed: KAA, MAA"):
+        imported(body, tmp_path)
+    (tmp_path / "s.toml").write_text('[[bodies]]\nname = "block"\n[bodies.fe_model]\nformat = "nastran"\n'
+                                     f'bdf = "{bdf.name}"\nop4 = "{op4.name}"\nmass_op4 = "MGG"\n')
+    p = run_ffrf("preprocess", "s.toml", "--body", "block", "--quiet", cwd=tmp_path)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "mass_op4 = 'MGG'" in lines[0] and "KAA, MAA" in lines[0], p.stderr
+    body["fe_model"]["stiffness_dmig"] = "KAAX"
+    with pytest.raises(InputError, match=r"stiffness_dmig = 'KAAX': names a DMIG card, but op4 is given"):
+        imported(body, tmp_path)

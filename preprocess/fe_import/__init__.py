@@ -8,6 +8,8 @@ its deck with pyNastran, fe_body turns the arrays into the FEBody's.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from contracts.errors import InputError
@@ -25,12 +27,18 @@ from .inp import parse_deck
 REGION = "fe_model"              # the one region of an imported body (no material per cell)
 
 
+def _path(scene: Scene, fe: dict, key: str, where: str) -> str:
+    """The path of the file `fe_model.<key>` names, refused unless it is a file."""
+    path = scene.resolve(fe[key])
+    if not path.is_file():
+        raise InputError(f"{where}.fe_model.{key}", str(path), "does not exist" if not path.exists() else "is not a file")
+    return str(path)
+
+
 def _read(scene: Scene, fe: dict, key: str, where: str) -> tuple[str, str]:
     """(text, path) of the file `fe_model.<key>` names."""
-    path = scene.resolve(fe[key])
+    path = Path(_path(scene, fe, key, where))
     field = f"{where}.fe_model.{key}"
-    if not path.is_file():
-        raise InputError(field, str(path), "does not exist" if not path.exists() else "is not a file")
     try:
         return path.read_text(encoding="utf-8"), str(path)
     except (OSError, UnicodeDecodeError) as e:
@@ -44,6 +52,12 @@ def _export(scene: Scene, fe: dict, where: str) -> tuple:
     if kind == "nastran":                          # one deck: the matrices are its DMIG cards
         bdf = _read(scene, fe, "bdf", where)[1]
         model = nastran.read_model(bdf, f"{where}.fe_model")
+        if "op4" in fe:                            # or an OP4 file of them, rows in GRID order
+            op4 = _path(scene, fe, "op4", where)
+            matrices = nastran.read_op4(op4, f"{where}.fe_model.op4")
+            entries = {k: nastran.op4_entries(model, matrices, fe[f"{k}_op4"], f"{where}.fe_model.{k}_op4", op4)
+                       for k in ("stiffness", "mass")}
+            return nastran.deck(model, f"{where}.fe_model"), "bdf", entries, {"stiffness": op4, "mass": op4}
         entries = {k: nastran.dmig_entries(model, fe[f"{k}_dmig"], f"{where}.fe_model.{k}_dmig")
                    for k in ("stiffness", "mass")}
         return nastran.deck(model, f"{where}.fe_model"), "bdf", entries, {"stiffness": bdf, "mass": bdf}
