@@ -65,16 +65,17 @@ def _parser() -> argparse.ArgumentParser:
                                                          "bounded after a build (default build)")
 
     ex = sub.add_parser("export", help="one body in another tool's format: its FE model as a CalculiX/Abaqus deck "
-                                       "(--to inp) or its ROM for Exudyn (--to exudyn)", description=(
+                                       "(--to inp) or its ROM for Exudyn, MBDyn or Simpack (--to exudyn, mbdyn, sid)", description=(
         "Build (through the build cache) or read the body's FE model, and with --to exudyn its ROM, and write it for "
         "another tool: --to inp a CalculiX/Abaqus .inp (nodes, C3D4/C3D10, materials, interface *NSETs; SI units), "
-        "--to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays. docs/rom-format.md, 'ROMs in other "
+        "--to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays, --to mbdyn a modal element's FEM file "
+        "(.fem), --to sid a Standard Input Data file (ASCII). docs/rom-format.md, 'ROMs in other "
         "tools', says what each carries."))
     ex.add_argument("source", metavar="SOURCE", help="scene file (TOML, with --body), or with --to inp an FE body "
                                                      "file (.fe.h5)")
     ex.add_argument("--body", help="name of the body in the scene")
-    ex.add_argument("--to", required=True, metavar="{inp,exudyn}", help="the format: inp or exudyn")
-    ex.add_argument("-o", "--out", required=True, help="file to write (e.g. rod.inp, rod.exudyn.npz)")
+    ex.add_argument("--to", required=True, metavar="{inp,exudyn,mbdyn,sid}", help="the format: inp, exudyn, mbdyn or sid")
+    ex.add_argument("-o", "--out", required=True, help="file to write (e.g. rod.inp, rod.exudyn.npz, rod.fem, rod.sid)")
     ex.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(ex)
 

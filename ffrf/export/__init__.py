@@ -3,7 +3,10 @@
 - `--to inp`: its FE model as a CalculiX / Abaqus deck (ffrf/export/inp.py), built through the
   build cache as `ffrf preprocess` builds it, or read from an FE body file (.fe.h5);
 - `--to exudyn`: its ROM (and the FE model's interface node sets) as one .npz for Exudyn's
-  ObjectFFRFreducedOrder (ffrf/export/exudyn.py), built through the cache as `ffrf reduce` does.
+  ObjectFFRFreducedOrder (ffrf/export/exudyn.py), built through the cache as `ffrf reduce` does;
+- `--to mbdyn`: its ROM as an MBDyn modal element's FEM file (ffrf/export/mbdyn.py, which also
+  reads one back as a ROM);
+- `--to sid`: its ROM as a Standard Input Data file (ffrf/export/sid.py, likewise).
 
 What each route carries and loses: docs/rom-format.md, "ROMs in other tools".
 """
@@ -15,7 +18,8 @@ from pathlib import Path
 from contracts.errors import InputError, did_you_mean
 from contracts.progress import Progress
 
-TARGETS = ("inp", "exudyn")
+TARGETS = ("inp", "exudyn", "mbdyn", "sid")
+ROM_TARGETS = ("exudyn", "mbdyn", "sid")       # these need the ROM, not only the FE model
 
 
 def check_target(to: str):
@@ -65,7 +69,7 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
         scene = load_scene(source)
         _exportable(scene, body, to)
         fe = fe_model(scene, body, Path(build_dir), MPI.COMM_WORLD, progress)
-        rom = flexible_rom(scene, scene.body(body), Path(build_dir), progress) if to == "exudyn" else None
+        rom = flexible_rom(scene, scene.body(body), Path(build_dir), progress) if to in ROM_TARGETS else None
         bound(Path(build_dir), body, progress)
     with progress.stage("export", f"writing {out}"):
         if to == "inp":
@@ -73,6 +77,12 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
             note = f"FE model input hash {fe.input_hash[:12]}, Lagrange P{fe.order}"
             _write_text(out, deck_text(fe.name, fe.nodes, fe.cells, fe.cell_regions, fe.regions, fe.materials,
                                        {k: v.nodes for k, v in fe.interfaces.items()}, note))
+        elif to == "mbdyn":
+            from .mbdyn import write_fem
+            write_fem(out, rom, fe.nodal_masses)
+        elif to == "sid":
+            from .sid import write_sid
+            write_sid(out, rom)
         else:
             from .exudyn import exudyn_arrays, metadata, write_exudyn
             write_exudyn(out, exudyn_arrays(rom, {k: v.nodes for k, v in fe.interfaces.items()}, fe.nodal_masses),
