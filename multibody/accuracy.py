@@ -6,11 +6,11 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
   time step  Richardson extrapolation from the same run at 2·dt and 4·dt: D1 = max|d_h − d_2h|,
              D2 = max|d_2h − d_4h|. Where D1 is small against the signal (≤ LINEAR of it) the
              differences are linear in the error and e = D1 / (2^p − 1), p = 2 for generalised-α
-             (Chung & Hulbert 1993), 4 for RK4. Above it a vibration's phase error may have
-             grown past a radian, where differences saturate (|sin(ωt + φ) − sin ωt| ≤ 2), so
-             the order is observed: ρ = D2/D1 (= 2^p when e ∝ h^p), e = D1 / (min(ρ, 2^p) − 1),
-             and where ρ < 2 the step does not resolve the motion: e = D1. Without the 4·dt
-             run (it failed): the assumed order.
+             (Chung & Hulbert 1993), 4 for RK4; the 4·dt run is then not made. Above it a
+             vibration's phase error may have grown past a radian, where differences saturate
+             (|sin(ωt + φ) − sin ωt| ≤ 2), so the order is observed: ρ = D2/D1 (= 2^p when
+             e ∝ h^p), e = D1 / (min(ρ, 2^p) − 1), and where ρ < 2 the step does not resolve the
+             motion: e = D1. Without the 4·dt run (it failed): the assumed order.
   modes      max|d_m − d_M| against the same run with M = 2m modes per flexible body (its ROM
              built by the application layer, from the cache when it exists), plus what the M
              modes still miss quasi-statically: e(t) = Σ_c λ_c(t) r_c, with r_c the residual
@@ -288,8 +288,9 @@ def _ladder(fine: History, coarse: list, name: str) -> tuple:
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress, runs: Runs):
-    """Richardson from the runs at 2·dt and 4·dt, or with the step-size control's steps 2× and 4×
-    longer (its tolerance × 4 and × 16) (module docstring)."""
+    """Richardson from the runs at 2·dt and, where the differences are past the linear range,
+    4·dt; or with the step-size control's steps 2× and 4× longer (its tolerance × 4 and × 16)
+    (module docstring)."""
     solver = scene.data["solver"]
     order = 4 if solver["method"] == "explicit" else 2
     if solver["adaptive"]:
@@ -297,10 +298,13 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         runs_at = {k: f"step_tolerance {k * k * tol:g}" for k in (2, 4)}
     else:
         runs_at = {k: f"{k}·dt = {k * solver['dt']:g} s" for k in (2, 4)}
-    if progress is not None:
-        progress.say(f"  time step: the run again at {runs_at[2]} and {runs_at[4]}")
     longer, why = [], ""
     for k in (2, 4):
+        if k == 4 and not _beyond_linear(history, longer[0], out):
+            why = f"no run at {runs_at[4]}: the differences are linear in the error"
+            break
+        if progress is not None:
+            progress.say(f"  time step: the run again at {runs_at[k]}")
         try:
             longer.append(runs.simulate(scene, roms, None, step_factor=k))
         except (SimulationError, InputError) as e:
@@ -318,6 +322,12 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
                                   is not None else f" ({why}; order {order} assumed)") +
                                   ("; the step does not resolve the motion" if est.unresolved else ""))
         bands[name]["time_step"] = [(t2, f * np.linalg.norm(e, axis=1) if est.unresolved else -f * e)]
+
+
+def _beyond_linear(history: History, longer: History, out: dict) -> bool:
+    """Whether some sensor's D1 = max|d_h − d_2h| exceeds LINEAR of its signal: only then does
+    the time-step estimate use the order observed with the run at 4·dt (richardson_factor)."""
+    return any(_ladder(history, [longer], name)[2] > LINEAR * est.signal_m for name, est in out.items())
 
 
 def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress, runs: Runs):
