@@ -1,7 +1,8 @@
 """Accuracy on demand: refine a scene's model until the estimated error of its sensors' elastic
 deflections meets a target (`[accuracy] target`, `ffrf simulate --accuracy X`).
 
-Start from the scene's own model; run it with its error estimate (multibody.accuracy) and, while
+Start from the scene's own model with a longer step (cheap_start); run it with its error
+estimate (multibody.accuracy) and, while
 some target sensor's estimated total exceeds max(target x its deflection signal, floor_m),
 refine the knob of the dominant source:
 
@@ -18,8 +19,11 @@ Each model after the first estimates only the source whose knob was refined; the
 carried over from the model that last estimated them (their knobs are unchanged; in the
 effectivity grids of bench/RESULTS.md a source's estimate mostly moves by a few per cent with
 the other knobs, by up to 2.3x in the worst case seen: the pendulum's mesh estimate between
-dt 1.25e-4 and 6.25e-5 s). Models are reused through the build cache, and runs through a memo (multibody/runs.py):
-a refined model's companion that an earlier model ran is not run again. It stops with a
+dt 1.25e-4 and 6.25e-5 s). The modes, model-form and mesh companions run at 2·dt or 4·dt where
+the time-step error there stays a small share of the target (_companion_step), at half or a
+quarter of their cost. Models are reused through the build cache, and runs through a memo
+(multibody/runs.py): a refined model's companion that an earlier model ran is not run again. It
+stops with a
 diagnosis naming the limiting source when the estimate stalls (the total not STALL_RATIO
 smaller than two models before) or after `max_models`, or when a stiffened model's model form
 (the geometric nonlinearity FFRF leaves out) dominates, which no knob of this model class
@@ -43,6 +47,9 @@ from .variants import finer, more_modes, stiffened, variant
 
 BUDGET = 0.5                  # the share of the target a refined time step aims at
 STALL_RATIO = 1.2             # the total must fall by this factor over two refinements
+PROXY_SHARE = 1 / 8           # companions at k·dt while k^p e_dt is at most this share of what the target allows
+START_COARSER = 8             # the first model's step: the scene's x up to this (a power of 2) ...
+START_STEPS = 200             # ... keeping at least this many steps over the run
 
 
 class TargetNotMet(InputError):
@@ -80,6 +87,51 @@ def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
     return scene_from_dict(data, scene.base_dir, scene.source)
 
 
+def _companion_step(scene: Scene, previous: dict, target: float, floor: float):
+    """estimate_errors' companion_step: the largest k of 4, 2, 1 at which every sensor's time-step
+    error, k^p e_dt (e_dt this model's estimate, or the one carried over: its step is unchanged),
+    is at most PROXY_SHARE of what the target allows, so that a companion's difference, which
+    carries two such errors, is off by at most a quarter of it; 1 where the step does not
+    resolve the motion or its error is not known."""
+    p = 4 if scene.data["solver"]["method"] == "explicit" else 2
+
+    def step(estimates: dict) -> int:
+        k = 4
+        for name, e in estimates.items():
+            src = e if e.sources["time_step"] is not None else previous.get(name)
+            if src is None or src.sources["time_step"] is None or src.unresolved:
+                return 1
+            allowed = max(target * e.signal_m, floor)
+            while k > 1 and k ** p * src.sources["time_step"] > PROXY_SHARE * allowed:
+                k //= 2
+        return k
+    return step
+
+
+def cheap_start(scene: Scene) -> Scene:
+    """The first model: the scene's with its step x 2^j, the largest j with 2^j ≤ START_COARSER
+    that keeps START_STEPS steps and (fixed steps) a step that divides t_end; with step-size
+    control its tolerance x 4^j. A scene whose step is finer than the target needs is thus not
+    paid for in full before the estimate says so; one whose step is too coarse costs a model of
+    at most 1/START_COARSER of a step it refines to (by up to 8 at a time, _refine_dt)."""
+    data = copy.deepcopy(scene.data)
+    solver, t_end = data["solver"], data["scene"]["t_end"]
+    n = round(t_end / solver["dt"])
+
+    def allowed(k: int) -> bool:                   # a step k times longer
+        return k <= START_COARSER and n / k >= START_STEPS and (solver["adaptive"] or n % k == 0)
+    j = 0
+    while allowed(2 ** (j + 1)):
+        j += 1
+    if j == 0:
+        return scene
+    if solver["adaptive"]:
+        solver["step_tolerance"] *= 4 ** j
+    else:
+        solver["dt"] = t_end / (n // 2 ** j)
+    return scene_from_dict(data, scene.base_dir, scene.source)
+
+
 def _knobs(scene: Scene) -> dict:
     """What a path entry says of a model: dt, modes and stiffening of each flexible body."""
     flex = [b for b in scene.bodies if b["type"] == "flexible" and "reduction" in b and "rom" not in b]
@@ -111,6 +163,8 @@ def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
             if s in asked:
                 continue
             e.sources[s] = p.sources[s]
+            if s == "time_step":
+                e.unresolved = p.unresolved
             note = p.notes.get(s, "").split(" [model ")[0]
             e.notes[s] = f"{note} [model {origin[s]}'s estimate: its knob is unchanged since]"
             if p.sources[s] is not None:
@@ -126,13 +180,14 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     target, floor, limit = acc["target"], acc["floor_m"], acc["max_models"]
     data = copy.deepcopy(scene.data)
     data["accuracy"]["estimate"] = True
-    current = scene_from_dict(data, scene.base_dir, scene.source)
+    current = cheap_start(scene_from_dict(data, scene.base_dir, scene.source))
     path, totals, t0, runs = [], [], time.perf_counter(), Runs()
     asked, previous, origin = SOURCES, {}, {}
     while True:
         progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
         reused = runs.reused
-        run = run_scene(current, build_dir, progress, runs, asked)
+        run = run_scene(current, build_dir, progress, runs, asked,
+                        companion_step=_companion_step(current, previous, target, floor))
         origin.update({s: len(path) + 1 for s in asked})
         _carry_over(run.estimates, previous, asked, origin)
         previous = run.estimates

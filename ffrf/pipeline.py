@@ -159,11 +159,12 @@ class Run:
 
 
 def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None,
-              check=None) -> Run:
+              check=None, companion_step=None) -> Run:
     """Build what is missing, integrate, and estimate the errors of the sensors' deflections
     (`sources`: only those, multibody.accuracy.SOURCES by default). `runs`
     (multibody.runs.Runs): the runs of earlier models, reused where one is asked again.
-    `check(roms)`: called once the ROMs are known, before the integration (the output's size)."""
+    `check(roms)`: called once the ROMs are known, before the integration (the output's size).
+    `companion_step`: the step of the estimate's companion runs (multibody.accuracy.estimate_errors)."""
     from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
     from multibody.runs import Runs
@@ -193,7 +194,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
             models = models or companions(scene, build_dir, progress, sources)
-            estimates = estimate_errors(scene, roms, history, progress, models, runs, sources)
+            estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est, roms)
 

@@ -161,13 +161,18 @@ def power_above(t: np.ndarray, signals: np.ndarray, f_cut: float) -> float:
 # ---------------------------------------------------------------- a run's estimate
 
 def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, companions: dict | None = None,
-                    runs: Runs | None = None, sources=SOURCES) -> dict:
+                    runs: Runs | None = None, sources=SOURCES, companion_step=None) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
     `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
     (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²])},
     each None where there is none (the application layer builds them: ffrf.pipeline.companions).
     `runs`: the runs already done (multibody/runs.py), reused where a companion run is one.
-    `sources`: those to estimate (the others stay None, noted "not asked")."""
+    `sources`: those to estimate (the others stay None, noted "not asked").
+    `companion_step(estimates)` -> k: the step factor, 1, 2 or 4, at which the modes, model-form
+    and mesh companions run, each compared with this model's run at the same k·dt (called after
+    the time-step estimate; default 1). The difference of two models at one step carries both
+    their time-step errors, ~k^p e_dt each: an accuracy target (ffrf/accuracy_target.py) takes
+    k > 1 only where that is small against what it allows."""
     if not history.deflections:
         return {}
     companions = companions or {}
@@ -178,12 +183,14 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     sources = set(sources or SOURCES)
     if "time_step" in sources:
         _time_step(scene, roms, history, out, bands, progress, runs)
+    k = companion_step(out) if companion_step is not None and sources - {"time_step"} else 1
+    base = CompanionStep(k, history if k == 1 else runs.simulate(scene, roms, None, step_factor=k))
     if "modes" in sources:
-        _modes(scene, roms, history, companions.get("modes"), out, bands, progress, runs)
+        _modes(scene, roms, history, base, companions.get("modes"), out, bands, progress, runs)
     if "model_form" in sources:
-        _model_form(scene, history, companions.get("model_form"), out, bands, progress, runs)
+        _model_form(scene, history, base, companions.get("model_form"), out, bands, progress, runs)
     if "mesh" in sources:
-        _mesh(scene, history, companions.get("mesh"), out, bands, progress, runs)
+        _mesh(base, companions.get("mesh"), out, bands, progress, runs)
     for est in out.values():
         est.notes.update({s: "not asked" for s in SOURCES if s not in sources})
     for name, est in out.items():
@@ -193,11 +200,23 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     return out
 
 
-def _same_step(companion: tuple, history: History, what: str, progress, runs: Runs):
-    """The companion (scene, roms) run at the run's step (a variant: the same solver settings)."""
+@dataclass
+class CompanionStep:
+    """The step factor k of the companions and this model's run at k·dt (estimate_errors)."""
+    k: int
+    run: History
+
+    @property
+    def label(self) -> str:
+        return "" if self.k == 1 else f" at {self.k}·dt"
+
+
+def _same_step(companion: tuple, base: CompanionStep, what: str, progress, runs: Runs):
+    """The companion (scene, roms) run at the base's step (a variant: the same solver settings)."""
     if progress is not None:
-        progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}")
-    return runs.simulate(companion[0], companion[1])
+        progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}"
+                     + base.label)
+    return runs.simulate(companion[0], companion[1], step_factor=base.k)
 
 
 def body_sizes(scene: Scene, history: History) -> dict:
@@ -210,7 +229,8 @@ def body_sizes(scene: Scene, history: History) -> dict:
     return out
 
 
-def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dict, progress, runs: Runs):
+def _model_form(scene: Scene, history: History, base: CompanionStep, stiffened, out: dict, bands: dict, progress,
+                runs: Runs):
     """First order in the axial stress: the difference to the same run with geometric stiffening.
     A stiffened model's remainder, the geometric nonlinearity of the deformation itself: Green's
     strain drops ½ ∇uᵀ∇u against ∇u, of relative size |∇u| ~ S/ℓ (S the deflection signal, ℓ the
@@ -229,16 +249,16 @@ def _model_form(scene: Scene, history: History, stiffened, out: dict, bands: dic
                     est.notes["model_form"] = "not estimated: the model is stiffened and its body has no size"
         return
     try:
-        run = _same_step(stiffened, history, "model form", progress, runs)
+        run = _same_step(stiffened, base, "model form", progress, runs)
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["model_form"] = f"not estimated: the run with geometric stiffening failed ({e})"
         return
     for name, est in out.items():
-        t2, e = difference(history.t, history.deflections[name], run.t, run.deflections[name])
+        t2, e = difference(base.run.t, base.run.deflections[name], run.t, run.deflections[name])
         est.sources["model_form"] = float(np.max(np.linalg.norm(e, axis=1)))
-        est.notes["model_form"] = ("against the same run with geometric stiffening (first order in the axial "
-                                   "stress of inertia, gravity and joint loads)")
+        est.notes["model_form"] = (f"against the same run with geometric stiffening{base.label} (first order in the "
+                                   "axial stress of inertia, gravity and joint loads)")
         bands[name]["model_form"] = [(t2, e)]
 
 
@@ -251,26 +271,26 @@ def mesh_factor(D1: float, D2: float, ratio: float, order: int) -> float:
     return 1.0 / (min(max(rho, MIN_RHO), ratio ** order) - 1.0)
 
 
-def _mesh(scene: Scene, history: History, coarse, out: dict, bands: dict, progress, runs: Runs):
+def _mesh(base: CompanionStep, coarse, out: dict, bands: dict, progress, runs: Runs):
     """Richardson over the element size: the same run on two coarser meshes, (ratio, [(scene,
-    roms), (scene, roms)]) with element sizes x ratio and x ratio²."""
+    roms), (scene, roms)]) with element sizes x ratio and x ratio², at the base's step."""
     if not coarse:
         return
     ratio, coarse = coarse
     if progress is not None:
-        progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser")
+        progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser{base.label}")
     try:
-        coarse_runs = [runs.simulate(c[0], c[1]) for c in coarse]
+        coarse_runs = [runs.simulate(c[0], c[1], step_factor=base.k) for c in coarse]
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
         return
     for name, est in out.items():
-        t2, e, D1, D2 = _ladder(history, coarse_runs, name)
+        t2, e, D1, D2 = _ladder(base.run, coarse_runs, name)
         f = mesh_factor(D1, D2, ratio, MESH_ORDER)
         est.sources["mesh"] = f * D1
         est.notes["mesh"] = (f"max|d_h − d_rh| = {D1:.3g} m, max|d_rh − d_r²h| = {D2:.3g} m (h the element size, "
-                             f"r = {ratio:.3g}), observed order "
+                             f"r = {ratio:.3g}{base.label}), observed order "
                              f"{np.log(max(D2 / D1, 1e-300)) / np.log(ratio) if D1 > 0 else float('nan'):.2g}")
         bands[name]["mesh"] = [(t2, -f * e)]
 
@@ -330,13 +350,15 @@ def _beyond_linear(history: History, longer: History, out: dict) -> bool:
     return any(_ladder(history, [longer], name)[2] > LINEAR * est.signal_m for name, est in out.items())
 
 
-def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands: dict, progress, runs: Runs):
-    """The difference to the run with more modes (`richer`), plus the quasi-static part that the
-    richer model still misses; without it, the quasi-static part of this model alone."""
+def _modes(scene: Scene, roms: dict, history: History, step: CompanionStep, richer, out: dict, bands: dict, progress,
+           runs: Runs):
+    """The difference to the run with more modes (`richer`, at the step's k·dt), plus the
+    quasi-static part that the richer model still misses; without it, the quasi-static part of
+    this model alone."""
     base = (scene, roms, history)
     if richer is not None:
         try:
-            base = (richer[0], richer[1], _same_step(richer, history, "modes", progress, runs))
+            base = (richer[0], richer[1], _same_step(richer, step, "modes", progress, runs))
         except (SimulationError, InputError) as e:
             for est in out.values():
                 est.notes["modes"] = f"the run with more modes failed ({e}); quasi-static part only"
@@ -346,10 +368,10 @@ def _modes(scene: Scene, roms: dict, history: History, richer, out: dict, bands:
     for name, est in out.items():
         parts = []
         if richer is not None:
-            t2, e = difference(history.t, history.deflections[name], base[2].t, base[2].deflections[name])
+            t2, e = difference(step.run.t, step.run.deflections[name], base[2].t, base[2].deflections[name])
             parts.append((t2, e))
             m_run = model.roms[model.sensors[name].body].n_modes
-            note = f"against the run with {m_run} modes"
+            note = f"against the run with {m_run} modes{step.label}"
         else:
             note = est.notes.get("modes", "no run with more modes")
         mk, r = model.sensors[name], model.sensor_residuals.get(name)

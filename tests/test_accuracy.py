@@ -24,8 +24,10 @@ import pytest
 
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
+from ffrf.accuracy_target import _companion_step
 from ffrf.pipeline import body_roms, companions
-from multibody.accuracy import combined, difference, estimate_errors, richardson_factor
+from multibody.accuracy import SensorEstimate, combined, difference, estimate_errors, richardson_factor
+from multibody.runs import Runs
 from multibody.point_location import point_rows
 from multibody.results import read_sensors_csv
 from multibody.simulate import simulate
@@ -102,6 +104,48 @@ def test_modes_estimate_is_within_a_factor_3(build):
     true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
     assert true > 1e-2 * est.signal_m
     assert 1 / 3 <= est.sources["modes"] / true <= 3
+
+
+def test_companions_at_a_longer_step_are_off_by_at_most_its_time_step_errors(build):
+    """The modes and model-form companions at 2·dt, compared with this model's run at 2·dt: each
+    difference carries the two runs' time-step errors at 2·dt, ~2^p e_dt each (p = 2), so it
+    departs from the one at dt by at most ~2 · 4 e_dt (e_dt the run's own time-step estimate);
+    and its model form is the difference of the two runs at 2·dt."""
+    scene = pendulum(modes=4, dt=1.25e-4)
+    roms = body_roms(scene, build)
+    h = simulate(scene, roms)
+    models = companions(scene, build, sources=("modes", "model_form"))
+    at_dt = estimate_errors(scene, roms, h, companions=models)["tip"]
+    runs = Runs()
+    at_2dt = estimate_errors(scene, roms, h, companions=models, runs=runs, companion_step=lambda out: 2)["tip"]
+    e_dt = at_2dt.sources["time_step"]
+    assert at_2dt.sources["time_step"] == at_dt.sources["time_step"] and not at_2dt.unresolved
+    for source in ("modes", "model_form"):
+        assert abs(at_2dt.sources[source] - at_dt.sources[source]) <= 2 * 4 * e_dt, source
+        assert "at 2·dt" in at_2dt.notes[source]
+    made = runs.reused
+    lin, stiff = runs.simulate(scene, roms, step_factor=2), runs.simulate(*models["model_form"], step_factor=2)
+    assert runs.reused == made + 2                     # both were made at 2·dt, and the model form is theirs
+    mf = np.linalg.norm(difference(lin.t, lin.deflections["tip"], stiff.t, stiff.deflections["tip"])[1], axis=1)
+    assert at_2dt.sources["model_form"] == pytest.approx(mf.max(), rel=1e-12)
+
+
+def test_companion_step_is_as_long_as_the_target_allows():
+    """k = 4 while 16 e_dt ≤ target·S/8, 2 while 4 e_dt ≤ it, else 1; 1 where the step does not
+    resolve the motion or its error is unknown; a later model's carried estimate counts."""
+    scene = pendulum()
+
+    def est(e_dt, unresolved=False):
+        e = SensorEstimate(1.0, {"time_step": e_dt, "modes": None, "mesh": None, "model_form": None})
+        e.unresolved = unresolved
+        return e
+
+    step = _companion_step(scene, {}, 0.1, 0.0)
+    assert [step({"tip": est(e)}) for e in (1e-4, 2e-3, 5e-3)] == [4, 2, 1]
+    assert step({"tip": est(1e-6, unresolved=True)}) == 1
+    assert step({"tip": est(1e-4), "mid": est(2e-3)}) == 2
+    later = _companion_step(scene, {"tip": est(2e-3)}, 0.1, 0.0)
+    assert later({"tip": est(None)}) == 2 and _companion_step(scene, {}, 0.1, 0.0)({"tip": est(None)}) == 1
 
 
 def test_richardson_with_the_observed_order():
