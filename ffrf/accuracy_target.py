@@ -218,7 +218,8 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"({e.notes.get(dominant, '')}); models tried: "
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
         refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
-            variant(current, {"modes": more_modes, "model_form": stiffened, "mesh": finer}[dominant])
+            variant(current, {"modes": lambda b: more_modes(b, {k: r.n_modes for k, r in run.roms.items()}),
+                              "model_form": stiffened, "mesh": finer}[dominant])
         if refined is None and dominant == "model_form":
             raise TargetNotMet("accuracy.target", target, f"not reached: the stiffened model's model form dominates "
                                f"({100 * e.relative(e.total_m):.3g} % of the deflection of {name}: "

@@ -120,8 +120,10 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None, source
     and MESH_RATIO² x the element size). None where the scene has no such variant or a body
     cannot have it (said as a warning). `sources`: only those (default: all)."""
     progress = progress or Progress(enabled=False)
+    auto = any(b.get("reduction", {}).get("modes") == "auto" for b in scene.bodies if b["type"] == "flexible")
+    kept = {k: r.n_modes for k, r in body_roms(scene, build_dir, progress).items()} if auto else None
     out = {}
-    for source, variants in _estimate_variants(scene, sources).items():
+    for source, variants in _estimate_variants(scene, sources, kept).items():
         said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
         try:
             built = [(v, body_roms(v, build_dir, said)) for v in variants] if all(variants) else None
@@ -132,13 +134,13 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None, source
     return out
 
 
-def _estimate_variants(scene: Scene, sources=None) -> dict:
+def _estimate_variants(scene: Scene, sources=None, kept: dict | None = None) -> dict:
     """source -> the variants of `scene` its estimate runs (None: the scene has no such variant),
-    for `sources` (default: all)."""
+    for `sources` (default: all); `kept`: body -> the modes of its ROM (that "auto" modes kept)."""
     sources = set(sources or ("modes", "model_form", "mesh"))
     out = {}
     if "modes" in sources:
-        out["modes"] = [variant(scene, more_modes)]
+        out["modes"] = [variant(scene, lambda b: more_modes(b, kept))]
     if "model_form" in sources:
         out["model_form"] = [variant(scene, stiffened)]
     if "mesh" in sources:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import copy
 
 from contracts.scene import Scene, scene_from_dict
-from reduce.mode_selection import AUTO_TOL
 
 MODES_FACTOR = 2           # the modes estimate compares with MODES_FACTOR x the modes (multibody/accuracy.py)
 
@@ -20,12 +19,17 @@ def variant(scene: Scene, change) -> Scene | None:
     return scene_from_dict(data, scene.base_dir, scene.source) if any(changed) else None
 
 
-def more_modes(body: dict) -> bool:
-    """MODES_FACTOR x the modes; for "auto" modes a tolerance MODES_FACTOR⁴ smaller (a bending
-    mode's static participation goes with 1/ω_k² ∝ k⁻⁴, k its index)."""
+def more_modes(body: dict, kept: dict | None = None) -> bool:
+    """MODES_FACTOR x the modes; for "auto" modes MODES_FACTOR x the count it kept (`kept`: body
+    name -> its ROM's modes), as a number: a tighter tolerance may keep the same modes once the
+    modes it chooses from run out (reduce/mode_selection.py AUTO_MAX). False for an "auto" body
+    whose ROM is not known yet."""
     red = body["reduction"]
     if red["modes"] == "auto":
-        red["modes_tolerance"] = red.get("modes_tolerance", AUTO_TOL) / MODES_FACTOR ** 4
+        if not kept or body["name"] not in kept:
+            return False
+        red["modes"] = MODES_FACTOR * kept[body["name"]]
+        red.pop("modes_tolerance", None)
     else:
         red["modes"] *= MODES_FACTOR
     return True

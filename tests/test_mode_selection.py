@@ -16,9 +16,9 @@ import pytest
 from conftest import ROOT
 from contracts.errors import InputError
 from contracts.scene import read_scene_file, scene_from_dict
-from ffrf.pipeline import body_roms
+from ffrf.pipeline import body_roms, companions
 from multibody.point_location import point_rows
-from reduce.mode_selection import excited_modes
+from reduce.mode_selection import AUTO_MAX, excited_modes
 
 PENDULUM = ROOT / "scenes" / "flexible_pendulum.toml"
 E, RHO, B, L = 7.0e10, 2700.0, 0.02, 1.0          # the pendulum's bar
@@ -75,6 +75,22 @@ def test_auto_modes_of_a_beam(tmp_path, tolerance):
     assert abs(static - w) <= tolerance * abs(w)
     rf = rom.residual_flexibility
     assert static + rf["interfaces"]["end"][1, rf["cases"].index("acc_y")] == pytest.approx(w, rel=1e-9)
+
+
+@pytest.mark.parametrize("tolerance", [0.01, 1e-9])
+def test_modes_estimate_of_auto_modes_compares_with_twice_the_modes_kept(tmp_path, tolerance):
+    """The modes estimate's companion of an "auto" body has twice the modes auto kept, also where
+    auto kept all the modes it chooses from (tolerance 1e-9 on the spin-up beam with 40 elements,
+    120 free dofs: all 32), where a tighter tolerance would keep the same 32."""
+    beam = ROOT / "scenes" / "spin_up_beam_stiffened.toml"
+    raw = copy.deepcopy(read_scene_file(beam))
+    raw["bodies"][0]["elements"] = 40
+    raw["bodies"][0]["reduction"].update(modes="auto", modes_tolerance=tolerance)
+    scene = scene_from_dict(raw, beam.parent, str(beam))
+    kept = body_roms(scene, tmp_path)["beam"].n_modes
+    richer = companions(scene, tmp_path, sources=("modes",))["modes"]
+    assert (kept == AUTO_MAX) == (tolerance < 1e-6)
+    assert richer[0].bodies[0]["reduction"]["modes"] == 2 * kept and richer[1]["beam"].n_modes == 2 * kept
 
 
 def test_bad_modes():
