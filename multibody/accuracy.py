@@ -30,11 +30,11 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
 Each source also gives its error as a signed series e_s(t) (body axes, m), as an estimate of
 d_run(t) − d_converged(t): time step −(d_h − d_2h)·f, mesh −(d_h − d_rh)·f, modes
 (d_m − d_M) − Σ_c λ_c r_c, model form d − d_stiffened. To first order in the knobs the errors
-add as vectors, so the total is max_t |Σ_s e_s(t)|: it sees a time-step phase error that a mode
-truncation's cancels (the sum of the sources' maxima, `bound_m`, would call that run 10x worse
-than it is). Where a source has no series whose phase can be trusted (a step that does not
-resolve the motion, the differences of a time-step or mesh ladder past the linear range, a
-stiffened model's S²/ℓ) its magnitude is added instead: e(t) = |Σ_signed e_s(t)| + Σ_rest |e_s(t)|.
+add as vectors, so the total is max_t |Σ_s e_s(t)|: it sees errors of several sources that
+partly cancel, which the sum of the sources' maxima (`bound_m`, also reported) counts in full.
+Where a source has no series whose phase can be trusted (a step that does not resolve the
+motion, a stiffened model's S²/ℓ) its magnitude is added instead:
+e(t) = |Σ_signed e_s(t)| + Σ_rest |e_s(t)|.
 A source that cannot be estimated (no coarser mesh of a beam of one element, a ROM file given,
 a stiffened model's model form) is listed as such, never counted as zero.
 """
