@@ -8,7 +8,7 @@ import json
 from .rom import ROM_VERSION
 from .scene import FE_MODEL_FILES, Scene
 
-FE_FORMAT_VERSION = 2             # 2: content checksum
+FE_FORMAT_VERSION = 3             # 2: content checksum; 3: an import's elements and material
 GEOMETRY_FILE_KINDS = ("step", "iges", "brep", "msh")
 
 

@@ -103,6 +103,9 @@ class ROM:
     # stresses follow at any fibre (multibody/sensor_signals.py)
     section: dict = field(default_factory=dict)
     units: str = "SI"
+    # an imported body's word on its stresses: where they come from, or why they are not
+    # available (preprocess/fe_import/elastic.py); "" for ffrf's own bodies
+    stress_note: str = ""
 
     @property
     def n_modes(self) -> int:
@@ -399,6 +402,8 @@ def _write_root(f, rom: ROM):
                     "n_nodes": rom.n_nodes, "n_modes": rom.n_modes,
                     "dof_layout": "dof 3*i+k of modes is displacement component k (x, y, z) of node i",
                     "schema": "docs/rom-format.md"})
+    if rom.stress_note:
+        f.attrs["stress_note"] = rom.stress_note
     g = f.create_group("frame")
     g.attrs.update({"origin_in_geometry": rom.frame["origin_in_geometry"], "axes": rom.frame["axes"],
                     "description": rom.frame["description"],
@@ -503,7 +508,8 @@ def _read(f) -> ROM:
                geometric_stiffness=_read_geometric_stiffness(f["geometric_stiffness"]),
                residual_flexibility=_read_residual(f["residual_flexibility"]) if "residual_flexibility" in f else {},
                section=_read_section(f["section"]) if "section" in f else {},
-               units=_attr_str(f.attrs, "units"))
+               units=_attr_str(f.attrs, "units"),
+               stress_note=_attr_str(f.attrs, "stress_note") if "stress_note" in f.attrs else "")
 
 
 def _read_geometric_stiffness(g) -> dict:

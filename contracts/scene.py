@@ -164,6 +164,10 @@ FE_FORMATS = ("abaqus", "calculix", "ansys", "nastran")
 # unit lbf s²/in = 4.4482216152605 / 0.0254 kg; lbf exact by its definition, NIST SP 811)
 FE_UNIT_SYSTEMS = {"m": (1.0, 1.0, 1.0), "mm": (1e-3, 1e3, 1.0),
                    "in": (0.0254, 4.4482216152605 / 0.0254, 4.4482216152605)}
+ELASTIC = Table({
+    "E": MATERIAL.fields["E"],
+    "nu": MATERIAL.fields["nu"],
+})
 FE_MODEL = Table({
     "format": Field("str", REQUIRED, choices=FE_FORMATS),
     "inp": Field("path"),                          # Abaqus, CalculiX: the deck
@@ -180,6 +184,7 @@ FE_MODEL = Table({
     "stiffness_op4": Field("str", None),           # their matrix names in it (default KAA, MAA)
     "mass_op4": Field("str", None),
     "unit": Field("str", "m", choices=tuple(FE_UNIT_SYSTEMS)),
+    "material": Field(ELASTIC),                    # E (Pa, SI), nu of the stresses; checked against K
 })
 FE_MODEL_FILES = ("inp", "mass", "stiffness", "dof", "dof_map", "nodes", "elements", "bdf", "op4")
 FE_MODEL_NEEDS = {"abaqus": ("inp", "mass", "stiffness"), "calculix": ("inp",),
@@ -514,8 +519,9 @@ def _check_body(b: dict, planar: bool):
 
 def _check_fe_model(b: dict, where: str):
     """An imported FE model stands in for geometry, material and mesh; its matrix files are
-    named (Abaqus) or default to CalculiX's beside the deck. It has no element stresses, so
-    no geometric stiffening; its mesh is given, so no local mesh sizes."""
+    named (Abaqus) or default to CalculiX's beside the deck. Its mesh is given, so no local
+    mesh sizes. Whether its stresses (and so geometric stiffening) are available is known once
+    K is read (preprocess/fe_import/elastic.py)."""
     fe = b["fe_model"]
     for key in ("geometry", "material", "regions", "mesh", "rom"):
         if key in b:
@@ -538,9 +544,6 @@ def _check_fe_model(b: dict, where: str):
         if key in fe:
             raise InputError(f"{where}.fe_model.{key}", fe[key], f"is not a file of format '{kind}'; allowed: "
                              f"{', '.join(sorted(allowed))}")
-    if b.get("reduction", {}).get("geometric_stiffening"):
-        raise InputError(f"{where}.reduction.geometric_stiffening", True, "allowed: false with fe_model (an "
-                         "imported model has no element stresses for the geometric stiffness)")
     for name, itf in b.get("interfaces", {}).items():
         if "mesh_size" in itf:
             raise InputError(f"{where}.interfaces.{name}.mesh_size", itf["mesh_size"],

@@ -117,8 +117,9 @@ def _stress_rows(rom, spec: dict, where: str) -> np.ndarray:
     if spec.get("fibre") is not None:
         raise InputError(f"{where}.fibre", spec["fibre"], "is for stress sensors on beams; a solid's point is the fibre")
     if rom.stress_modes is None or rom.n_nodes == 0 or len(rom.cells) == 0:
-        raise InputError(f"{where}.kind", "stress", f"body '{spec['body']}' has no stress modes in its ROM (a solid "
-                         "body's ROM has them); allowed: position, velocity, acceleration, modes")
+        why = rom.stress_note or "a solid body's ROM has them"
+        raise InputError(f"{where}.kind", "stress", f"body '{spec['body']}' has no stress modes in its ROM ({why}); "
+                         "allowed: position, velocity, acceleration, modes")
     point = spec["point"]
     if isinstance(point, str):
         raise InputError(f"{where}.point", point, "a stress sensor needs coordinates [x, y, z] (geometry frame)")

@@ -8,7 +8,8 @@
 Lamé parameters `cell_lame`); the shape integrals and mass properties follow from it
 (`shape_integrals`, `FEBody.mass_properties`). The FE operators beyond M and K, for the reduce
 stage: `GeometricStiffness` (K_G of a stress state, dolfinx) and `cell_stress_operators`
-(nodal displacements -> nodal stresses per cell, numpy, Voigt order `VOIGT`).
+(nodal displacements -> nodal stresses per cell, numpy, Voigt order `VOIGT`); for imported
+bodies `elements` (the solid elements, one module each) and `element_integrals` (their K, K_G).
 """
 import importlib
 

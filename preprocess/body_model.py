@@ -50,6 +50,12 @@ class FEBody:
     quality: dict                     # {"min", "mean"} tetrahedron radius ratio
     input_hash: str
     timings: dict = field(default_factory=dict)
+    # an imported body (preprocess/fe_import): its elements {name: (c, nn) node indices, the
+    # element's node order (preprocess/elements)}, the material its K confirmed for their stresses
+    # ({E, nu, lambda, mu, source}, {} when not available) and the note saying which and why
+    elements: dict = field(default_factory=dict)
+    elastic: dict = field(default_factory=dict)
+    stress_note: str = ""
 
     @property
     def M(self) -> sp.csr_matrix:

@@ -65,6 +65,11 @@ def write_fe_body(path, body: FEBody) -> Path:
             g.create_dataset("inertia", data=mp["inertia"])
             f.create_dataset("nodal_masses", data=body.nodal_masses)
             f.attrs["quality"] = json.dumps(body.quality)
+            ge = f.create_group("elements")
+            for name, cells in body.elements.items():
+                ge.create_dataset(name, data=cells)
+            f.attrs["elastic"] = json.dumps(body.elastic)
+            f.attrs["stress_note"] = body.stress_note
             gi = f.create_group("interfaces")
             for name, itf in body.interfaces.items():
                 d = gi.create_group(name)
@@ -110,7 +115,9 @@ def _read(f) -> tuple:
                   M_s=_read_csr(f["M_s"]), K=_read_csr(f["K"]), interfaces=interfaces,
                   volume=float(mp.attrs["volume"]),
                   cad_volume=None if np.isnan(mp.attrs["cad_volume"]) else float(mp.attrs["cad_volume"]),
-                  quality=json.loads(f.attrs["quality"]), input_hash=str(f.attrs["input_hash"]))
+                  quality=json.loads(f.attrs["quality"]), input_hash=str(f.attrs["input_hash"]),
+                  elements={name: d[...] for name, d in f["elements"].items()}, elastic=json.loads(f.attrs["elastic"]),
+                  stress_note=str(f.attrs["stress_note"]))
     return body, float(mp.attrs["mass"])
 
 
@@ -120,6 +127,8 @@ def _shape_problem(body: FEBody) -> str | None:
     checks = [(body.nodes.shape == (n, 3), "nodes shape"), (body.M_s.shape == (n, n), "M_s shape"),
               (body.K.shape == (3 * n, 3 * n), "K shape"), (cells.ndim == 2 and cells.shape[1] in (4, 10), "cells shape"),
               (cells.size == 0 or (cells.min() >= 0 and cells.max() < n), "cell node indices"),
+              (all(c.ndim == 2 and c.shape[1] in (4, 10, 8, 20) and (c.size == 0 or (c.min() >= 0 and c.max() < n))
+                   for c in body.elements.values()), "element node indices"),
               (np.isfinite(body.nodes).all() and np.isfinite(body.M_s.data).all() and np.isfinite(body.K.data).all(),
                "finite values")]
     return next((f"bad {what}" for ok, what in checks if not ok), None)

@@ -1,4 +1,6 @@
-"""The element operator from nodal displacements to nodal stresses of the isoparametric P1/P2 tetrahedron.
+"""The element operator from nodal displacements to nodal stresses of the isoparametric solid elements:
+P1/P2 tetrahedra (ffrf's own meshes and imported ones) and imported 8- and 20-node hexahedra
+(preprocess/elements, the element by the cells' width).
 
 Per cell, at each of its own nodes p, with the Jacobian from the cell's node coordinates (so
 curved P2 cells are handled):
@@ -6,7 +8,7 @@ curved P2 cells are handled):
   σ = 2μ ε + λ tr(ε) I          (Hooke, the cell's Lamé parameters),
 as one matrix D per cell (6 nn x 3 nn) from its nodal displacements u_ja to its nodal stresses
 σ_pv, Voigt order VOIGT = [xx, yy, zz, yz, xz, xy]; stresses, not engineering strains.
-Pure numpy (no dolfinx): the element is contracts.p2_tetrahedron, dolfinx's own.
+Pure numpy (no dolfinx): the tetrahedra are contracts.p2_tetrahedron, dolfinx's own.
 """
 from __future__ import annotations
 
@@ -15,15 +17,10 @@ from collections.abc import Iterator
 import numpy as np
 
 from contracts.errors import InputError
-from contracts.p2_tetrahedron import reference_gradients, reference_nodes
+
+from .elements import element_of
 
 VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
-
-
-def _order(cells: np.ndarray) -> int:
-    if cells.ndim != 2 or cells.shape[1] not in (4, 10):
-        raise InputError("cells shape", cells.shape, "allowed: (c, 4) P1 or (c, 10) P2 tetrahedra")
-    return 1 if cells.shape[1] == 4 else 2
 
 
 def _per_cell(value, c: int, name: str) -> np.ndarray:
@@ -35,7 +32,7 @@ def _per_cell(value, c: int, name: str) -> np.ndarray:
     return v
 
 
-def _inv3(J: np.ndarray):
+def inv3(J: np.ndarray):
     """Inverse and determinant of stacked 3x3 matrices (..., 3, 3) by the adjugate: with rows
     r0, r1, r2 of J, the columns of J⁻¹ are (r1 × r2, r2 × r0, r0 × r1) / det."""
     r0, r1, r2 = J[..., 0, :], J[..., 1, :], J[..., 2, :]
@@ -70,25 +67,25 @@ def cell_stress_operators(nodes, cells, lam_cell, mu_cell, cells_per_block: int)
     reached."""
     X = np.asarray(nodes, dtype=float)
     cells = np.asarray(cells)
-    order = _order(cells)
+    element = element_of(cells)
     n, c = X.shape[0], cells.shape[0]
     if c and (cells.min() < 0 or cells.max() >= n):
         raise InputError("cells", f"node index {cells.min()}..{cells.max()}", f"allowed: 0..{n - 1}")
     lam, mu = _per_cell(lam_cell, c, "lam_cell"), _per_cell(mu_cell, c, "mu_cell")
-    return _blocks(X, cells, lam, mu, order, max(1, int(cells_per_block)))
+    return _blocks(X, cells, lam, mu, element, max(1, int(cells_per_block)))
 
 
-def _blocks(X, cells, lam, mu, order: int, step: int):
+def _blocks(X, cells, lam, mu, element, step: int):
     nn = cells.shape[1]
-    G = reference_gradients(order, reference_nodes(order))               # (nn_p, nn_j, 3): ∂N_j/∂ξ at node p
+    G = element.gradients(element.NODES)                                 # (nn_p, nn_j, 3): ∂N_j/∂ξ at node p
     for i0 in range(0, len(cells), step):
         cb = cells[i0:i0 + step]
         J = np.einsum("cja,pjr->cpar", X[cb], G)                         # J[a,r] = ∂x_a/∂ξ_r at node p
-        Jinv, det = _inv3(J)
+        Jinv, det = inv3(J)
         size = np.abs(X[cb] - X[cb][:, :1]).max(axis=(1, 2))
         bad = np.abs(det) <= 1e-12 * size[:, None] ** 3
         if bad.any():
             raise InputError("cells", f"cell {i0 + int(np.argwhere(bad)[0, 0])}",
-                             "degenerate tetrahedron: zero Jacobian at a node")
+                             "degenerate element: zero Jacobian at a node")
         B = G[None] @ Jinv                                               # B[c,p,j,b] = ∂N_j/∂x_b at node p
         yield i0, _hooke(B, lam[i0:i0 + step], mu[i0:i0 + step]).reshape(len(cb), nn * 6, nn * 3)

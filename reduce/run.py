@@ -31,7 +31,7 @@ from .load_cases import solid_inertial_loads
 from .modal_basis import damping_matrix
 from .mode_selection import AUTO_MAX, keep_excited, residual_flexibility
 from .reference_conditions import check_reference_conditions
-from .stress_modes import nodal_stress_modes
+from .stress_modes import element_stress_modes, nodal_stress_modes
 
 
 def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress):
@@ -96,6 +96,8 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
     plan = on_root(comm, lambda: _plan(body, fe, where))
     K, M = (fe.K, fe.M) if root else (None, None)
     stiffen = bool(red.get("geometric_stiffening", False))
+    if stiffen:
+        _check_stiffening(fe, where, comm)
     auto = red["modes"] == "auto"
     n_modes = AUTO_MAX if auto else red["modes"]
     cases = on_root(comm, lambda: _loaded_interfaces(body, fe))     # static load cases: always (residual
@@ -193,12 +195,23 @@ def _condensed_loads(fe, plan: Plan, tr, cases: list) -> np.ndarray:
 
 
 def _stress_modes(fe, X: np.ndarray, Phi: np.ndarray) -> np.ndarray | None:
-    """Nodal stresses per unit modal coordinate, from each cell's material; None for an imported
-    FE model (preprocess/fe_import): its K comes from another code, and no material per cell."""
-    if not fe.materials:
-        return None
+    """Nodal stresses per unit modal coordinate, from each cell's material; of an imported FE
+    model (preprocess/fe_import) from its elements and the material its K confirmed, None when
+    that is not available (FEBody.stress_note says why)."""
+    if fe.elements:
+        return element_stress_modes(X, fe.elements, fe.elastic["lambda"], fe.elastic["mu"], Phi) \
+            if fe.elastic else None
     lm = fe.cell_lame
     return nodal_stress_modes(X, fe.cells, lm[:, 0], lm[:, 1], Phi)
+
+
+def _check_stiffening(fe, where: str, comm):
+    """Geometric stiffening needs stress states: refused in one line for an imported body whose
+    stresses are not available."""
+    note = share(comm, fe.stress_note if comm.rank == 0 and fe.elements and not fe.elastic else None)
+    if note:
+        raise InputError(f"{where}.reduction.geometric_stiffening", True, f"needs the body's stress states, but {note}; "
+                         "allowed: false for this body")
 
 
 def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) -> ROM:
@@ -223,4 +236,4 @@ def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) 
         invariants=invariants(fe.M_s, X, Phi), interfaces=interfaces,
         stress_modes=_stress_modes(fe, X, Phi),
         mass_properties={"mass": mp["mass"], "center_of_mass": mp["center_of_mass"], "inertia": mp["inertia"]},
-        geometric_stiffness={}, units="SI")
+        geometric_stiffness={}, units="SI", stress_note=fe.stress_note)

@@ -20,9 +20,10 @@ from contracts.scene import FE_UNIT_SYSTEMS, Scene
 from ..body_model import FEBody
 from ..interfaces import select_interfaces
 from . import abaqus, ansys, calculix, nastran
-from .fe_body import (body_cells, global_matrix, mass_rank_deficit, node_coordinates, node_set_indices,
+from .elastic import stress_material
+from .fe_body import (body_cells, element_cells, global_matrix, mass_rank_deficit, node_coordinates, node_set_indices,
                       oriented, scalar_mass, tet_volume)
-from .inp import parse_deck
+from .inp import deck_material, parse_deck
 
 REGION = "fe_model"              # the one region of an imported body (no material per cell)
 
@@ -79,6 +80,21 @@ def _export(scene: Scene, fe: dict, where: str) -> tuple:
     return deck, "inp", entries, paths
 
 
+def _stated_material(fe: dict, deck, where: str, unit: tuple) -> tuple[dict | None, str]:
+    """({E, nu (SI), source, field} of the declared fe_model.material, else of the file's one
+    isotropic material, else None; why the file's is not taken, when it states one that is not)."""
+    if "material" in fe:
+        m = fe["material"]
+        return {"E": m["E"], "nu": m["nu"], "source": "declared (fe_model.material)",
+                "field": f"{where}.fe_model.material"}, ""
+    found = deck_material(deck)
+    if isinstance(found, tuple):
+        length, _, force = unit
+        return {"E": found[0] * force / length ** 2, "nu": found[1], "source": "of the deck (*ELASTIC)",
+                "field": f"{where}.fe_model.inp"}, ""
+    return None, f" (the deck's material is not used: {found})" if isinstance(found, str) else ""
+
+
 def import_body_model(scene: Scene, name: str, progress: Progress | None = None) -> FEBody:
     """The FEBody of body `name`'s exported FE model, in SI units."""
     progress = progress or Progress(enabled=False)
@@ -102,7 +118,13 @@ def import_body_model(scene: Scene, name: str, progress: Progress | None = None)
         cells = oriented(nodes, cells)
     interfaces = select_interfaces(nodes, body.get("interfaces", {}), {}, where,
                                    node_sets=node_set_indices(deck, labels))
+    elements = element_cells(deck, labels)
+    stated, ignored = _stated_material(fe, deck, where, FE_UNIT_SYSTEMS[fe["unit"]])
+    elastic, note = stress_material(K.tocsr(), nodes, elements, stated, where)
+    note += ignored if not elastic else ""
+    progress.say(f"  note: {name}: {note}")
     return FEBody(name=name, order=order, nodes=nodes, cells=cells.astype(np.int64),
                   cell_regions=np.zeros(len(cells), dtype=np.int32), regions={REGION: 0}, materials={},
                   M_s=M_s, K=K.tocsr(), interfaces=interfaces, volume=tet_volume(nodes, cells), cad_volume=None,
-                  quality={}, input_hash=body_input_hash(scene, body), timings=dict(progress.times))
+                  quality={}, input_hash=body_input_hash(scene, body), timings=dict(progress.times),
+                  elements=elements, elastic=elastic, stress_note=note)

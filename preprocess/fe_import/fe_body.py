@@ -54,6 +54,15 @@ def body_cells(deck: Deck, where: str) -> tuple[np.ndarray, np.ndarray, int]:
     return labels, np.searchsorted(labels, cells), order
 
 
+def element_cells(deck: Deck, labels: np.ndarray) -> dict:
+    """{element name: cells as indices into `labels`} in the node order of preprocess/elements:
+    C3D10 in dolfinx order, the others as the deck numbers them."""
+    out = {k: np.searchsorted(labels, c) for k, c in sorted(deck.elements.items())}
+    if "C3D10" in out:
+        out["C3D10"] = out["C3D10"][:, ABAQUS_TO_DOLFINX_TET10]
+    return {k: v.astype(np.int64) for k, v in out.items()}
+
+
 def node_coordinates(deck: Deck, labels: np.ndarray) -> np.ndarray:
     return deck.coords[np.searchsorted(deck.labels, labels)]
 

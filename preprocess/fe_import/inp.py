@@ -1,5 +1,6 @@
 """The mesh of an Abaqus / CalculiX input deck (.inp): node coordinates, solid elements and node
-sets, by node label. Both codes share the keyword format (Abaqus Keywords Reference: *NODE,
+sets, by node label, and the
+isotropic elastic materials its solid sections use (*MATERIAL, *ELASTIC, *SOLID SECTION). Both codes share the keyword format (Abaqus Keywords Reference: *NODE,
 *ELEMENT, *NSET; CalculiX 2.20 manual, section 6 "Input deck format"): a keyword line starts with
 '*', parameters follow it comma-separated, data lines follow the keyword line, '**' starts a
 comment; an element with more nodes than fit a data line continues on the next line.
@@ -10,7 +11,7 @@ the matrices name nodes by label, so this reader keeps the labels.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +29,8 @@ class Deck:
     coords: np.ndarray               # (n, 3) in the deck's length unit
     elements: dict                   # base type ("C3D10", ...) -> (k, nodes per element) node labels
     nsets: dict                      # node set name -> node labels
+    elastic: dict = field(default_factory=dict)     # material name -> (E, nu), or why not isotropic
+    sections: list = field(default_factory=list)    # the materials of the *SOLID SECTION lines
 
 
 def _keyword(line: str) -> tuple[str, dict]:
@@ -50,8 +53,8 @@ def _numbers(tokens: list, where: str, line_no: int, kind=float) -> list:
 
 def parse_deck(text: str, where: str) -> Deck:
     """The deck's nodes, solid elements and node sets; `where` names the file in errors."""
-    nodes, elements, nsets = {}, {}, {}
-    block, params, pending, instances = None, {}, [], 0
+    nodes, elements, nsets, elastic, sections = {}, {}, {}, {}, []
+    block, params, pending, instances, material = None, {}, [], 0, None
     for line_no, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("**"):
@@ -72,6 +75,13 @@ def parse_deck(text: str, where: str) -> Deck:
                 block = ("ELEMENT", base.group(1))
             elif block == "NSET":
                 nsets.setdefault(params.get("NSET", ""), [])
+            elif block == "MATERIAL":
+                material = params.get("NAME", "").upper()
+            elif block == "ELASTIC" and material is not None:
+                kind = params.get("TYPE", "ISOTROPIC").upper()
+                elastic[material] = [] if kind == "ISOTROPIC" else f"*ELASTIC, TYPE={kind}"
+            elif block == "SOLID SECTION":
+                sections.append(params.get("MATERIAL", "").upper())
             if block == "NODE" and "NSET" in params:
                 nsets.setdefault(params["NSET"], [])
             continue
@@ -91,6 +101,8 @@ def parse_deck(text: str, where: str) -> Deck:
                                      f"allowed: {per} for {block[1]}")
                 elements.setdefault(block[1], []).append(pending[1:])
                 pending = []
+        elif block == "ELASTIC" and isinstance(elastic.get(material), list):
+            elastic[material].append(_numbers(tokens, where, line_no))
         elif block == "NSET":
             name = params.get("NSET", "")
             if "GENERATE" in params:
@@ -106,4 +118,26 @@ def parse_deck(text: str, where: str) -> Deck:
     labels = np.array(sorted(nodes), dtype=np.int64)
     return Deck(labels, np.array([nodes[k] for k in labels], dtype=float),
                 {t: np.array(c, dtype=np.int64) for t, c in elements.items()},
-                {k: np.unique(np.array(v, dtype=np.int64)) for k, v in nsets.items() if k})
+                {k: np.unique(np.array(v, dtype=np.int64)) for k, v in nsets.items() if k},
+                {k: _isotropic(v) for k, v in elastic.items()}, sections)
+
+
+def _isotropic(lines):
+    """(E, nu) of an isotropic *ELASTIC block of one data line, else why it is not one."""
+    if isinstance(lines, str):
+        return lines
+    if len(lines) != 1 or len(lines[0]) < 2:
+        return f"*ELASTIC with {len(lines)} data lines (temperature dependent)"
+    return float(lines[0][0]), float(lines[0][1])
+
+
+def deck_material(deck: Deck) -> tuple | str | None:
+    """(E, nu) of the one isotropic material of the deck's solid sections; why not, when its
+    sections use several or one that is not isotropic; None when it states none."""
+    used = sorted(set(deck.sections))
+    if not used:
+        return None
+    if len(used) > 1:
+        return f"its solid sections use {len(used)} materials ({', '.join(used)})"
+    value = deck.elastic.get(used[0])
+    return f"material {used[0]} has no *ELASTIC" if value is None else value
