@@ -277,7 +277,7 @@ def test_calculix_craig_bampton_on_a_node_set(calculix_box, tmp_path):
     cantilever of 0.1 m square section. Its first bending frequency is Euler–Bernoulli's
     1.875²/(2π) sqrt(EI/(ρAL⁴)) within 10 % (at L/h = 4 shear and rotary inertia lower it by a
     few percent, Timoshenko; the rigidly held face raises it); the ROM keeps the body's mass and
-    has no stress modes (no material per cell)."""
+    has stress modes (the deck's *ELASTIC, confirmed by K: CalculiX's C3D10 is the P2 element)."""
     from reduce import reduce_body
     body = calculix_body(reduction={"method": "craig-bampton", "modes": 4, "frame": "root"},
                          interfaces={"root": {"center": [0.0, 0.05, 0.05], "select": {"nset": "END0"}}})
@@ -289,7 +289,7 @@ def test_calculix_craig_bampton_on_a_node_set(calculix_box, tmp_path):
     from contracts.rom import read_rom
     rom = read_rom(tmp_path / "box.rom.h5")
     assert rom.mass_properties["mass"] == pytest.approx(CCX_RHO * np.prod(CCX_BOX), rel=1e-11)
-    assert rom.stress_modes is None
+    assert rom.stress_modes is not None and rom.stress_note.startswith("stresses from the C3D10 elements")
 
 
 # --- end to end through the CLI --------------------------------------------------------------
@@ -351,10 +351,11 @@ def test_input_hash_covers_the_export_files_and_settings(tmp_path):
     assert len({h0, h1, h2}) == 3
 
 
-def test_geometric_stiffening_of_an_import_is_refused():
-    body = abaqus_body(reduction={"method": "free-free", "geometric_stiffening": True})
-    with pytest.raises(InputError, match=r"bodies\.block\.reduction\.geometric_stiffening"):
-        scene_from_dict({"bodies": [body]}, base_dir=DATA)
+def test_geometric_stiffening_of_an_import_is_accepted_by_the_scene():
+    """Whether an import's stresses are available is known once K is read (its elements and
+    material, preprocess/fe_import/elastic.py): the scene takes the flag."""
+    body = abaqus_body(reduction={"method": "free-free", "modes": 6, "geometric_stiffening": True})
+    assert scene_from_dict({"bodies": [body]}, base_dir=DATA).body("block")["reduction"]["geometric_stiffening"]
 
 
 # --- bad input: one line, exit 2 -------------------------------------------------------------

@@ -181,3 +181,139 @@ def test_the_imported_K_in_pure_bending_gives_M_c_over_I(kind):
     assert np.abs(S - want).max() <= tol, (np.abs(S - want).max() / (M * 0.5 / I), tol / (M * 0.5 / I))
     top = np.isclose(fe.nodes[:, 1], 1.0)
     assert np.allclose(-S[top, 0], M * 0.5 / I, rtol=tol / (M * 0.5 / I), atol=0)
+
+
+# --- geometric stiffness --------------------------------------------------------------------
+
+def test_c3d10_import_K_G_equals_ffrfs_own_P2_route_on_the_same_mesh():
+    """The C3D10 block's cells are dolfinx P2 cells (the import's node order): ffrf's own K_G
+    (dolfinx, preprocess.GeometricStiffness, exact quadrature) and the element route's (the
+    5-point degree-3 rule, exact on affine cells) of the same stress state, projected on the
+    same vectors, agree to the cells' departure from affine (edge nodes off their midpoints by
+    δ/h = 6e-8 of the 9-digit coordinates: 4 e δ/h) — both are the same integral."""
+    from mpi4py import MPI
+
+    from preprocess import GeometricStiffness
+    from preprocess.fe_import import REGION
+
+    fe = imported(abaqus_body("C3D10"))
+    own = replace(fe, materials={REGION: {"E": E, "nu": NU, "rho": 2900.0}}, elements={})
+    rng = np.random.default_rng(3)
+    u = strain_states(fe.nodes) @ rng.standard_normal(6) + 1e-3 * rng.standard_normal(3 * len(fe.nodes))
+    Phi = rng.standard_normal((3 * len(fe.nodes), 5))
+    k = element_integrals.geometric_stiffness(fe.nodes, fe.elements, LAM, MU, u)
+    ours = sum(Phi[a::3].T @ (k @ Phi[a::3]) for a in range(3))
+    with GeometricStiffness(own, MPI.COMM_WORLD) as K_G:
+        K_G.assemble(u[K_G.dofs])
+        theirs = Phi[K_G.dofs[:K_G.n_owned]].T @ K_G.apply(Phi[K_G.dofs[:K_G.n_owned]])
+    defect, edges = _edge_defect(fe)
+    assert np.abs(ours - theirs).max() <= (4 * edges * defect + 1e-12) * np.abs(theirs).max()
+
+
+def hex_column(element, n, length, side):
+    """*NODE and *ELEMENT lines of a column [0, length] x [0, side]² of n x 2 x 2 hexahedra of
+    `element` (hex8 or hex20): nodes on the half-step lattice, each element taking the lattice
+    points at its reference nodes."""
+    counts = np.array([n, 2, 2])
+    step = np.array([length, side, side]) / counts / 2
+    cells = []
+    for i, j, k in np.ndindex(*counts):
+        centre = 2 * np.array([i, j, k]) + 1
+        cells.append([tuple(centre + r) for r in element.NODES.astype(int)])
+    points = sorted({p for c in cells for p in c})
+    label = {p: t + 1 for t, p in enumerate(points)}
+    lines = ["*NODE"] + [f"{label[p]}, " + ", ".join(f"{v:.17g}" for v in np.array(p) * step) for p in points]
+    lines += [f"*ELEMENT, TYPE={element.NAME}, ELSET=EALL"]
+    for e, c in enumerate(cells, start=1):
+        ids = [str(label[p]) for p in c]
+        lines += [", ".join([str(e)] + ids[:15]) + ",", ", ".join(ids[15:])] if len(ids) > 15 else [", ".join([str(e)] + ids)]
+    return "\n".join(lines) + "\n", np.array(points) * step
+
+
+CCX_E, CCX_NU = 2.1e11, 0.3
+
+
+def ccx_export(folder, job, mesh):
+    deck = mesh + (f"*MATERIAL, NAME=STEEL\n*ELASTIC\n{CCX_E}, {CCX_NU}\n*DENSITY\n7850.\n"
+                   "*SOLID SECTION, ELSET=EALL, MATERIAL=STEEL\n*STEP\n*FREQUENCY, SOLVER=MATRIXSTORAGE\n*END STEP\n")
+    (folder / f"{job}.inp").write_text(deck)
+    p = subprocess.run(["ccx", "-i", job], cwd=folder, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and "Job finished" in p.stdout, p.stdout[-500:] + p.stderr
+
+
+def calculix_body(job, **reduction):
+    return {"name": "column", "fe_model": {"format": "calculix", "inp": f"{job}.inp"},
+            "reduction": {"method": "free-free", "modes": 6, **reduction}}
+
+
+needs_ccx = pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx) is not installed")
+
+
+def buckling_load(fe, length):
+    """The lowest P of (K + P K_G) φ = 0 with the face x = 0 clamped, K_G of the stress of a unit
+    compressive end load (uniform σ_xx = −1/A on x = length, consistent loads, static solve)."""
+    X = fe.nodes
+    A = np.ptp(X[:, 1]) * np.ptp(X[:, 2])
+    free = np.flatnonzero(np.repeat(X[:, 0] > 1e-9 * length, 3))
+    end = np.repeat(np.isclose(X[:, 0], length), 3)
+    f_all = consistent_loads(X, fe.elements, lambda x: np.broadcast_to(np.diag([-1.0 / A, 0, 0]), (len(x), 3, 3)))
+    f = np.where(end, f_all, 0.0)                  # the end face's share: the root's is the support's
+    K = fe.K.tocsc()[free][:, free]
+    u = np.zeros(3 * len(X))
+    u[free] = sla.spsolve(K, f[free])
+    k = element_integrals.geometric_stiffness(X, fe.elements, fe.elastic["lambda"], fe.elastic["mu"], u)
+    K_G = sp.kron(k, sp.identity(3), format="csc")[free][:, free]
+    mu = sla.eigsh(-K_G, k=1, M=K, which="LA", return_eigenvectors=False)[0]      # 1 / P of the first mode
+    return 1.0 / mu
+
+
+@needs_ccx
+def test_calculix_c3d20_column_buckles_at_eulers_load(tmp_path):
+    """A clamped–free steel column, 2 m of 0.1 m square section, C3D20 from CalculiX: its first
+    buckling load from the imported K and the element route's K_G is Euler's π² E I / (4 L²)
+    lowered by shear (Timoshenko: P = P_E / (1 + P_E / (κ G A)), κ = 5/6, 1.6e-3 here): within
+    that shear term plus the discretisation error, bounded by the change from 8 to 16 elements
+    along the column (conforming elements converge from above)."""
+    L, b = 2.0, 0.1
+    loads = []
+    for n in (8, 16):
+        mesh, _ = hex_column(hex20, n, L, b)
+        ccx_export(tmp_path, f"col{n}", mesh)
+        fe = imported(calculix_body(f"col{n}"), tmp_path)
+        assert fe.elastic, fe.stress_note
+        loads.append(buckling_load(fe, L))
+    I, A, G = b**4 / 12, b * b, CCX_E / (2 * (1 + CCX_NU))
+    P_E = np.pi**2 * CCX_E * I / (4 * L**2)
+    shear = P_E / (5 / 6 * G * A)
+    assert abs(loads[1] / P_E - 1) <= shear + abs(loads[0] - loads[1]) / P_E, (loads, P_E, shear)
+
+
+@needs_ccx
+def test_calculix_reduced_integration_has_no_stresses_and_no_stiffening(tmp_path):
+    """C3D20R (2 x 2 x 2 points): K is not the fully integrated element's, so stresses are not
+    available (the note says so), and geometric stiffening is refused in one line."""
+    from reduce import reduce_body
+    mesh, _ = hex_column(hex20, 4, 1.0, 0.2)
+    ccx_export(tmp_path, "red", mesh.replace("TYPE=C3D20,", "TYPE=C3D20R,"))
+    stream = io.StringIO()
+    fe = imported(calculix_body("red"), tmp_path, Progress(stream=stream))
+    assert fe.elastic == {} and "stresses not available" in fe.stress_note and "stresses not available" in stream.getvalue()
+    scene = scene_from_dict({"bodies": [calculix_body("red", geometric_stiffening=True)]}, base_dir=tmp_path)
+    with pytest.raises(InputError) as e:
+        reduce_body(scene, "column", tmp_path / "c.rom.h5", tmp_path / "build")
+    assert str(e.value).startswith("bodies.column.reduction.geometric_stiffening = True: needs the body's stress")
+    assert "\n" not in str(e.value)
+
+
+@needs_ccx
+def test_calculix_c3d8_column_passes_the_element_check(tmp_path):
+    """C3D8 (2 x 2 x 2 points) from CalculiX: K equals the trilinear element's, so stresses are
+    available, and a uniform strain's stress is Hooke's at every node."""
+    mesh, _ = hex_column(hex8, 4, 1.0, 0.2)
+    ccx_export(tmp_path, "lin", mesh)
+    fe = imported(calculix_body("lin"), tmp_path)
+    assert fe.elastic["E"] == CCX_E and fe.elastic["nu"] == CCX_NU, fe.stress_note
+    lam, mu = lame(CCX_E, CCX_NU)
+    S = element_stress_modes(fe.nodes, fe.elements, lam, mu, strain_states(fe.nodes))
+    C = isotropic_C(lam, mu)
+    assert np.abs(S - C.T[:, None, :]).max() <= 1e-12 * C.max()
