@@ -40,7 +40,7 @@ def test_newer_version_is_refused(body, tmp_path):
     path = write_fe_body(tmp_path / "bar.fe.h5", body)
     with h5py.File(path, "r+") as f:
         f.attrs["version"] = 99
-    with pytest.raises(InputError, match="version is 99, allowed: <= 2"):
+    with pytest.raises(InputError, match="version is 99, allowed: <= 3"):
         read_fe_body(path)
 
 
