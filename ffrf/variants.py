@@ -36,8 +36,8 @@ def more_modes(body: dict, kept: dict | None = None) -> bool:
 
 
 def stiffened(body: dict) -> bool:
-    if "fe_model" in body:                 # an imported model has no element stresses
-        return False
+    """Geometric stiffening on (an imported body whose elements give no stresses refuses it when
+    reduced: the estimate then says it has no model to compare with)."""
     was = body["reduction"].get("geometric_stiffening", False)
     body["reduction"]["geometric_stiffening"] = True
     return not was
