@@ -21,13 +21,15 @@ effectivity grids of bench/RESULTS.md a source's estimate mostly moves by a few 
 the other knobs, by up to 2.3x in the worst case seen: the pendulum's mesh estimate between
 dt 1.25e-4 and 6.25e-5 s). The modes, model-form and mesh companions run at 2·dt or 4·dt where
 the time-step error there stays a small share of the target (_companion_step), at half or a
-quarter of their cost. Models are reused through the build cache, and runs through a memo
-(multibody/runs.py): a refined model's companion that an earlier model ran is not run again. It
-stops with a
-diagnosis naming the limiting source when the estimate stalls (the total not STALL_RATIO
-smaller than two models before) or after `max_models`, or when a stiffened model's model form
-(the geometric nonlinearity FFRF leaves out) dominates, which no knob of this model class
-refines. "Met" is met for the sources estimated, and the report says which those were. Raises
+quarter of their cost, and not at all on a run whose step does not resolve the motion: the
+step is refined first, and they are estimated with the first model whose step does (until
+then the target is not met). Companions are built as the estimate asks for them. Models are
+reused through the build cache, and runs through a memo (multibody/runs.py): a refined model's
+companion that an earlier model ran is not run again. It stops with a diagnosis naming the
+limiting source when the estimate stalls (the total not STALL_RATIO smaller than two models
+before) or after `max_models`, or when a stiffened model's model form (the geometric
+nonlinearity FFRF leaves out) dominates, which no knob of this model class refines. "Met" is
+met for the sources estimated, and the report says which those were. Raises
 TargetNotMet (an InputError: exit 2) with the diagnosis.
 """
 from __future__ import annotations
@@ -39,7 +41,7 @@ import time
 from contracts.errors import InputError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
-from multibody.accuracy import SOURCES
+from multibody.accuracy import SKIPPED, SOURCES
 from multibody.runs import Runs
 
 from .pipeline import Run, run_scene
@@ -91,15 +93,18 @@ def _companion_step(scene: Scene, previous: dict, target: float, floor: float):
     """estimate_errors' companion_step: the largest k of 4, 2, 1 at which every sensor's time-step
     error, k^p e_dt (e_dt this model's estimate, or the one carried over: its step is unchanged),
     is at most PROXY_SHARE of what the target allows, so that a companion's difference, which
-    carries two such errors, is off by at most a quarter of it; 1 where the step does not
-    resolve the motion or its error is not known."""
+    carries two such errors, is off by at most a quarter of it; 1 where that error is not known;
+    0 where the step does not resolve the motion: a companion's difference on such a run says
+    little of the converged model's, so the other sources wait for a step that does."""
     p = 4 if scene.data["solver"]["method"] == "explicit" else 2
 
     def step(estimates: dict) -> int:
         k = 4
         for name, e in estimates.items():
             src = e if e.sources["time_step"] is not None else previous.get(name)
-            if src is None or src.sources["time_step"] is None or src.unresolved:
+            if src is not None and src.unresolved:
+                return 0
+            if src is None or src.sources["time_step"] is None:
                 return 1
             allowed = max(target * e.signal_m, floor)
             while k > 1 and k ** p * src.sources["time_step"] > PROXY_SHARE * allowed:
@@ -151,8 +156,8 @@ def _label(k: dict) -> str:
             + (", stiffened" if any(k["geometric_stiffening"].values()) else ""))
 
 
-def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
-    """Fill each sensor's sources not `asked` of this model from the previous model's estimate
+def _carry_over(estimates: dict, previous: dict, estimated, origin: dict):
+    """Fill each sensor's sources this model did not estimate from the previous model's estimate
     (their magnitudes added to its total and band: their series belong to the other model's
     run); their notes name the model that estimated them."""
     for name, e in estimates.items():
@@ -160,7 +165,7 @@ def _carry_over(estimates: dict, previous: dict, asked, origin: dict):
         if p is None:
             continue
         for s in SOURCES:
-            if s in asked:
+            if s in estimated or s not in origin:
                 continue
             e.sources[s] = p.sources[s]
             if s == "time_step":
@@ -182,14 +187,17 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     data["accuracy"]["estimate"] = True
     current = cheap_start(scene_from_dict(data, scene.base_dir, scene.source))
     path, totals, t0, runs = [], [], time.perf_counter(), Runs()
-    asked, previous, origin = SOURCES, {}, {}
+    asked, previous, origin, pending = SOURCES, {}, {}, set()
     while True:
         progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
         reused = runs.reused
         run = run_scene(current, build_dir, progress, runs, asked,
                         companion_step=_companion_step(current, previous, target, floor))
-        origin.update({s: len(path) + 1 for s in asked})
-        _carry_over(run.estimates, previous, asked, origin)
+        skipped = {s for s in asked if any(e.notes.get(s) == SKIPPED for e in run.estimates.values())}
+        estimated = set(asked) - skipped
+        origin.update({s: len(path) + 1 for s in estimated})
+        pending = (pending | skipped) - estimated
+        _carry_over(run.estimates, previous, estimated, origin)
         previous = run.estimates
         sensors = acc.get("sensors") or list(run.estimates)
         name, ratio, allowed, e = _worst(run, sensors, target, floor)
@@ -200,15 +208,17 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
         path.append({**_knobs(current), "worst_sensor": name, "total_rel": e.relative(e.total_m),
                      "sources_rel": {s: e.relative(v) for s, v in e.sources.items()}, "dominant": dominant,
                      "simulate_s": run.simulate_s, "estimate_s": run.estimate_s,
-                     "runs_reused": runs.reused - reused, "estimated": list(asked)})
+                     "runs_reused": runs.reused - reused, "estimated": [s for s in SOURCES if s in estimated]})
         progress.say(f"  estimated error {e.total_m:.3g} m = {100 * e.relative(e.total_m):.3g} % of the deflection "
                      f"of {name} (allowed {allowed:.3g} m); dominant: {dominant.replace('_', ' ')}")
-        report = {"target": target, "floor_m": floor, "met": ratio <= 1.0,
+        report = {"target": target, "floor_m": floor, "met": ratio <= 1.0 and not pending,
                   "estimated": [s for s, v in e.sources.items() if v is not None],
                   "not_estimated": [s for s, v in e.sources.items() if v is None],
                   "models": path, "cost_s": time.perf_counter() - t0}
-        if ratio <= 1.0:
+        if ratio <= 1.0 and not pending:
             return run, report
+        if pending:                        # they wait for a step that resolves the motion
+            dominant = "time_step"
         totals.append(ratio)
         if len(totals) >= 3 and totals[-1] > totals[-3] / STALL_RATIO or len(path) >= limit:
             why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
@@ -229,4 +239,4 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
                                "no body of the scene can be refined in it (ROM files given)")
-        current, asked = refined, (dominant,)
+        current, asked = refined, tuple(s for s in SOURCES if s == dominant or s in pending)

@@ -134,6 +134,22 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None, source
     return out
 
 
+class LazyCompanions:
+    """companions() source by source, built when the estimate first asks for one (`get`): an
+    accuracy target's estimate may skip sources (multibody.accuracy SKIPPED) or ask only one."""
+
+    def __init__(self, scene: Scene, build_dir, progress: Progress):
+        self.scene, self.build_dir, self.progress, self._built = scene, build_dir, progress, {}
+
+    def __bool__(self) -> bool:
+        return True
+
+    def get(self, source: str, default=None):
+        if source not in self._built:
+            self._built[source] = companions(self.scene, self.build_dir, self.progress, [source])[source]
+        return self._built[source]
+
+
 def _estimate_variants(scene: Scene, sources=None, kept: dict | None = None) -> dict:
     """source -> the variants of `scene` its estimate runs (None: the scene has no such variant),
     for `sources` (default: all); `kept`: body -> the modes of its ROM (that "auto" modes kept)."""
@@ -166,7 +182,8 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     (`sources`: only those, multibody.accuracy.SOURCES by default). `runs`
     (multibody.runs.Runs): the runs of earlier models, reused where one is asked again.
     `check(roms)`: called once the ROMs are known, before the integration (the output's size).
-    `companion_step`: the step of the estimate's companion runs (multibody.accuracy.estimate_errors)."""
+    `companion_step`: the step of the estimate's companion runs (multibody.accuracy.estimate_errors);
+    with it the companions are built only as the estimate asks for them (LazyCompanions)."""
     from multibody import compile_ahead
     from multibody.accuracy import estimate_errors
     from multibody.runs import Runs
@@ -176,13 +193,15 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     t0 = time.perf_counter()
     estimate = _estimated(scene)
     models = None
-    variants = [v for vs in _estimate_variants(scene, sources).values() for v in vs] if estimate else []
+    lazy = companion_step is not None
+    prebuilt = estimate and not lazy               # the estimate's models, built while numba compiles
+    variants = [v for vs in _estimate_variants(scene, sources).values() for v in vs] if prebuilt else []
     ahead = compile_ahead.start(scene, progress) if _fe_work([scene, *variants], build_dir) else None
     try:
         roms = body_roms(scene, build_dir, progress)
         if check is not None:
             check(roms)
-        if ahead is not None and ahead.running() and estimate:   # the estimate's models, while numba compiles
+        if ahead is not None and ahead.running() and prebuilt:
             models = companions(scene, build_dir, progress, sources)
         if ahead is not None:
             ahead.wait(progress)
@@ -195,7 +214,8 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     estimates, t_est = {}, 0.0
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
-            models = models or companions(scene, build_dir, progress, sources)
+            models = models or (LazyCompanions(scene, build_dir, progress) if lazy else
+                                companions(scene, build_dir, progress, sources))
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est, roms)

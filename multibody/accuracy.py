@@ -53,6 +53,7 @@ from .model import Model, build_model
 from .runs import Runs
 
 SOURCES = ("time_step", "modes", "mesh", "model_form")
+SKIPPED = "not estimated on this run: its step does not resolve the motion"
 NOT_ESTIMATED = {"mesh": "not estimated (no coarser meshes to compare with)",
                  "model_form": "not estimated (no model with geometric stiffening to compare with)"}
 MESH_ORDER = 4               # the highest order a mesh estimate credits (P2 and cubic beam frequencies: h^4)
@@ -172,7 +173,8 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     and mesh companions run, each compared with this model's run at the same k·dt (called after
     the time-step estimate; default 1). The difference of two models at one step carries both
     their time-step errors, ~k^p e_dt each: an accuracy target (ffrf/accuracy_target.py) takes
-    k > 1 only where that is small against what it allows."""
+    k > 1 only where that is small against what it allows, and k = 0 where the step does not
+    resolve the motion: those sources are then not estimated on this run (SKIPPED)."""
     if not history.deflections:
         return {}
     companions = companions or {}
@@ -184,15 +186,17 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     if "time_step" in sources:
         _time_step(scene, roms, history, out, bands, progress, runs)
     k = companion_step(out) if companion_step is not None and sources - {"time_step"} else 1
-    base = CompanionStep(k, history if k == 1 else runs.simulate(scene, roms, None, step_factor=k))
-    if "modes" in sources:
+    later = set() if k == 0 else sources - {"time_step"}
+    base = CompanionStep(k, history if k <= 1 else runs.simulate(scene, roms, None, step_factor=k))
+    if "modes" in later:
         _modes(scene, roms, history, base, companions.get("modes"), out, bands, progress, runs)
-    if "model_form" in sources:
+    if "model_form" in later:
         _model_form(scene, history, base, companions.get("model_form"), out, bands, progress, runs)
-    if "mesh" in sources:
+    if "mesh" in later:
         _mesh(base, companions.get("mesh"), out, bands, progress, runs)
     for est in out.values():
         est.notes.update({s: "not asked" for s in SOURCES if s not in sources})
+        est.notes.update({s: SKIPPED for s in sources - later - {"time_step"}})
     for name, est in out.items():
         est.t = history.t
         est.series = bands[name]

@@ -26,7 +26,8 @@ from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
 from ffrf.accuracy_target import _companion_step
 from ffrf.pipeline import body_roms, companions
-from multibody.accuracy import SensorEstimate, combined, difference, estimate_errors, richardson_factor
+from multibody.accuracy import (SKIPPED, SOURCES, SensorEstimate, combined, difference, estimate_errors,
+                                 richardson_factor)
 from multibody.runs import Runs
 from multibody.point_location import point_rows
 from multibody.results import read_sensors_csv
@@ -128,11 +129,14 @@ def test_companions_at_a_longer_step_are_off_by_at_most_its_time_step_errors(bui
     assert runs.reused == made + 2                     # both were made at 2·dt, and the model form is theirs
     mf = np.linalg.norm(difference(lin.t, lin.deflections["tip"], stiff.t, stiff.deflections["tip"])[1], axis=1)
     assert at_2dt.sources["model_form"] == pytest.approx(mf.max(), rel=1e-12)
+    put_off = estimate_errors(scene, roms, h, companions=models, runs=runs, companion_step=lambda out: 0)["tip"]
+    assert put_off.sources["time_step"] == e_dt and put_off.sources["modes"] is None
+    assert put_off.notes["modes"] == put_off.notes["model_form"] == SKIPPED and put_off.total_m == pytest.approx(e_dt)
 
 
 def test_companion_step_is_as_long_as_the_target_allows():
-    """k = 4 while 16 e_dt ≤ target·S/8, 2 while 4 e_dt ≤ it, else 1; 1 where the step does not
-    resolve the motion or its error is unknown; a later model's carried estimate counts."""
+    """k = 4 while 16 e_dt ≤ target·S/8, 2 while 4 e_dt ≤ it, else 1; 0 where the step does not
+    resolve the motion, 1 where its error is unknown; a later model's carried estimate counts."""
     scene = pendulum()
 
     def est(e_dt, unresolved=False):
@@ -142,7 +146,7 @@ def test_companion_step_is_as_long_as_the_target_allows():
 
     step = _companion_step(scene, {}, 0.1, 0.0)
     assert [step({"tip": est(e)}) for e in (1e-4, 2e-3, 5e-3)] == [4, 2, 1]
-    assert step({"tip": est(1e-6, unresolved=True)}) == 1
+    assert step({"tip": est(1e-6, unresolved=True)}) == 0               # the others wait for a step that does
     assert step({"tip": est(1e-4), "mid": est(2e-3)}) == 2
     later = _companion_step(scene, {"tip": est(2e-3)}, 0.1, 0.0)
     assert later({"tip": est(None)}) == 2 and _companion_step(scene, {}, 0.1, 0.0)({"tip": est(None)}) == 1
@@ -227,9 +231,15 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     t = s["accuracy_target"]
     assert t["met"] and t["target"] == 0.1 and t["not_estimated"] == []
     assert len(t["models"]) >= 2 and t["models"][0]["total_rel"] > 0.1 >= t["models"][-1]["total_rel"]
-    models = t["models"]                             # later models estimate only the refined source
-    assert models[0]["estimated"] == ["time_step", "modes", "mesh", "model_form"] and models[0]["runs_reused"] == 0
-    assert all(m["estimated"] == [before["dominant"]] for before, m in zip(models, models[1:]))
+    models = t["models"]              # a model estimates the refined source, and those no model has yet
+    every = {"time_step", "modes", "mesh", "model_form"}           # (a step that does not resolve the
+    assert models[0]["estimated"] in (["time_step"], sorted(every, key=SOURCES.index))   # motion puts them off)
+    assert models[0]["runs_reused"] == 0
+    done = set(models[0]["estimated"])
+    for before, m in zip(models, models[1:]):
+        assert before["dominant"] in m["estimated"] and set(m["estimated"]) - {before["dominant"]} <= every - done
+        done |= set(m["estimated"])
+    assert done == every
     final = t["models"][-1]
     raw = read_scene_file(scene)
     raw["solver"]["dt"] = final["dt"] / 4
