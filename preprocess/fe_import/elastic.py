@@ -15,7 +15,8 @@ An imported K comes from another code, so a material is taken only after K has c
    of every element are confirmed, and stresses from the element's shape functions are the
    stresses of K's own displacement field. Otherwise stresses are not available.
 
-Round-off of K: each entry printed with d significant digits (0.5·10^(1−d) relative) and summed
+Round-off of K: each entry printed with d significant digits (0.5·10^(1−d) relative; d of the
+negative or the positive entries, the fewer) and summed
 by both codes over at most s elements x q quadrature points (2 s q ε relative to the largest
 entry, ε the float64 unit round-off).
 """
@@ -51,11 +52,13 @@ def strain_states(X: np.ndarray) -> np.ndarray:
 
 def printed_digits(values: np.ndarray) -> int:
     """The significant digits the export printed: the most any sampled value needs to be read
-    back exactly (Python's shortest round-trip repr), 17 for binary files."""
+    back exactly (Python's shortest round-trip repr), 17 for binary files; of the negative and
+    the positive values apart, the fewer: a fixed-width field gives a negative value's sign a
+    character, one digit less (pyNastran's large-field DMIG: 11 digits, 10 when negative)."""
     sample = np.asarray(values, float)[:: max(1, len(values) // SAMPLE)]
-    digits = [len(np.format_float_scientific(v, unique=True).split("e")[0].replace("-", "").replace(".", "").rstrip("0"))
-              for v in sample if v != 0]
-    return min(17, max(digits, default=17))
+    most = [max((len(np.format_float_scientific(v, unique=True).split("e")[0].replace("-", "").replace(".", "")
+                     .rstrip("0")) for v in sample[sign * sample > 0]), default=17) for sign in (1, -1)]
+    return min(17, *most)
 
 
 def round_off(K: sp.csr_matrix, elements: dict) -> float:
