@@ -20,7 +20,8 @@ import scipy.sparse as sp
 
 from contracts.errors import InputError
 
-from .elements import element_of
+from .elements import element_of, hex8
+from .elements.gauss import cube_rule
 from .stress_operator import inv3
 
 BLOCK = 4_000_000
@@ -57,6 +58,29 @@ def _blocks(X: np.ndarray, elements: dict, rule: str, per_cell: int):
 def volume(X: np.ndarray, elements: dict) -> float:
     """Σ_e ∫ dV by the elements' stiffness rules (the volume the exporting code integrates K on)."""
     return float(sum(wd.sum() for _, _, wd in _blocks(X, elements, "stiffness_rule", 1)))
+
+
+def moments(X: np.ndarray, elements: dict) -> tuple[float, np.ndarray, np.ndarray]:
+    """(∫ dV, ∫ x dV, ∫ x xᵀ dV) over the cells' corner geometry: exact for straight-sided
+    cells. A tetrahedron with corners v_i: V, V v̄ and (V/20)(Σ v_i v_iᵀ + 16 v̄ v̄ᵀ) (exact for
+    an affine map); a hexahedron: its trilinear map on the 3 x 3 x 3 Gauss rule (degree 4 per
+    direction in x xᵀ det J: exact)."""
+    V, S, P = 0.0, np.zeros(3), np.zeros((3, 3))
+    for cells in elements.values():
+        if element_of(cells).NAME in ("C3D4", "C3D10"):
+            v = X[cells[:, :4]]                                     # corners first (dolfinx order)
+            vol = np.abs(np.einsum("ij,ij->i", np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), v[:, 3] - v[:, 0])) / 6
+            c = v.mean(axis=1)
+            V, S = V + vol.sum(), S + vol @ c
+            P += np.einsum("e,evk,evl->kl", vol, v, v) / 20 + np.einsum("e,ek,el->kl", vol, c, c) * (16 / 20)
+        else:
+            points, weights = cube_rule(3)
+            corners = X[cells[:, :8]]                               # corners first (Abaqus order)
+            _, det = reference_jacobian(corners, hex8.gradients(points))
+            x = np.einsum("pj,cja->cpa", hex8.shape(points), corners)
+            wd = det * weights[None]
+            V, S, P = V + wd.sum(), S + np.einsum("cp,cpa->a", wd, x), P + np.einsum("cp,cpa,cpb->ab", wd, x, x)
+    return float(V), S, P
 
 
 def stiffness(X: np.ndarray, elements: dict, lam: float, mu: float) -> sp.csr_matrix:

@@ -16,6 +16,7 @@ from contracts.errors import InputError
 from contracts.hashing import body_input_hash
 from contracts.progress import Progress
 from contracts.scene import scene_from_dict
+from preprocess.fe_import.fe_body import lumped_inertia_gap
 
 DATA = ROOT / "tests" / "data" / "interop"
 RHO, E, NU = 2900.0, 2e11, 0.3            # the decks' material "steel" (SI: m, kg, N, Pa)
@@ -91,6 +92,19 @@ def test_abaqus_c3d4_lumped_mass_is_the_row_sum_lumping():
     dP = np.einsum("e,evk,evl->kl", m_e, r, r) / 5
     want = UNIFORM + np.trace(dP) * np.eye(3) - dP
     assert np.allclose(mp["inertia"], want, rtol=0, atol=1e-11 * want.max())
+    # the import reports that gap against its elements (which tile the block: UNIFORM)
+    gap = lumped_inertia_gap(fe.M_s, fe.nodes, fe.elements)
+    assert gap == pytest.approx(np.abs(want - UNIFORM).max() / UNIFORM.max(), rel=1e-9) and gap > 1e-3
+
+
+def test_consistent_mass_reports_no_lumping_and_the_rotor_reports_its_own():
+    """A consistent (non-diagonal) mass has no lumping gap; the ANSYS rotor's lumped Hex8 mass has
+    one, of the size of its element's second moments (below 20 %)."""
+    fe = imported(abaqus_body("C3D10"))
+    assert lumped_inertia_gap(fe.M_s, fe.nodes, fe.elements) is None
+    rotor = imported(ansys_rotor())
+    gap = lumped_inertia_gap(rotor.M_s, rotor.nodes, rotor.elements)
+    assert gap is not None and 0 < gap < 0.2
 
 
 # --- the Abaqus block: free–free frequencies against ffrf's own discretisation ---------------

@@ -21,8 +21,8 @@ from ..body_model import FEBody
 from ..interfaces import select_interfaces
 from . import abaqus, ansys, calculix, nastran
 from .elastic import stress_material
-from .fe_body import (body_cells, element_cells, global_matrix, mass_rank_deficit, node_coordinates, node_set_indices,
-                      oriented, scalar_mass, tet_volume)
+from .fe_body import (body_cells, element_cells, global_matrix, lumped_inertia_gap, mass_rank_deficit,
+                      node_coordinates, node_set_indices, oriented, scalar_mass, tet_volume)
 from .inp import deck_material, parse_deck
 
 REGION = "fe_model"              # the one region of an imported body (no material per cell)
@@ -119,6 +119,11 @@ def import_body_model(scene: Scene, name: str, progress: Progress | None = None)
     interfaces = select_interfaces(nodes, body.get("interfaces", {}), {}, where,
                                    node_sets=node_set_indices(deck, labels))
     elements = element_cells(deck, labels)
+    gap = lumped_inertia_gap(M_s, nodes, elements)
+    if gap is not None:
+        progress.say(f"  note: {name}'s mass matrix is lumped (diagonal): mass and centre of mass are exact, the "
+                     f"inertia shape integrals approximate: its inertia differs by {gap:.2g} (largest entry, "
+                     "relative) from its elements' at uniform density")
     stated, ignored = _stated_material(fe, deck, where, FE_UNIT_SYSTEMS[fe["unit"]])
     elastic, note = stress_material(K.tocsr(), nodes, elements, stated, where)
     note += ignored if not elastic else ""

@@ -18,7 +18,9 @@ import scipy.sparse.linalg as sla
 from contracts.errors import InputError
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
+from ..element_integrals import moments
 from ..fe_file import SYMMETRY_RTOL, sparse_asymmetry
+from ..mass_properties import mass_properties
 from .inp import Deck
 from .matrix import EntryList
 
@@ -130,6 +132,23 @@ def scalar_mass(M: sp.csr_matrix, field: str, path: str) -> sp.csr_matrix:
     if not M_s.diagonal().min() > 0:
         raise InputError(field, path, f"diagonal entry {M_s.diagonal().min():.6g}; allowed: > 0 (a mass matrix)")
     return M_s
+
+
+def lumped_inertia_gap(M_s: sp.csr_matrix, nodes: np.ndarray, elements: dict) -> float | None:
+    """For a lumped (diagonal) M_s: max |J_lumped − J_elements| / max |J_elements|, J the inertia
+    about the centre of mass, J_elements that of the elements at the uniform density that gives
+    M_s's total mass (element_integrals.moments); None for a mass matrix that is not diagonal.
+    Row-sum lumping keeps mass and first moment, so the inertia shape integrals (second
+    moments of M_s) are where it approximates."""
+    if (M_s - sp.diags(M_s.diagonal())).count_nonzero():
+        return None
+    lumped = mass_properties(M_s, nodes)
+    V, S, P = moments(nodes, elements)
+    m = lumped["mass"]
+    rho, c = m / V, S / V
+    Pc = rho * (P - V * np.outer(c, c))
+    J = np.trace(Pc) * np.eye(3) - Pc
+    return float(np.abs(lumped["inertia"] - J).max() / np.abs(J).max())
 
 
 def mass_rank_deficit(M_s: sp.csr_matrix) -> int:
