@@ -32,7 +32,6 @@ invariants themselves, so what ffrf writes (docs/rom-format.md, "ROMs in other t
 """
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
@@ -40,6 +39,8 @@ import numpy as np
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
+
+from .modal_rom import modal_rom
 
 INTERFACE = "interface."            # label prefix of an interface node
 REQUIRED = (1, 2, 5, 6, 7, 8, 9, 10)
@@ -142,8 +143,6 @@ def read_fem(path, interfaces: dict | None = None):
     coupling "rigid": the motion of that node). Invariants: I3, P1, P2 from record 11's masses
     at the ROM's nodes; mass, first moment and P0 from record 12 when given, else from record
     11 (rotational inertia included)."""
-    from contracts.rom import ROM, check_rom, check_rom_physics, generalized_eigenvalues
-
     path = Path(path)
     where = str(path)
     try:
@@ -203,26 +202,9 @@ def read_fem(path, interfaces: dict | None = None):
         if str(label) not in labels:
             raise InputError("interface", f"{name}={label}", f"no node of that label in {where}")
         itfs[name] = labels.index(str(label))
-    try:
-        lam = generalized_eigenvalues(K, M)
-    except np.linalg.LinAlgError:
-        raise InputError(f"{where} RECORD GROUP 9", "not positive definite", "allowed: a positive definite modal mass "
-                         "(a static model, without modal mass, has no frequencies for ffrf)") from None
-    diagonal = not (np.abs(K - np.diag(np.diag(K))).max() or np.abs(M - np.diag(np.diag(M))).max())
-    freq = np.sqrt(np.clip(np.diag(K) / np.diag(M) if diagonal else lam, 0, None)) / (2 * np.pi)
-    name = re.sub(r"[^A-Za-z0-9_-]", "_", path.name.split(".")[0]) or "body"
-    rom = ROM(name=name, input_hash=hashlib.sha256(raw).hexdigest(), method="modes",
-              frame={"origin_in_geometry": np.zeros(3), "axes": "geometry",
-                     "description": f"the FEM frame of MBDyn FEM file {path.name}", "reference_conditions": {}},
-              order=0, nodes=x, cells=np.zeros((0, 4), dtype=np.int64), modes=Phi.reshape(3 * len(keep), m),
-              frequencies_hz=freq, K=K, M=M, D=D,
-              invariants={"mass": float(mass), "s0": mass * com, "I3": I3, "P0": P0, "P1": P1, "P2": P2},
-              interfaces={k: {"center": xyz[i], "coupling": "rigid", "Phi_t": shapes[:, i, :3].T.copy(),
-                              "Phi_r": shapes[:, i, 3:].T.copy()} for k, i in itfs.items()},
-              stress_modes=None, mass_properties={"mass": float(mass), "center_of_mass": com, "inertia": J})
-    try:
-        rom = check_rom(rom)
-        check_rom_physics(rom)
-    except InputError as e:
-        raise InputError("MBDyn FEM file", where, f"does not make a ROM: {e}") from None
-    return rom
+    return modal_rom(path, raw, "MBDyn FEM file", f"the FEM frame of MBDyn FEM file {path.name}", x,
+                     Phi.reshape(3 * len(keep), m), K, M, D,
+                     {"mass": float(mass), "s0": mass * com, "I3": I3, "P0": P0, "P1": P1, "P2": P2},
+                     {k: {"center": xyz[i], "coupling": "rigid", "Phi_t": shapes[:, i, :3].T.copy(),
+                          "Phi_r": shapes[:, i, 3:].T.copy()} for k, i in itfs.items()},
+                     {"mass": float(mass), "center_of_mass": com, "inertia": J}, "RECORD GROUP 9")

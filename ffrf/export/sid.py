@@ -35,7 +35,6 @@ interfaces, so the reader takes them as a {name: node} map.
 """
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
@@ -43,6 +42,8 @@ import numpy as np
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
+
+from .modal_rom import modal_rom
 
 OE_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))      # Oe's columns: ω_a ω_b
 _EPS = np.zeros((3, 3, 3))
@@ -208,7 +209,6 @@ def read_sid(path, interfaces: dict | None = None):
     to a node id (those nodes become the ROM's interfaces, coupling "rigid", and leave its
     node list). Needs refmod, mdCM, J, Cr and Oe of order 1 (the inverse of the table above)
     and Me, Ke."""
-    from contracts.rom import ROM, check_rom, check_rom_physics, generalized_eigenvalues
 
     path, where = Path(path), str(path)
     try:
@@ -253,26 +253,9 @@ def read_sid(path, interfaces: dict | None = None):
                       "Phi_r": nd["blocks"]["psi"][0] if "psi" in nd["blocks"] else np.zeros((3, m))}
     M, K = body["Me"][0], body["Ke"][0]
     D = body["De"][0] if "De" in body else np.zeros((m, m))
-    try:
-        lam = generalized_eigenvalues(K, M)
-    except np.linalg.LinAlgError:
-        raise InputError(f"{where} Me", "not positive definite", "allowed: a positive definite modal mass") from None
-    diagonal = not (np.abs(K - np.diag(np.diag(K))).max() or np.abs(M - np.diag(np.diag(M))).max())
-    freq = np.sqrt(np.clip(np.diag(K) / np.diag(M) if diagonal else lam, 0, None)) / (2 * np.pi)
     com = s0[:, 0] / mass
     J_c = J0 - mass * (com @ com * np.eye(3) - np.outer(com, com))
-    name = re.sub(r"[^A-Za-z0-9_-]", "_", path.name.split(".")[0]) or "body"
-    rom = ROM(name=name, input_hash=hashlib.sha256(raw).hexdigest(), method="modes",
-              frame={"origin_in_geometry": np.zeros(3), "axes": "geometry",
-                     "description": f"the body reference frame of SID file {path.name}", "reference_conditions": {}},
-              order=0, nodes=x, cells=np.zeros((0, 4), dtype=np.int64), modes=modes.reshape(3 * len(rows), m),
-              frequencies_hz=freq, K=K, M=M, D=D,
-              invariants={"mass": mass, "s0": s0[:, 0], "I3": I3, "P0": P0, "P1": A, "P2": P2},
-              interfaces=itfs, stress_modes=None,
-              mass_properties={"mass": mass, "center_of_mass": com, "inertia": J_c})
-    try:
-        rom = check_rom(rom)
-        check_rom_physics(rom)
-    except InputError as e:
-        raise InputError("SID file", where, f"does not make a ROM: {e}") from None
-    return rom
+    return modal_rom(path, raw, "SID file", f"the body reference frame of SID file {path.name}", x,
+                     modes.reshape(3 * len(rows), m), K, M, D,
+                     {"mass": mass, "s0": s0[:, 0], "I3": I3, "P0": P0, "P1": A, "P2": P2}, itfs,
+                     {"mass": mass, "center_of_mass": com, "inertia": J_c}, "Me")
