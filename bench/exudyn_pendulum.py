@@ -18,7 +18,7 @@ running this very file with `--worker IN.npz OUT.npz`). The two processes exchan
 a temporary directory, read with allow_pickle=False; nothing is pickled.
 
 What is compared
-- Our side (this process, the project's .venv): `ffrf.pipeline.simulate_scene` on a fresh build
+- Our side (this process, the project's .venv): `ffrf.simulation.simulate_scene` on a fresh build
   directory once (the whole pipeline: gmsh + dolfinx preprocess, SLEPc Craig–Bampton reduction,
   simulation, results files), then `multibody.simulate.simulate` with that ROM for each dt (the
   simulation phase: model build, consistent initial state, time loop, history).
@@ -513,7 +513,8 @@ def main(argv=None):
 
     sys.path.insert(0, str(ROOT))
     from contracts.cache import cache_path
-    from ffrf.pipeline import built_inputs, simulate_scene
+    from ffrf.pipeline import built_inputs
+    from ffrf.simulation import simulate_scene
     from contracts.progress import Progress
     from contracts.rom import read_rom
     from preprocess import read_fe_body

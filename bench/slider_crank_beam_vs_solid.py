@@ -5,7 +5,7 @@ side in one run: ROM build time, integration wall time, midpoint deflection.
     .venv/bin/python bench/slider_crank_beam_vs_solid.py            # full 0.1 s, appends to bench/RESULTS.md
     .venv/bin/python bench/slider_crank_beam_vs_solid.py --t-end 0.01 --no-results   # a quick look
 
-Both scenes run through ffrf.pipeline.simulate_scene with a fresh build directory each (so the
+Both scenes run through ffrf.simulation.simulate_scene with a fresh build directory each (so the
 ROM build is timed cold). The deflection is model-independent: the distance of the rod's
 midpoint from the chord through its joints A and B (sensors rod_A, rod_mid, rod_B, world frame),
 positive to the left of A→B. A short warm-up run of each scene first keeps one-off start-up
@@ -30,7 +30,8 @@ from harness import ROOT, command_line, machine, write_section
 sys.path.insert(0, str(ROOT))
 
 from contracts.files import atomic_path  # noqa: E402
-from ffrf.pipeline import body_roms, simulate_scene  # noqa: E402
+from ffrf.pipeline import body_roms  # noqa: E402
+from ffrf.simulation import simulate_scene  # noqa: E402
 from contracts.scene import load_scene  # noqa: E402
 
 SECTION = "## Slider-crank: beam vs solid rod"

@@ -203,7 +203,7 @@ def _human_export(s: dict) -> str:
 
 
 def _simulate(scene_path, out, build_dir, progress, accuracy=None, frames=None):
-    from .pipeline import simulate_scene
+    from .simulation import simulate_scene
     from contracts.scene import load_scene
     scene = load_scene(scene_path)
     if frames is not None:

@@ -120,14 +120,14 @@ def test_frames_and_interval_together_refused(tmp_path):
 
 
 def test_a_run_that_cannot_fit_is_refused_before_it_runs(tmp_path, monkeypatch):
-    import ffrf.pipeline as pipeline
+    import ffrf.simulation as simulation
     from multibody import runs
 
-    monkeypatch.setattr(pipeline, "free_bytes", lambda path: 1_000_000)         # 1 MB free
+    monkeypatch.setattr(simulation, "free_bytes", lambda path: 1_000_000)         # 1 MB free
     monkeypatch.setattr(runs.Runs, "simulate", lambda *a, **k: pytest.fail("integrated a run that cannot fit"))
     scene = load_scene(beam_slider_crank(tmp_path, "frames = 1000"))
     with pytest.raises(InputError, match=r"output\.frames = 1000: .* MB free; allowed: fewer frames"):
-        pipeline.simulate_scene(scene, tmp_path / "out", tmp_path / "build")
+        simulation.simulate_scene(scene, tmp_path / "out", tmp_path / "build")
     assert not (tmp_path / "out").exists()
 
 

@@ -8,7 +8,8 @@ from scipy.optimize import brentq
 from conftest import ROOT, run_ffrf, scene_dict, solid_body
 from contracts.cache import cache_path
 from contracts.errors import InputError
-from ffrf.pipeline import body_roms, built_inputs, simulate_scene
+from ffrf.pipeline import body_roms, built_inputs
+from ffrf.simulation import simulate_scene
 from contracts.rom import read_rom
 from contracts.scene import load_scene, scene_from_dict
 from preprocess.beam.element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,

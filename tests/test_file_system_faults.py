@@ -65,14 +65,14 @@ def test_results_that_cannot_fit_are_refused_before_the_run(tmp_path, tmpfs):
 def test_a_full_disk_while_writing_results_leaves_nothing(tmp_path, tmpfs, monkeypatch):
     """The disk filling up after the size check (another writer, a bound beaten): in-process,
     the check told there is room."""
-    import ffrf.pipeline as pipeline
+    import ffrf.simulation as simulation
     from contracts.scene import load_scene
     full = tmpfs("size=64k")
-    monkeypatch.setattr(pipeline, "free_bytes", lambda path: 1 << 40)
+    monkeypatch.setattr(simulation, "free_bytes", lambda path: 1 << 40)
     scene = tmp_path / "scene.toml"
     scene.write_text(RIGID)
     with pytest.raises(OSError) as e:
-        pipeline.simulate_scene(load_scene(scene), full / "out", tmp_path / "build")
+        simulation.simulate_scene(load_scene(scene), full / "out", tmp_path / "build")
     assert e.value.errno == 28 and e.value.filename == str(full / "out")
     assert os.listdir(full) == []
 

@@ -20,7 +20,7 @@ def test_every_example_scene_is_valid():
 def test_rigid_scene_never_imports_fe_code(tmp_path):
     code = (
         "import sys, json\n"
-        "from ffrf.pipeline import simulate_scene\n"
+        "from ffrf.simulation import simulate_scene\n"
         "from contracts.scene import load_scene\n"
         f"s = load_scene({str(ROOT / 'scenes' / 'rigid_pendulum.toml')!r})\n"
         "s.data['scene']['t_end'] = 0.05\n"
