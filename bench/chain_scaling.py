@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
-"""Step cost against the size of a mechanism: a chain of k flexible links (bench/step_cost.py's
-chain: aluminium bars 1.0 x 0.02 x 0.02 m, 4 Craig–Bampton modes each, pinned end to end, the
-first to the ground, falling from horizontal), 3-D, dt 1e-3, rho_inf 0.9, tol 1e-12. Each chain
-is timed on the integrator's loop alone (`advance`, 200 steps after a 20-step warm-up that
-compiles or loads the kernels), best of --rounds, with the system's size n, its constraint
-count nc and Newton iterations per step.
+"""Step cost against the size of a mechanism: a chain of k links (bench/step_cost.py's chain:
+aluminium bars 1.0 x 0.02 x 0.02 m, rigid or flexible with m Craig–Bampton modes each, pinned end
+to end, the first to the ground, falling from horizontal), 3-D, dt 1e-3, rho_inf 0.9, tol 1e-12.
+Each chain is timed on the integrator's loop alone (`advance`, 200 steps after a 20-step warm-up
+that compiles or loads the kernels), best of --rounds, with the system's size n, its constraint
+count nc and Newton iterations per step. Rigid links have the 4-mode ROM's mass properties.
 
-    .venv/bin/python bench/chain_scaling.py                    # 1, 8, 16, 32, 64 links
-    .venv/bin/python bench/chain_scaling.py --links 8 64 --rounds 3
+    .venv/bin/python bench/chain_scaling.py                    # 1, 8, 16, 32, 64 links; rigid, 4 and 16 modes
+    .venv/bin/python bench/chain_scaling.py --links 8 64 --modes 4 --rounds 3    # --modes 0: rigid
 """
 from __future__ import annotations
 
@@ -30,23 +30,38 @@ STEPS = 200
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--links", type=int, nargs="+", default=[1, 8, 16, 32, 64])
+    ap.add_argument("--modes", type=int, nargs="+", default=[0, 4, 16], help="modes per link (0: rigid)")
     ap.add_argument("--rounds", type=int, default=2)
     args = ap.parse_args()
 
+    from contracts.rom import rigid_rom
     from contracts.scene import scene_from_dict
     from ffrf.pipeline import body_roms
     from multibody.generalized_alpha import GeneralizedAlpha, consistent_initial_state
     from multibody.initial_state import project_rigid
     from multibody.model import build_model
 
-    link = {**bar("l0"), "reduction": {**bar("l0")["reduction"], "modes": 4}}
-    rom = body_roms(scene_from_dict({"bodies": [link]}), tempfile.mkdtemp(prefix="ffrf-chain-"))["l0"]
+    cache = tempfile.mkdtemp(prefix="ffrf-chain-")
+
+    def link_rom(modes):
+        link = {**bar("l0"), "reduction": {**bar("l0")["reduction"], "modes": modes}}
+        return body_roms(scene_from_dict({"bodies": [link]}), cache)["l0"]
+
+    roms = {m: link_rom(m or 4) for m in args.modes}
     say(machine())
-    print("| links | n | nc | µs/step | µs/step per link | it./step |")
-    print("|---|---|---|---|---|---|")
-    for links in args.links:
-        scene = scene_from_dict(chain_scene(links, True, False, STEPS))
-        model = build_model(scene, {f"l{i}": dataclasses.replace(rom, name=f"l{i}") for i in range(links)})
+    print("| links | modes | n | nc | µs/step | µs/step per link | it./step |")
+    print("|---|---|---|---|---|---|---|")
+    for modes, links in ((m, k) for m in args.modes for k in args.links):
+        rom = roms[modes]
+        if modes:
+            scene = scene_from_dict(chain_scene(links, True, False, STEPS))
+            model = build_model(scene, {f"l{i}": dataclasses.replace(rom, name=f"l{i}") for i in range(links)})
+        else:
+            mp = rom.mass_properties
+            com = (np.asarray(mp["center_of_mass"]) + np.asarray(rom.frame["origin_in_geometry"])).tolist()
+            props = {"mass": float(mp["mass"]), "center_of_mass": com, "inertia": np.asarray(mp["inertia"]).tolist()}
+            model = build_model(scene_from_dict(chain_scene(links, False, False, STEPS, props)),
+                                {f"l{i}": rigid_rom(f"l{i}", props["mass"], com, props["inertia"]) for i in range(links)})
         sys_ = model.system
         rigid = np.array([i for i, nm in enumerate(model.coordinate_names) if ".q." not in nm])
         x0, xd0 = project_rigid(sys_, model.x0, model.xd0, 0.0, rigid)
@@ -62,7 +77,7 @@ def main():
         run(20)
         wall, its = min(run(STEPS) for _ in range(args.rounds))
         us = wall / STEPS * 1e6
-        print(f"| {links} | {n} | {nc} | {us:.0f} | {us / links:.1f} | {its:.2f} |", flush=True)
+        print(f"| {links} | {modes or 'rigid'} | {n} | {nc} | {us:.0f} | {us / links:.1f} | {its:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -7,8 +7,10 @@ import numpy as np
 
 from .core import _inverse, _model, _solve, entry, jit
 from .algebra import _amax, dot, mv, put, put_t
+from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
+from .pattern import band_order, body_rows, row_bodies
 from .stiffening import _cases, _stiffening_sum
 from .system import _evaluate
 
@@ -17,14 +19,17 @@ SLOW = 6                                  # Newton updates after which a tangent
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
+def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
-    the solution unchanged), Hinv = H_b'⁻¹ (rows of body b), Y = H'⁻¹ Φ_xᵀ, Sc = (Φ_x Y)⁻¹."""
-    nb, nc = model.bi.shape[0], Jc.shape[0]
+    the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
+    br[b] (pattern.body_rows): Hinv = H_b'⁻¹, JT = Φ_xᵀ, Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
+    Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised."""
+    nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
-    Sig = np.zeros((nc, nc))
+    nc = Jc.shape[0]
+    B[:] = 0.0
     for b in range(nb):
         c, m = model.bi[b, 0], model.bi[b, 1]
         w = nr + m
@@ -47,46 +52,40 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y,
                     H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
         Hi = _inverse(H)
         put(Hinv, c, 0, Hi, 1.0)
-        rows = np.empty(nc, np.int64)            # the constraint rows on this body
-        nr_b = 0
-        for k in range(nc):
-            for j in range(w):
-                if Jc[k, c + j] != 0.0:
-                    rows[nr_b] = k
-                    nr_b += 1
-                    break
-        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ (zero off the body's rows)
-            for k in range(nc):
-                Y[c + i, k] = 0.0
-            for kk in range(nr_b):
-                k = rows[kk]
+        rows = br[b, :nbr[b]]
+        for i in range(w):
+            for kk in range(rows.size):
+                JT[c + i, kk] = Jc[rows[kk], c + i]
+        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ
+            for kk in range(rows.size):
                 acc = 0.0
                 for j in range(w):
-                    acc += Hi[i, j] * Jc[k, c + j]
-                Y[c + i, k] = acc
-        for ii in range(nr_b):                   # Φ_x Y, body by body
-            for kk in range(nr_b):
+                    acc += Hi[i, j] * JT[c + j, kk]
+                Y[c + i, kk] = acc
+        for ii in range(rows.size):              # Φ_x Y, body by body
+            pi = pos[rows[ii]]
+            for kk in range(rows.size):
                 acc = 0.0
                 for j in range(w):
-                    acc += Jc[rows[ii], c + j] * Y[c + j, rows[kk]]
-                Sig[rows[ii], rows[kk]] += acc
-    if nc:
-        Sc[:] = _inverse(Sig)
+                    acc += JT[c + j, ii] * Y[c + j, kk]
+                B[pi, hw + pos[rows[kk]] - pi] += acc
+    band_lu(B, hw)
 
 
 @jit
-def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
-    """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors (Φ_x = Jt):
-    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = Sc (Φ_x y − bb), dx = y − Y dλ."""
-    nb, nc, n = model.bi.shape[0], Jt.shape[0], a.size
+def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
+    """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
+    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ."""
+    nb, nc, n = model.bi.shape[0], bb.size, a.size
     nr = 3 if tag.ndim == 2 else 7
     a2 = a.copy()
-    if tag.ndim != 2:
+    if tag.ndim != 2:                            # n_b: the last of body b's rows, |p|² − 1
         for b in range(nb):
-            c, rn = model.bi[b, 0], nc - nb + b
+            c, rn, last = model.bi[b, 0], nc - nb + b, nbr[b] - 1
             for i in range(4):
-                a2[c + 3 + i] += wts[b] * Jt[rn, c + 3 + i] * bb[rn]
+                a2[c + 3 + i] += wts[b] * JT[c + 3 + i, last] * bb[rn]
     y = np.empty(n)
+    z = np.zeros(nc)                             # Φ_x y − bb, in the band's order
     for b in range(nb):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
@@ -94,13 +93,25 @@ def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
             for j in range(w):
                 acc += Hinv[c + i, j] * a2[c + j]
             y[c + i] = acc
-    z = mv(Jt, y)
+        for kk in range(nbr[b]):
+            acc = 0.0
+            for j in range(w):
+                acc += JT[c + j, kk] * y[c + j]
+            z[pos[br[b, kk]]] += acc
     for k in range(nc):
-        z[k] -= bb[k]
-    dl = mv(Sc, z)
-    dx = mv(Y, dl)
-    for i in range(n):
-        dx[i] = y[i] - dx[i]
+        z[pos[k]] -= bb[k]
+    band_solve(B, hw, z)
+    dl = np.empty(nc)
+    for k in range(nc):
+        dl[k] = z[pos[k]]
+    dx = y
+    for b in range(nb):
+        c, w = model.bi[b, 0], nr + model.bi[b, 1]
+        for i in range(w):
+            acc = 0.0
+            for kk in range(nbr[b]):
+                acc += Y[c + i, kk] * dl[br[b, kk]]
+            dx[c + i] -= acc
     return dx, dl
 
 
@@ -168,19 +179,28 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     (state[0] = 1, modified Newton) until it too becomes slow. A failed step is retried once
     from the predictor with a fresh finite-difference tangent."""
     model = _model(I, F)
+    rb = row_bodies(tag, model)
     if op == EVALUATE:
+        M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
+        Jc[:] = 0.0
         for k in range(X.shape[0]):
-            _evaluate(tag, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
             res[k] = _amax(phi)
         return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
-    M, f, phi, Jc = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+    M, f, phi, Jc = np.zeros((n, n)), np.empty(n), np.empty(nc), np.zeros((nc, n))
     S = np.empty((n + nc, n + nc))
     rhs = np.empty(n + nc)
     E, none = np.empty(0), np.empty((0, 0))
     nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
-    Hinv, wts, Jt, Y, Sc = np.zeros((n, n)), np.zeros(nb), np.empty((nc, n)), np.empty((n, nc)), np.empty((nc, nc))
+    br, nbr = body_rows(nb, rb)
+    pos, hw = band_order(rb, br, nbr)
+    w_max = 1
+    for b in range(nb):
+        w_max = max(w_max, (3 if tag.ndim == 2 else 7) + model.bi[b, 1])
+    Hinv, wts, JT, Y = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
+    B = np.empty((nc, 2 * hw + 1))
     xn, xdn, xddn, an, lamn = x0.copy(), xd0.copy(), xdd0.copy(), a0.copy(), lam0.copy()
     a, xd_p, x_p = np.empty(n), np.empty(n), np.empty(n)
     res = np.nan
@@ -206,7 +226,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             k0 = 0                                   # the iteration its tangent was formed at
             small = False
             for it in range(max_iter + 1):
-                r = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -217,27 +237,27 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                         break
                 elif not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
-                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
-                        Jt[:] = Jc
+                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
+                                       Hinv, wts, JT, Y, B)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
                         S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
                         put(S, 0, 0, M, 1.0)
                         put_t(S, 0, n, Jc)
                         put(S, n, 0, Jc, 1.0)
-                        Mw, fw, pw, Jw = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+                        Mw, fw, pw, Jw = np.zeros((n, n)), np.empty(n), np.empty(nc), np.zeros((nc, n))
                         for i in range(n):
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi - dx
-                            rm = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -252,7 +272,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, rhs[:n], rhs[n:])
+                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:])
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]

@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from .core import entry, jit
-from .algebra import dot, mv, put, rot2, rotation_matrix
+from .algebra import dot, put, rot2, rotation_matrix
 from .bodies import _bodies2, _bodies3, _frames3
 from .markers import marker_position
+from .pattern import add_jacobian_t_times, clear_blocks, mass_times
 from .joints import _joints2, _joints3
 from .loads import SPRING, _gravity2, _gravity3, _loads2, _loads3, _potential
 from .stiffening import _stiffening
@@ -38,13 +39,12 @@ def switches(planar: bool, load_kinds, project: bool = False) -> tuple:
 
 
 @jit
-def _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
+def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     """M(x), f(x, ẋ) of M ẍ + Φ_xᵀ λ = f, Φ(x, t) and (unless Jc is empty) Φ_x, into the
-    buffers; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
+    buffers, whose entries off the blocks of bodies and rows (rb: pattern.row_bodies) must be
+    zero; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
     ½ ẋᵀ M ẋ, potential (gravity and loads), elastic."""
-    M[:] = 0.0
-    if Jc.shape[0] > 0:
-        Jc[:] = 0.0
+    clear_blocks(tag, model, rb, M, Jc)
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
         _gravity2(model, x, f)
@@ -59,14 +59,13 @@ def _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
             _loads3(loads, model, As, Gs, x, xd, f)
         _joints3(model, As, Gs, x, drive, phi, Jc)
     _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
-    r = mv(M, xdd)
+    r = mass_times(tag, model, M, xdd)
     for i in range(r.size):
         r[i] -= f[i]
-    for k in range(Jc.shape[0]):
-        for i in range(Jc.shape[1]):
-            r[i] += lam[k] * Jc[k, i]
+    if Jc.shape[0] > 0:
+        add_jacobian_t_times(tag, model, rb, Jc, lam, r)
     if E.size == 3:
-        E[0] = 0.5 * dot(xd, mv(M, xd))
+        E[0] = 0.5 * dot(xd, mass_times(tag, model, M, xd))
         if tag.ndim == 2:
             E[1], E[2] = _potential(tag, loads, model, np.empty((0, 3, 3)), np.empty((0, 3, 4)), x)
         else:
