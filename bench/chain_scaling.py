@@ -8,11 +8,17 @@ count nc and Newton iterations per step. Rigid links have the 4-mode ROM's mass 
 
     .venv/bin/python bench/chain_scaling.py                    # 1, 8, 16, 32, 64 links; rigid, 4 and 16 modes
     .venv/bin/python bench/chain_scaling.py --links 8 64 --modes 4 --rounds 3    # --modes 0: rigid
+    .venv/bin/python bench/chain_scaling.py --json new.json --plot bench/chain_scaling.png --compare main=old.json
+
+--json writes the rows; --plot draws µs/step per link against links (log x), one line per link
+kind, with the rows of earlier --json files (--compare LABEL=FILE, e.g. a run of another
+checkout: PYTHONPATH=<it> .venv/bin/python bench/chain_scaling.py --json old.json) dashed.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import tempfile
 import time
@@ -32,6 +38,9 @@ def main():
     ap.add_argument("--links", type=int, nargs="+", default=[1, 8, 16, 32, 64])
     ap.add_argument("--modes", type=int, nargs="+", default=[0, 4, 16], help="modes per link (0: rigid)")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--json", help="write the rows to this file")
+    ap.add_argument("--plot", help="draw µs/step per link against links into this PNG")
+    ap.add_argument("--compare", nargs="*", default=[], metavar="LABEL=FILE", help="earlier --json rows, dashed")
     args = ap.parse_args()
 
     from contracts.rom import rigid_rom
@@ -51,6 +60,7 @@ def main():
     say(machine())
     print("| links | modes | n | nc | µs/step | µs/step per link | it./step |")
     print("|---|---|---|---|---|---|---|")
+    rows = []
     for modes, links in ((m, k) for m in args.modes for k in args.links):
         rom = roms[modes]
         if modes:
@@ -78,6 +88,36 @@ def main():
         wall, its = min(run(STEPS) for _ in range(args.rounds))
         us = wall / STEPS * 1e6
         print(f"| {links} | {modes or 'rigid'} | {n} | {nc} | {us:.0f} | {us / links:.1f} | {its:.2f} |", flush=True)
+        rows.append({"links": links, "modes": modes, "n": n, "nc": nc, "us_per_step": us, "iterations": its})
+    if args.json:
+        Path(args.json).write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+    if args.plot:
+        plot(args.plot, {"this checkout": rows, **{lbl: json.loads(Path(f).read_text())["rows"]
+                                                   for lbl, f in (c.split("=", 1) for c in args.compare)}})
+
+
+def plot(path, runs):
+    """µs/step per link against links, log x: a line per link kind (colour) and run (solid: the
+    first run, dashed: the others)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for r, (label, rows) in enumerate(runs.items()):
+        for c, modes in enumerate(sorted({row["modes"] for row in rows})):
+            pts = sorted((row["links"], row["us_per_step"] / row["links"]) for row in rows if row["modes"] == modes)
+            ax.plot(*zip(*pts), "o-" if r == 0 else "s--", color=f"C{c}", alpha=1.0 if r == 0 else 0.6,
+                    label=f"{f'{modes} modes' if modes else 'rigid'}, {label}")
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("links in the chain")
+    ax.set_ylabel("µs per step per link")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("generalised-α step cost of a chain of 3-D links (dt 1e-3, 200 steps)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":

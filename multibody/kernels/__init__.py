@@ -1,5 +1,6 @@
 """The solver's inner loop as compiled kernels on flat arrays, by layer: core (the packed model,
-compiling), algebra, bodies, markers, joints, loads, stiffening, system, step, warm_up.
+compiling), algebra, bodies, markers, joints, loads, stiffening, pattern (the sparsity by bodies),
+band (the banded LU), system, step, warm_up.
 
 The Python classes (FlexibleBody, Marker, Joint, the loads, System, PlanarSystem) hold a
 scene's data and pack it once into two flat arrays (I, F) (`pack`); everything evaluated per
