@@ -58,9 +58,9 @@ class GeneralizedAlpha:
         self.sys, self.tol, self.max_iter = system, tol, int(max_iter)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(rho_inf)
         self.hint = hint or (lambda: "")
-        self._K, self._D = system.modal_stiffness_damping()
-        N = system.n + system.n_constraints
-        self._Sinv = np.zeros((N, N))                            # inverse iteration matrix (kept between steps)
+        n, nc = system.n, system.n_constraints
+        self._Sinv = np.zeros((n + nc, n + nc))                  # inverse iteration matrix (kept between steps)
+        self._M, self._Jc = np.zeros((n, n)), np.zeros((nc, n))  # the kernel's M and Φ_x (see kernels.run)
         self._state = np.zeros(1, dtype=np.int64)                # 0: analytic tangent, 1: finite differences
         self.project = rho_inf > UNDAMPED_RHO_INF                # see kernels.ga_steps
         self._model = system.model
@@ -73,7 +73,6 @@ class GeneralizedAlpha:
         self.h = h
         self.bp = (1 - self.am) / (h * h * self.beta * (1 - self.af))
         self.gp = self.gamma / (h * self.beta)
-        self._KC = (self.gp / self.bp) * self._D + self._K / self.bp   # the analytic part of K_t/β' + (γ'/β') C_t
         self._par = np.array([h, self.am, self.af, self.gamma, self.beta, self.bp, self.gp, self.tol], float)
         self._state[0] = 0
 
@@ -107,8 +106,8 @@ class GeneralizedAlpha:
         last = np.empty((2, self.sys.n))
         try:
             done, res = kernels.ga_steps(self.sys.switches, *self._model, drives, rates, s.x, s.xd, s.xdd,
-                                         s.a, s.lam, self._par, self.max_iter, self._KC, self._Sinv, self._state,
-                                         X, V, L, its, last)
+                                         s.a, s.lam, self._par, self.max_iter, self._Sinv, self._state,
+                                         X, V, L, its, last, self._M, self._Jc)
         except np.linalg.LinAlgError:
             raise SimulationError(f"the iteration matrix is singular between t = {T[0]:.6g} and {T[k - 1]:.6g} s"
                                   f"{self.hint()}") from None

@@ -117,14 +117,6 @@ class System:
             d[k] = drive(t)
         return d
 
-    def modal_stiffness_damping(self):
-        """K and D of every body's modal block, as n x n matrices (the constant part of the tangent)."""
-        K, D = np.zeros((self.n, self.n)), np.zeros((self.n, self.n))
-        for i, b in enumerate(self.bodies):
-            sl = self.modal_slice(i)
-            K[sl, sl], D[sl, sl] = b.K, b.D
-        return K, D
-
     def state(self, x):
         out = []
         x = _v(x)

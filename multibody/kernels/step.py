@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _inverse, _model, _solve, entry, jit
+from .core import _body_record, _inverse, _model, _solve, entry, jit
 from .algebra import _amax, dot, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
@@ -19,8 +19,9 @@ SLOW = 6                                  # Newton updates after which a tangent
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
-    """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
+def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+    """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + s D + ibp K + s ∂(−f)/∂ẋ
+    (s = γ'/β', ibp = 1/β'; K, D the modal blocks of the bodies' records), is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
     the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
@@ -28,15 +29,20 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, br, nbr, pos,
     Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised."""
     nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
+    d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
     nc = Jc.shape[0]
     B[:] = 0.0
     for b in range(nb):
         c, m = model.bi[b, 0], model.bi[b, 1]
         w = nr + m
+        K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)[8:10]
         H = np.empty((w, w))
         for i in range(w):
             for j in range(w):
-                H[i, j] = M[c + i, c + j] + KC[c + i, c + j]
+                H[i, j] = M[c + i, c + j]
+        for i in range(m):
+            for j in range(m):
+                H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
         _velocity_tangent(tag, model, b, x, xd, H, s)
         KG = _cases(tag, model, b)
         if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
@@ -153,7 +159,7 @@ EVALUATE, STEPS = 0, 1
 
 
 @entry
-def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter,
         Sinv, state, its, last, M, f, phi, Jc, E, res):
     """The one compiled entry of the solver (the switches: see above); `op` picks the work.
     One entry instead of one per use: numba compiles every kernel below an entry into the
@@ -166,14 +172,16 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     STEPS: k = len(drives) steps t -> t + h (Arnold & Brüls) from (x0, ẋ0, ẍ0, a0, λ0): the state
     after step i into rows i of X, V, L, its residual evaluations into its[i], the last ẍ and a
     into last[0], last[1]. Returns (steps done, max |r| of the failed step or of the last one).
+    M (n x n) and Jc (nc x n) are the caller's work buffers, kept between calls so that a call
+    costs no n² (the stepping only clears and writes their blocks: zero off them, as allocated).
     With proj ON (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
     (_project_velocity; θ̇_d of the drives in `rates`): at ρ∞ = 1 the index-3 step leaves the
     normal velocity alternating ±v (the trapezoidal rule on Φ = 0), which feeds a 2h mode of ẍ
     and λ that grows until Newton fails; projected, the energy error stays at the O(h²) level
     of the first period (README, "What happens at the extremes").
 
-    Tangent policy (state[0] = 0): the analytic S = [[M + KC + (γ'/β') ∂(−f)/∂ẋ, Φ_xᵀ], [Φ_x, 0]]
-    at the first iterate, KC = (γ'/β') D + K/β' of the modal blocks, factorised by bodies
+    Tangent policy (state[0] = 0): the analytic S = [[M + K/β' + (γ'/β') (D + ∂(−f)/∂ẋ), Φ_xᵀ], [Φ_x, 0]]
+    at the first iterate, K and D of the modal blocks, factorised by bodies
     (_block_tangent); if Newton needs more than SLOW updates, the finite-difference tangent at
     the current iterate takes over (dense, inverted into Sinv) and is kept for the next steps
     (state[0] = 1, modified Newton) until it too becomes slow. A failed step is retried once
@@ -189,7 +197,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
-    M, f, phi, Jc = np.zeros((n, n)), np.empty(n), np.empty(nc), np.zeros((nc, n))
+    f, phi = np.empty(n), np.empty(nc)
     S = np.empty((n + nc, n + nc))
     rhs = np.empty(n + nc)
     E, none = np.empty(0), np.empty((0, 0))
@@ -237,7 +245,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                         break
                 elif not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
-                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
+                        _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
                                        Hinv, wts, JT, Y, B)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
@@ -311,7 +319,7 @@ _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
 def evaluate_args(sw, I, F, X, V, A, L, drives, M, f, phi, Jc, E, res):
     """The arguments of run(EVALUATE) with the system's switches sw (`switches`); unused ones empty."""
     return (*sw, EVALUATE, I, F, drives, _NONE2, X, V, A, L, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1,
-            0, _NONE2, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
+            0, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
 
 
 def evaluate(*args):
@@ -319,7 +327,7 @@ def evaluate(*args):
     return run(*evaluate_args(*args))
 
 
-def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC, Sinv, state, X, V, L, its, last):
+def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, Sinv, state, X, V, L, its, last, M, Jc):
     """run(STEPS) with the system's switches sw (`switches`); unused arguments empty."""
-    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
-               Sinv, state, its, last, _NONE2, _NONE1, _NONE1, _NONE2, _NONE2, _NONE1)
+    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter,
+               Sinv, state, its, last, M, _NONE1, _NONE1, Jc, _NONE2, _NONE1)
