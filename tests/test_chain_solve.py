@@ -4,7 +4,8 @@ band.py) against the dense solve it replaced, and the band LU with its row order
 Trajectories: a chain of five flexible links, a chain of eight rigid links and a branched tree
 of five flexible bodies (revolute joints about different axes and a spherical one), built from
 particle bodies (tests/test_kernel_lagrange.py: no FE), 100 generalised-α steps from a
-consistent initial state. The reference, tests/data/chain_dense_reference.npz, was written by
+consistent initial state at ρ∞ = 0.9, and the tree at ρ∞ = 1 (velocities projected after each
+step, by the same block and band factors). The reference, tests/data/chain_dense_reference.npz, was written by
 the dense solve (commit bd64714: the Schur complement Φ_x H⁻¹ Φ_xᵀ inverted whole):
 
     PYTHONPATH=<checkout of bd64714> .venv/bin/python tests/test_chain_solve.py
@@ -36,6 +37,7 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "chain_dense_reference.np
 STEPS, EVERY = 100, 10                   # steps, and the stored rows (every 10th)
 TOL = {"X": 1e-12, "V": 4e-9, "L": 2e-6}  # of the largest |value| (see above)
 MECHANISMS = ("flexible chain", "rigid chain", "tree")
+CASES = [(kind, 0.9) for kind in MECHANISMS] + [("tree", 1.0)]     # (mechanism, ρ∞)
 
 
 def _py(name):
@@ -85,25 +87,25 @@ def mechanism(kind):
     return system, x0, xd0
 
 
-def trajectory(kind):
-    """X, V, L (every EVERY-th of STEPS steps, h = 1e-3, ρ∞ = 0.9, tol 1e-12)."""
+def trajectory(kind, rho_inf):
+    """X, V, L (every EVERY-th of STEPS steps, h = 1e-3, tol 1e-12)."""
     system, x0, xd0 = mechanism(kind)
     s0 = consistent_initial_state(system, x0, xd0, 0.0)
     n, nc = system.n, system.n_constraints
     T, X, V, L = np.empty(STEPS), np.empty((STEPS, n)), np.empty((STEPS, n)), np.empty((STEPS, nc))
-    GeneralizedAlpha(system, 1e-3, 0.9, 1e-12, 20).advance(s0, STEPS, T, X, V, L)
+    GeneralizedAlpha(system, 1e-3, rho_inf, 1e-12, 20).advance(s0, STEPS, T, X, V, L)
     return {"X": X[EVERY - 1::EVERY], "V": V[EVERY - 1::EVERY], "L": L[EVERY - 1::EVERY]}
 
 
-@pytest.mark.parametrize("kind", MECHANISMS)
-def test_trajectory_is_the_dense_solves_to_round_off(kind):
+@pytest.mark.parametrize("kind, rho_inf", CASES)
+def test_trajectory_is_the_dense_solves_to_round_off(kind, rho_inf):
     ref = np.load(REFERENCE)
-    new = trajectory(kind)
+    new = trajectory(kind, rho_inf)
     for k, tol in TOL.items():
-        a, b = new[k], ref[f"{kind}/{k}"]
+        a, b = new[k], ref[f"{kind}, rho_inf {rho_inf}/{k}"]
         assert a.shape == b.shape
         err = np.abs(a - b).max() / np.abs(b).max()
-        assert err < tol, (kind, k, err)
+        assert err < tol, (kind, rho_inf, k, err)
 
 
 # ---------------------------------------------------------------- the band solve on its own
@@ -189,5 +191,6 @@ def test_a_singular_pivot_is_refused():
 
 if __name__ == "__main__":                               # write the reference (see the docstring)
     REFERENCE.parent.mkdir(exist_ok=True)
-    np.savez_compressed(REFERENCE, **{f"{kind}/{k}": v for kind in MECHANISMS for k, v in trajectory(kind).items()})
+    np.savez_compressed(REFERENCE, **{f"{kind}, rho_inf {rho}/{k}": v for kind, rho in CASES
+                                      for k, v in trajectory(kind, rho).items()})
     print("wrote", REFERENCE)

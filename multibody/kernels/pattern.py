@@ -161,3 +161,18 @@ def add_jacobian_t_times(tag, model, rb, Jc, lam, r):
                 c, w = model.bi[b, 0], nr + model.bi[b, 1]
                 for j in range(w):
                     r[c + j] += lk * Jc[k, c + j]
+
+
+@jit
+def jacobian_times(tag, model, rb, Jc, v):
+    """Φ_x v over each row's body blocks."""
+    nr = 3 if tag.ndim == 2 else 7
+    out = np.zeros(rb.shape[0])
+    for k in range(rb.shape[0]):
+        for s in range(2):
+            b = rb[k, s]
+            if b >= 0:
+                c, w = model.bi[b, 0], nr + model.bi[b, 1]
+                for j in range(w):
+                    out[k] += Jc[k, c + j] * v[c + j]
+    return out

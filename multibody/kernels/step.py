@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, _inverse, _model, _solve, entry, jit
+from .core import _body_record, _inverse, _model, entry, jit
 from .algebra import _amax, dot, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
-from .pattern import band_order, body_rows, row_bodies
+from .pattern import band_order, body_rows, jacobian_times, row_bodies
 from .stiffening import _cases, _stiffening_sum
 from .system import _evaluate
 
@@ -26,7 +26,8 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
     the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
     br[b] (pattern.body_rows): Hinv = H_b'⁻¹, JT = Φ_xᵀ, Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
-    Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised."""
+    Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised.
+    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity)."""
     nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
     d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
@@ -43,9 +44,10 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
         for i in range(m):
             for j in range(m):
                 H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
-        _velocity_tangent(tag, model, b, x, xd, H, s)
+        if s != 0.0:
+            _velocity_tangent(tag, model, b, x, xd, H, s)
         KG = _cases(tag, model, b)
-        if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+        if KG.shape[0] and ibp != 0.0:           # λ_c lagged: K_t gets Σ λ_c K̂_G,c
             KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
             for i in range(m):
                 for j in range(m):
@@ -122,12 +124,14 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
 
 
 @jit
-def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
+def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
     """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
-    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate. The switch
-    is tested here, not in the caller: numba prunes on it only in the function that takes it
-    as an argument, not in code inlined from elsewhere."""
+    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate, factorised
+    by blocks and band as the tangent (_block_tangent with H = M; its factors are formed anew
+    at the next step's first iterate). The switch is tested here, not in the caller: numba
+    prunes on it only in the function that takes it as an argument, not in code inlined from
+    elsewhere."""
     if proj.ndim != 2:
         return
     n, nc = x.size, Jc.shape[0]
@@ -142,17 +146,14 @@ def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
         As, Gs = _frames3(model, x)
         _joints3(model, As, Gs, x, dp, pp, none)
         _joints3(model, As, Gs, x, dm, pm, none)
-    A = np.zeros((n + nc, n + nc))
-    put(A, 0, 0, M, 1.0)
-    put_t(A, 0, n, Jc)
-    put(A, n, 0, Jc, 1.0)
-    rhs = np.zeros(n + nc)
-    c = mv(Jc, xd)
+    c = jacobian_times(tag, model, rb, Jc, xd)
     for i in range(nc):
-        rhs[n + i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
-    d = _solve(A, rhs.reshape(n + nc, 1))
+        c[i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
+    _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts, JT, Y,
+                   B)                                       # ẍ, λ: unused without the stiffening term
+    d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
     for i in range(n):
-        xd[i] += d[i, 0]
+        xd[i] += d[i]
 
 
 EVALUATE, STEPS = 0, 1
@@ -301,7 +302,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 break
         if not converged:
             return step, res
-        _project_velocity(proj, tag, model, x, xd, drive, rates[step], M, Jc)
+        _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts, JT,
+                          Y, B)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
