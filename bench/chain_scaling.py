@@ -41,6 +41,7 @@ def main():
     ap.add_argument("--json", help="write the rows to this file")
     ap.add_argument("--plot", help="draw µs/step per link against links into this PNG")
     ap.add_argument("--compare", nargs="*", default=[], metavar="LABEL=FILE", help="earlier --json rows, dashed")
+    ap.add_argument("--label", default="this checkout", help="this run's name in the plot")
     args = ap.parse_args()
 
     from contracts.rom import rigid_rom
@@ -92,7 +93,7 @@ def main():
     if args.json:
         Path(args.json).write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
     if args.plot:
-        plot(args.plot, {"this checkout": rows, **{lbl: json.loads(Path(f).read_text())["rows"]
+        plot(args.plot, {args.label: rows, **{lbl: json.loads(Path(f).read_text())["rows"]
                                                    for lbl, f in (c.split("=", 1) for c in args.compare)}})
 
 
@@ -110,6 +111,9 @@ def plot(path, runs):
             ax.plot(*zip(*pts), "o-" if r == 0 else "s--", color=f"C{c}", alpha=1.0 if r == 0 else 0.6,
                     label=f"{f'{modes} modes' if modes else 'rigid'}, {label}")
     ax.set_xscale("log", base=2)
+    links = sorted({row["links"] for rows in runs.values() for row in rows})
+    ax.set_xticks(links, [str(k) for k in links])
+    ax.minorticks_off()
     ax.set_xlabel("links in the chain")
     ax.set_ylabel("µs per step per link")
     ax.set_ylim(bottom=0)
