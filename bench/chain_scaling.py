@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Step cost against the size of a mechanism: a chain of k links (bench/step_cost.py's chain:
 aluminium bars 1.0 x 0.02 x 0.02 m, rigid or flexible with m Craig–Bampton modes each, pinned end
-to end, the first to the ground, falling from horizontal), 3-D, dt 1e-3, rho_inf 0.9, tol 1e-12.
+to end, the first to the ground, falling from horizontal), 3-D, dt 1e-3, rho_inf 0.9 (--rho-inf), tol 1e-12.
 Each chain is timed on the integrator's loop alone (`advance`, 200 steps after a 20-step warm-up
 that compiles or loads the kernels), best of --rounds, with the system's size n, its constraint
 count nc and Newton iterations per step. Rigid links have the 4-mode ROM's mass properties.
@@ -38,6 +38,7 @@ def main():
     ap.add_argument("--links", type=int, nargs="+", default=[1, 8, 16, 32, 64])
     ap.add_argument("--modes", type=int, nargs="+", default=[0, 4, 16], help="modes per link (0: rigid)")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rho-inf", type=float, default=0.9, help="> 0.99: velocities projected after each step")
     ap.add_argument("--json", help="write the rows to this file")
     ap.add_argument("--plot", help="draw µs/step per link against links into this PNG")
     ap.add_argument("--compare", nargs="*", default=[], metavar="LABEL=FILE", help="earlier --json rows, dashed")
@@ -80,7 +81,7 @@ def main():
         n, nc = sys_.n, sys_.n_constraints
 
         def run(k):
-            integ = GeneralizedAlpha(sys_, 1e-3, 0.9, 1e-12, 20)
+            integ = GeneralizedAlpha(sys_, 1e-3, args.rho_inf, 1e-12, 20)
             t0 = time.perf_counter()
             integ.advance(s0, k, np.empty(k), np.empty((k, n)), np.empty((k, n)), np.empty((k, nc)))
             return time.perf_counter() - t0, float(np.mean(integ.iterations))

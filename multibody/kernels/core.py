@@ -30,10 +30,11 @@ except ImportError:                       # numba is optional (tests/test_numba_
     COMPILED = False
 
 
-# Dense inverses (the bodies' blocks, the finite-difference tangent) go to LAPACK through
-# numpy.linalg in both paths: its glue costs a few seconds of compile once, hand-written loops
-# cost far more per step on large blocks (bench/RESULTS.md, "Multibody step cost").
-_inverse = np.linalg.inv
+# Dense inverses and solves (the bodies' blocks, the finite-difference tangent, a one-body
+# projection) go to LAPACK through numpy.linalg in both paths: its glue costs a few seconds of
+# compile once, hand-written loops cost far more per step on large blocks (bench/RESULTS.md,
+# "Multibody step cost").
+_inverse, _solve = np.linalg.inv, np.linalg.solve
 
 
 # The packed model: I = [planar, n, nc, nb, nk, nj, nl, sizes of g, bf, mf, jf, lf, then the

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, _inverse, _model, entry, jit
+from .core import _body_record, _inverse, _model, _solve, entry, jit
 from .algebra import _amax, dot, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
@@ -16,6 +16,10 @@ from .system import _evaluate
 
 
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
+# n + nc up to which the velocity projection solves its system densely: one LAPACK solve beats
+# the block and band factors for one body (rigid: 6.2 against 7.4 µs, 4 modes: +3 µs), not for
+# two (2 rigid links, n + nc = 26: 12 % slower dense; bench/RESULTS.md, chains at ρ∞ = 1)
+DENSE_PROJECTION = 20
 
 
 @jit
@@ -129,7 +133,8 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
     difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate, factorised
     by blocks and band as the tangent (_block_tangent with H = M; its factors are formed anew
-    at the next step's first iterate). The switch is tested here, not in the caller: numba
+    at the next step's first iterate), or for n + nc ≤ DENSE_PROJECTION (one body) solved
+    densely, which costs less there. The switch is tested here, not in the caller: numba
     prunes on it only in the function that takes it as an argument, not in code inlined from
     elsewhere."""
     if proj.ndim != 2:
@@ -149,9 +154,19 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
     c = jacobian_times(tag, model, rb, Jc, xd)
     for i in range(nc):
         c[i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
-    _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts, JT, Y,
-                   B)                                       # ẍ, λ: unused without the stiffening term
-    d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
+    if n + nc <= DENSE_PROJECTION:               # M, Φ_x are zero off their blocks
+        A = np.zeros((n + nc, n + nc))
+        put(A, 0, 0, M, 1.0)
+        put_t(A, 0, n, Jc)
+        put(A, n, 0, Jc, 1.0)
+        rhs = np.zeros((n + nc, 1))
+        for i in range(nc):
+            rhs[n + i, 0] = c[i]
+        d = _solve(A, rhs)[:n, 0]
+    else:
+        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts,
+                       JT, Y, B)                    # ẍ, λ: unused without the stiffening term
+        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
     for i in range(n):
         xd[i] += d[i]
 
