@@ -146,7 +146,8 @@ def _frames3(model, x):
 
 @jit
 def _bodies3(model, As, Gs, x, xd, M, f):
-    """Lᵀ M L and Lᵀ f per body, L = diag(I, 2Ḡ, I) (ω̄ = 2Ḡṗ), into the system's M and f."""
+    """Lᵀ M L and Lᵀ f per body, L = diag(I, 2Ḡ, I) (ω̄ = 2Ḡṗ), into the system's M (each body's
+    block whole) and f."""
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
         A, G = As[b], Gs[b]
@@ -158,7 +159,8 @@ def _bodies3(model, As, Gs, x, xd, M, f):
         mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e])
         JG = mm(J, G)
         for i in range(3):
-            M[c + i, c + i] = mass
+            for j in range(3):                   # M_RR = m I: every entry of the block is written
+                M[c + i, c + j] = mass if i == j else 0.0
             for j in range(4):                   # M_Rp = M_Rω 2Ḡ
                 v = 2.0 * (MRw[i, 0] * G[0, j] + MRw[i, 1] * G[1, j] + MRw[i, 2] * G[2, j])
                 M[c + i, c + 3 + j] = v

@@ -5,7 +5,9 @@ on those blocks, and an order of the rows that keeps Φ_x H⁻¹ Φ_xᵀ banded:
 of a residual and of a Newton solve grows with the bodies, not with n² (kernels/step.py).
 
 M and Φ_x stay dense arrays (the Python side reads them whole), but only their blocks are
-cleared, written and read here: everything off the blocks stays zero from their allocation.
+written and read: everything off the blocks stays zero from their allocation. The bodies write
+their blocks of M whole (kernels/bodies.py); the joints add into Φ_x's rows, which are cleared
+first (clear_jacobian).
 """
 from __future__ import annotations
 
@@ -115,16 +117,11 @@ def band_order(rb, br, nbr):
 
 
 @jit
-def clear_blocks(tag, model, rb, M, Jc):
-    """Zero the bodies' diagonal blocks of M and (unless Jc is empty) each row's body blocks of Φ_x."""
-    nr = 3 if tag.ndim == 2 else 7
-    for b in range(model.bi.shape[0]):
-        c, w = model.bi[b, 0], nr + model.bi[b, 1]
-        for i in range(w):
-            for j in range(w):
-                M[c + i, c + j] = 0.0
+def clear_jacobian(tag, model, rb, Jc):
+    """Zero each row's body blocks of Φ_x (nothing if Jc is empty)."""
     if Jc.shape[0] == 0:
         return
+    nr = 3 if tag.ndim == 2 else 7
     for k in range(rb.shape[0]):
         for s in range(2):
             b = rb[k, s]

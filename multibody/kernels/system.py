@@ -9,7 +9,7 @@ from .core import entry, jit
 from .algebra import dot, put, rot2, rotation_matrix
 from .bodies import _bodies2, _bodies3, _frames3
 from .markers import marker_position
-from .pattern import add_jacobian_t_times, clear_blocks, mass_times
+from .pattern import add_jacobian_t_times, clear_jacobian, mass_times
 from .joints import _joints2, _joints3
 from .loads import SPRING, _gravity2, _gravity3, _loads2, _loads3, _potential
 from .stiffening import _stiffening
@@ -44,7 +44,7 @@ def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
     buffers, whose entries off the blocks of bodies and rows (rb: pattern.row_bodies) must be
     zero; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
     ½ ẋᵀ M ẋ, potential (gravity and loads), elastic."""
-    clear_blocks(tag, model, rb, M, Jc)
+    clear_jacobian(tag, model, rb, Jc)
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
         _gravity2(model, x, f)
