@@ -30,9 +30,10 @@ except ImportError:                       # numba is optional (tests/test_numba_
     COMPILED = False
 
 
-# Dense inverses and solves go to LAPACK through numpy.linalg in both paths: its glue costs a few
-# seconds of compile once, hand-written loops cost far more per step on large blocks
-# (bench/RESULTS.md, "Multibody step cost").
+# Dense inverses and solves (the bodies' blocks, the finite-difference tangent, a one-body
+# projection) go to LAPACK through numpy.linalg in both paths: its glue costs a few seconds of
+# compile once, hand-written loops cost far more per step on large blocks (bench/RESULTS.md,
+# "Multibody step cost").
 _inverse, _solve = np.linalg.inv, np.linalg.solve
 
 

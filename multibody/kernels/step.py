@@ -5,36 +5,53 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _inverse, _model, _solve, entry, jit
+from .core import _body_record, _inverse, _model, _solve, entry, jit
 from .algebra import _amax, dot, mv, put, put_t
+from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
+from .pattern import band_order, body_rows, jacobian_times, row_bodies
 from .stiffening import _cases, _stiffening_sum
 from .system import _evaluate
 
 
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
+# n + nc up to which the velocity projection solves its system densely: one LAPACK solve beats
+# the block and band factors for one body (rigid: 6.2 against 7.4 µs, 4 modes: +3 µs), not for
+# two (2 rigid links, n + nc = 26: 12 % slower dense; bench/RESULTS.md, chains at ρ∞ = 1)
+DENSE_PROJECTION = 20
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y, Sc):
-    """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + KC + s ∂(−f)/∂ẋ, is block-
+def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+    """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + s D + ibp K + s ∂(−f)/∂ẋ
+    (s = γ'/β', ibp = 1/β'; K, D the modal blocks of the bodies' records), is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
-    the solution unchanged), Hinv = H_b'⁻¹ (rows of body b), Y = H'⁻¹ Φ_xᵀ, Sc = (Φ_x Y)⁻¹."""
-    nb, nc = model.bi.shape[0], Jc.shape[0]
+    the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
+    br[b] (pattern.body_rows): Hinv = H_b'⁻¹, JT = Φ_xᵀ, Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
+    Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised.
+    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity)."""
+    nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
-    Sig = np.zeros((nc, nc))
+    d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
+    nc = Jc.shape[0]
+    B[:] = 0.0
     for b in range(nb):
         c, m = model.bi[b, 0], model.bi[b, 1]
         w = nr + m
+        K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)[8:10]
         H = np.empty((w, w))
         for i in range(w):
             for j in range(w):
-                H[i, j] = M[c + i, c + j] + KC[c + i, c + j]
-        _velocity_tangent(tag, model, b, x, xd, H, s)
+                H[i, j] = M[c + i, c + j]
+        for i in range(m):
+            for j in range(m):
+                H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
+        if s != 0.0:
+            _velocity_tangent(tag, model, b, x, xd, H, s)
         KG = _cases(tag, model, b)
-        if KG.shape[0]:                          # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+        if KG.shape[0] and ibp != 0.0:           # λ_c lagged: K_t gets Σ λ_c K̂_G,c
             KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
             for i in range(m):
                 for j in range(m):
@@ -47,46 +64,40 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, s, ibp, Hinv, wts, Y,
                     H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
         Hi = _inverse(H)
         put(Hinv, c, 0, Hi, 1.0)
-        rows = np.empty(nc, np.int64)            # the constraint rows on this body
-        nr_b = 0
-        for k in range(nc):
-            for j in range(w):
-                if Jc[k, c + j] != 0.0:
-                    rows[nr_b] = k
-                    nr_b += 1
-                    break
-        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ (zero off the body's rows)
-            for k in range(nc):
-                Y[c + i, k] = 0.0
-            for kk in range(nr_b):
-                k = rows[kk]
+        rows = br[b, :nbr[b]]
+        for i in range(w):
+            for kk in range(rows.size):
+                JT[c + i, kk] = Jc[rows[kk], c + i]
+        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ
+            for kk in range(rows.size):
                 acc = 0.0
                 for j in range(w):
-                    acc += Hi[i, j] * Jc[k, c + j]
-                Y[c + i, k] = acc
-        for ii in range(nr_b):                   # Φ_x Y, body by body
-            for kk in range(nr_b):
+                    acc += Hi[i, j] * JT[c + j, kk]
+                Y[c + i, kk] = acc
+        for ii in range(rows.size):              # Φ_x Y, body by body
+            pi = pos[rows[ii]]
+            for kk in range(rows.size):
                 acc = 0.0
                 for j in range(w):
-                    acc += Jc[rows[ii], c + j] * Y[c + j, rows[kk]]
-                Sig[rows[ii], rows[kk]] += acc
-    if nc:
-        Sc[:] = _inverse(Sig)
+                    acc += JT[c + j, ii] * Y[c + j, kk]
+                B[pi, hw + pos[rows[kk]] - pi] += acc
+    band_lu(B, hw)
 
 
 @jit
-def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
-    """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors (Φ_x = Jt):
-    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = Sc (Φ_x y − bb), dx = y − Y dλ."""
-    nb, nc, n = model.bi.shape[0], Jt.shape[0], a.size
+def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
+    """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
+    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ."""
+    nb, nc, n = model.bi.shape[0], bb.size, a.size
     nr = 3 if tag.ndim == 2 else 7
     a2 = a.copy()
-    if tag.ndim != 2:
+    if tag.ndim != 2:                            # n_b: the last of body b's rows, |p|² − 1
         for b in range(nb):
-            c, rn = model.bi[b, 0], nc - nb + b
+            c, rn, last = model.bi[b, 0], nc - nb + b, nbr[b] - 1
             for i in range(4):
-                a2[c + 3 + i] += wts[b] * Jt[rn, c + 3 + i] * bb[rn]
+                a2[c + 3 + i] += wts[b] * JT[c + 3 + i, last] * bb[rn]
     y = np.empty(n)
+    z = np.zeros(nc)                             # Φ_x y − bb, in the band's order
     for b in range(nb):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
@@ -94,23 +105,38 @@ def _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, a, bb):
             for j in range(w):
                 acc += Hinv[c + i, j] * a2[c + j]
             y[c + i] = acc
-    z = mv(Jt, y)
+        for kk in range(nbr[b]):
+            acc = 0.0
+            for j in range(w):
+                acc += JT[c + j, kk] * y[c + j]
+            z[pos[br[b, kk]]] += acc
     for k in range(nc):
-        z[k] -= bb[k]
-    dl = mv(Sc, z)
-    dx = mv(Y, dl)
-    for i in range(n):
-        dx[i] = y[i] - dx[i]
+        z[pos[k]] -= bb[k]
+    band_solve(B, hw, z)
+    dl = np.empty(nc)
+    for k in range(nc):
+        dl[k] = z[pos[k]]
+    dx = y
+    for b in range(nb):
+        c, w = model.bi[b, 0], nr + model.bi[b, 1]
+        for i in range(w):
+            acc = 0.0
+            for kk in range(nbr[b]):
+                acc += Y[c + i, kk] * dl[br[b, kk]]
+            dx[c + i] -= acc
     return dx, dl
 
 
 @jit
-def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
+def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
     """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
-    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate. The switch
-    is tested here, not in the caller: numba prunes on it only in the function that takes it
-    as an argument, not in code inlined from elsewhere."""
+    difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the converged iterate, factorised
+    by blocks and band as the tangent (_block_tangent with H = M; its factors are formed anew
+    at the next step's first iterate), or for n + nc ≤ DENSE_PROJECTION (one body) solved
+    densely, which costs less there. The switch is tested here, not in the caller: numba
+    prunes on it only in the function that takes it as an argument, not in code inlined from
+    elsewhere."""
     if proj.ndim != 2:
         return
     n, nc = x.size, Jc.shape[0]
@@ -125,24 +151,31 @@ def _project_velocity(proj, tag, model, x, xd, drive, rate, M, Jc):
         As, Gs = _frames3(model, x)
         _joints3(model, As, Gs, x, dp, pp, none)
         _joints3(model, As, Gs, x, dm, pm, none)
-    A = np.zeros((n + nc, n + nc))
-    put(A, 0, 0, M, 1.0)
-    put_t(A, 0, n, Jc)
-    put(A, n, 0, Jc, 1.0)
-    rhs = np.zeros(n + nc)
-    c = mv(Jc, xd)
+    c = jacobian_times(tag, model, rb, Jc, xd)
     for i in range(nc):
-        rhs[n + i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
-    d = _solve(A, rhs.reshape(n + nc, 1))
+        c[i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
+    if n + nc <= DENSE_PROJECTION:               # M, Φ_x are zero off their blocks
+        A = np.zeros((n + nc, n + nc))
+        put(A, 0, 0, M, 1.0)
+        put_t(A, 0, n, Jc)
+        put(A, n, 0, Jc, 1.0)
+        rhs = np.zeros((n + nc, 1))
+        for i in range(nc):
+            rhs[n + i, 0] = c[i]
+        d = _solve(A, rhs)[:n, 0]
+    else:
+        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts,
+                       JT, Y, B)                    # ẍ, λ: unused without the stiffening term
+        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
     for i in range(n):
-        xd[i] += d[i, 0]
+        xd[i] += d[i]
 
 
 EVALUATE, STEPS = 0, 1
 
 
 @entry
-def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
+def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0, lam0, par, max_iter,
         Sinv, state, its, last, M, f, phi, Jc, E, res):
     """The one compiled entry of the solver (the switches: see above); `op` picks the work.
     One entry instead of one per use: numba compiles every kernel below an entry into the
@@ -155,32 +188,43 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     STEPS: k = len(drives) steps t -> t + h (Arnold & Brüls) from (x0, ẋ0, ẍ0, a0, λ0): the state
     after step i into rows i of X, V, L, its residual evaluations into its[i], the last ẍ and a
     into last[0], last[1]. Returns (steps done, max |r| of the failed step or of the last one).
+    M (n x n) and Jc (nc x n) are the caller's work buffers, kept between calls so that a call
+    costs no n² (the stepping only clears and writes their blocks: zero off them, as allocated).
     With proj ON (ρ∞ > 0.99) each accepted ẋ is projected onto the velocity constraint
     (_project_velocity; θ̇_d of the drives in `rates`): at ρ∞ = 1 the index-3 step leaves the
     normal velocity alternating ±v (the trapezoidal rule on Φ = 0), which feeds a 2h mode of ẍ
     and λ that grows until Newton fails; projected, the energy error stays at the O(h²) level
     of the first period (README, "What happens at the extremes").
 
-    Tangent policy (state[0] = 0): the analytic S = [[M + KC + (γ'/β') ∂(−f)/∂ẋ, Φ_xᵀ], [Φ_x, 0]]
-    at the first iterate, KC = (γ'/β') D + K/β' of the modal blocks, factorised by bodies
+    Tangent policy (state[0] = 0): the analytic S = [[M + K/β' + (γ'/β') (D + ∂(−f)/∂ẋ), Φ_xᵀ], [Φ_x, 0]]
+    at the first iterate, K and D of the modal blocks, factorised by bodies
     (_block_tangent); if Newton needs more than SLOW updates, the finite-difference tangent at
     the current iterate takes over (dense, inverted into Sinv) and is kept for the next steps
     (state[0] = 1, modified Newton) until it too becomes slow. A failed step is retried once
     from the predictor with a fresh finite-difference tangent."""
     model = _model(I, F)
+    rb = row_bodies(tag, model)
     if op == EVALUATE:
+        M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
+        Jc[:] = 0.0
         for k in range(X.shape[0]):
-            _evaluate(tag, loads, model, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
             res[k] = _amax(phi)
         return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
-    M, f, phi, Jc = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+    f, phi = np.empty(n), np.empty(nc)
     S = np.empty((n + nc, n + nc))
     rhs = np.empty(n + nc)
     E, none = np.empty(0), np.empty((0, 0))
     nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
-    Hinv, wts, Jt, Y, Sc = np.zeros((n, n)), np.zeros(nb), np.empty((nc, n)), np.empty((n, nc)), np.empty((nc, nc))
+    br, nbr = body_rows(nb, rb)
+    pos, hw = band_order(rb, br, nbr)
+    w_max = 1
+    for b in range(nb):
+        w_max = max(w_max, (3 if tag.ndim == 2 else 7) + model.bi[b, 1])
+    Hinv, wts, JT, Y = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
+    B = np.empty((nc, 2 * hw + 1))
     xn, xdn, xddn, an, lamn = x0.copy(), xd0.copy(), xdd0.copy(), a0.copy(), lam0.copy()
     a, xd_p, x_p = np.empty(n), np.empty(n), np.empty(n)
     res = np.nan
@@ -206,7 +250,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             k0 = 0                                   # the iteration its tangent was formed at
             small = False
             for it in range(max_iter + 1):
-                r = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -217,27 +261,27 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                         break
                 elif not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
-                        _block_tangent(tag, model, x, xd, xdd, lam, M, KC, Jc, gp / bp, 1.0 / bp, Hinv, wts, Y, Sc)
-                        Jt[:] = Jc
+                        _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
+                                       Hinv, wts, JT, Y, B)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
                         S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
                         put(S, 0, 0, M, 1.0)
                         put_t(S, 0, n, Jc)
                         put(S, n, 0, Jc, 1.0)
-                        Mw, fw, pw, Jw = np.empty((n, n)), np.empty(n), np.empty(nc), np.empty((nc, n))
+                        Mw, fw, pw, Jw = np.zeros((n, n)), np.empty(n), np.empty(nc), np.zeros((nc, n))
                         for i in range(n):
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi - dx
-                            rm = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, loads, model, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -252,7 +296,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hinv, wts, Jt, Y, Sc, rhs[:n], rhs[n:])
+                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:])
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]
@@ -273,7 +317,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 break
         if not converged:
             return step, res
-        _project_velocity(proj, tag, model, x, xd, drive, rates[step], M, Jc)
+        _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts, JT,
+                          Y, B)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
@@ -291,7 +336,7 @@ _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
 def evaluate_args(sw, I, F, X, V, A, L, drives, M, f, phi, Jc, E, res):
     """The arguments of run(EVALUATE) with the system's switches sw (`switches`); unused ones empty."""
     return (*sw, EVALUATE, I, F, drives, _NONE2, X, V, A, L, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1, _NONE1,
-            0, _NONE2, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
+            0, _NONE2, _NOINT, _NOINT, _NONE2, M, f, phi, Jc, E, res)
 
 
 def evaluate(*args):
@@ -299,7 +344,7 @@ def evaluate(*args):
     return run(*evaluate_args(*args))
 
 
-def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, KC, Sinv, state, X, V, L, its, last):
+def ga_steps(sw, I, F, drives, rates, x0, xd0, xdd0, a0, lam0, par, max_iter, Sinv, state, X, V, L, its, last, M, Jc):
     """run(STEPS) with the system's switches sw (`switches`); unused arguments empty."""
-    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter, KC,
-               Sinv, state, its, last, _NONE2, _NONE1, _NONE1, _NONE2, _NONE2, _NONE1)
+    return run(*sw, STEPS, I, F, drives, rates, X, V, _NONE2, L, x0, xd0, xdd0, a0, lam0, par, max_iter,
+               Sinv, state, its, last, M, _NONE1, _NONE1, Jc, _NONE2, _NONE1)
