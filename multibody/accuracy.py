@@ -25,7 +25,7 @@ relative to the run's own deflection signal max_t |d(t)| (d = Φ_t q, body axes)
              model's own remainder is not estimated.
   mesh       Richardson over the element size from the same run on meshes r and r² coarser
              (r = √2; solid: mesh and interface sizes; beam: element count / r, / r²), with the
-             order observed: e = D1 / (ρ − 1), ρ = D2/D1 clamped to [MIN_RHO, r^MESH_ORDER].
+             order observed: e = D1 / (ρ − 1), ρ = D2/D1 clamped to [r^MESH_MIN_ORDER, r^MESH_ORDER].
 
 Each source also gives its error as a signed series e_s(t) (body axes, m), as an estimate of
 d_run(t) − d_converged(t): time step −(d_h − d_2h)·f, mesh −(d_h − d_rh)·f, modes
@@ -57,7 +57,9 @@ SKIPPED = "not estimated on this run: its step does not resolve the motion"
 NOT_ESTIMATED = {"mesh": "not estimated (no coarser meshes to compare with)",
                  "model_form": "not estimated (no model with geometric stiffening to compare with)"}
 MESH_ORDER = 4               # the highest order a mesh estimate credits (P2 and cubic beam frequencies: h^4)
-MIN_RHO = 1.25               # the lowest observed ratio it credits: e <= 4 D1
+MESH_MIN_ORDER = 1           # the lowest order a mesh estimate credits: a conforming method's eigenvalues
+                             # converge at h^(2α), α > 1/2 the eigenfunctions' regularity on a Lipschitz
+                             # domain (Babuška & Osborn, Handbook of Numerical Analysis II, 1991): e <= 2.4 D1
 LINEAR = 0.2                 # D1 / signal below which the differences are linear in the step's error
 MAX_SAMPLES = 20000          # load-factor samples of the mode-truncation estimate (evenly spaced steps)
 CUTOFF_SHARE = 0.5           # "above cutoff": at or above this fraction of the highest kept frequency
@@ -270,9 +272,9 @@ def mesh_factor(D1: float, D2: float, ratio: float, order: int) -> float:
     """e / D1 of the mesh estimate from D1 = max|d_h − d_rh| and D2 = max|d_rh − d_r²h| (r the
     coarsening ratio): the order is always observed (real parts converge below their elements'
     order: curved and thin features, re-entrant corners), ρ = D2/D1 (= r^p) clamped to
-    [MIN_RHO, r^order], e = D1 / (ρ − 1)."""
+    [r^MESH_MIN_ORDER, r^order], e = D1 / (ρ − 1)."""
     rho = D2 / D1 if D1 > 0 else ratio ** order
-    return 1.0 / (min(max(rho, MIN_RHO), ratio ** order) - 1.0)
+    return 1.0 / (min(max(rho, ratio ** MESH_MIN_ORDER), ratio ** order) - 1.0)
 
 
 def _mesh(base: CompanionStep, coarse, out: dict, bands: dict, progress, runs: Runs):
