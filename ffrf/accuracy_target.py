@@ -2,9 +2,10 @@
 deflections meets a target (`[accuracy] target`, `ffrf simulate --accuracy X`).
 
 Start from the scene's own model with a longer step (cheap_start); run it with its error
-estimate (multibody.accuracy) and, while
-some target sensor's estimated total exceeds max(target x its deflection signal, floor_m),
-refine the knob of the dominant source:
+estimate (multibody.accuracy) and, while some target sensor's estimated total exceeds
+max(target x its deflection signal, floor_m), refine the knob that removes the most of that
+sensor's estimated error per unit of added cost (_by_gain_per_cost; the step first where it
+does not resolve the motion):
 
   time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; where
               the step does not resolve the motion, e_dt is taken as the whole signal), rounded
@@ -74,14 +75,55 @@ def _dominant(e) -> str | None:
     return max((s for s, v in e.sources.items() if v is not None), key=lambda s: e.sources[s], default=None)
 
 
-def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
-    data = copy.deepcopy(scene.data)
-    p = 4 if data["solver"]["method"] == "explicit" else 2
+def _order(scene: Scene) -> int:
+    return 4 if scene.data["solver"]["method"] == "explicit" else 2
+
+
+def _dt_factor(scene: Scene, e, allowed: float) -> float:
+    """The step's refinement: (BUDGET · allowed / e_dt)^(1/p) within [1/8, 1/2], down to a power of 2."""
     err = e.sources["time_step"]
     if e.unresolved:
         err = max(err, e.signal_m)
-    factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / p))) if err > 0 else 0.5
-    factor = 2.0 ** math.floor(math.log2(factor))          # 1/2, 1/4, 1/8
+    factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / _order(scene)))) if err > 0 else 0.5
+    return 2.0 ** math.floor(math.log2(factor))          # 1/2, 1/4, 1/8
+
+
+# One refinement of each knob: the share of its source it removes and the model's cost it adds
+# (an order-of-magnitude model): the step by f removes 1 − f^p and costs 1/f − 1 more steps;
+# twice the modes remove about half (a bending mode's static share goes with k⁻⁴, its dynamic
+# one less) for ~30 % more per step (bench/RESULTS.md, chains: 27 → 46 µs/step per link from 4 to
+# 16 modes); stiffening removes the first-order model-form error for ~30 % more reduce (K_G of
+# the load cases: 2.3 s on a 7.5 s reduce at 97k DOFs); half the element size removes at least
+# half (order ≥ 1 in h, multibody/accuracy.py MESH_MIN_ORDER) for 8x the DOFs of a solid (a beam:
+# 2x its elements).
+REFINED_SHARE = {"modes": 0.5, "model_form": 1.0, "mesh": 0.5}
+ADDED_COST = {"modes": 0.3, "model_form": 0.3, "mesh_solid": 7.0, "mesh_beam": 1.0}
+
+
+def _by_gain_per_cost(scene: Scene, e, allowed: float) -> list:
+    """The sources of estimate `e` in the order their knob's refinement removes the most error
+    per unit of added cost (REFINED_SHARE, ADDED_COST); the step alone where it does not resolve
+    the motion."""
+    if e.unresolved:
+        return ["time_step"]
+    solids = any(b["type"] == "flexible" and b.get("model") != "beam" for b in scene.bodies)
+    rows = []
+    for s, v in e.sources.items():
+        if not v:
+            continue
+        if s == "time_step":
+            f = _dt_factor(scene, e, allowed)
+            share, cost = 1 - f ** _order(scene), 1 / f - 1
+        else:
+            share = REFINED_SHARE[s]
+            cost = ADDED_COST[f"mesh_{'solid' if solids else 'beam'}"] if s == "mesh" else ADDED_COST[s]
+        rows.append((v * share / cost, s))
+    return [s for _, s in sorted(rows, reverse=True)]
+
+
+def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
+    data = copy.deepcopy(scene.data)
+    factor = _dt_factor(scene, e, allowed)
     if data["solver"]["adaptive"]:                  # its steps scale as √tolerance (multibody/step_control.py)
         data["solver"]["step_tolerance"] *= factor ** 2
     else:
@@ -217,8 +259,6 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                   "models": path, "cost_s": time.perf_counter() - t0}
         if ratio <= 1.0 and not pending:
             return run, report
-        if pending:                        # they wait for a step that resolves the motion
-            dominant = "time_step"
         totals.append(ratio)
         if len(totals) >= 3 and totals[-1] > totals[-3] / STALL_RATIO or len(path) >= limit:
             why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
@@ -227,16 +267,22 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"{name}, limited by the {dominant.replace('_', ' ')} error "
                                f"({e.notes.get(dominant, '')}); models tried: "
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
-        refined = _refine_dt(current, e, allowed) if dominant == "time_step" else \
-            variant(current, {"modes": lambda b: more_modes(b, {k: r.n_modes for k, r in run.roms.items()}),
-                              "model_form": stiffened, "mesh": finer}[dominant])
-        if refined is None and dominant == "model_form":
+        if dominant == "model_form" and variant(current, stiffened) is None \
+                and e.sources["model_form"] > allowed and all(b.get("reduction", {}).get("geometric_stiffening")
+                                                              for b in current.bodies if b["type"] == "flexible"):
             raise TargetNotMet("accuracy.target", target, f"not reached: the stiffened model's model form dominates "
                                f"({100 * e.relative(e.total_m):.3g} % of the deflection of {name}: "
                                f"{e.notes.get('model_form', '')}); the deformation is too large for linear "
                                "modes on a floating frame, even stiffened: a geometrically nonlinear FE model")
-        if refined is None:
+        refine = {"time_step": lambda sc: _refine_dt(sc, e, allowed),
+                  "modes": lambda sc: variant(sc, lambda b: more_modes(b, {k: r.n_modes for k, r in run.roms.items()})),
+                  "model_form": lambda sc: variant(sc, stiffened), "mesh": lambda sc: variant(sc, finer)}
+        order = ["time_step"] if pending else _by_gain_per_cost(current, e, allowed)   # pending: they wait
+                                                                                     # for a resolving step
+        chosen = next(((src, sc) for src in order if (sc := refine[src](current)) is not None), None)
+        if chosen is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
                                "no body of the scene can be refined in it (ROM files given)")
-        current, asked = refined, tuple(s for s in SOURCES if s == dominant or s in pending)
+        path[-1]["refined"] = chosen[0]
+        current, asked = chosen[1], tuple(s for s in SOURCES if s == chosen[0] or s in pending)

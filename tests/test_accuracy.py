@@ -24,7 +24,7 @@ import pytest
 
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
-from ffrf.accuracy_target import _companion_step
+from ffrf.accuracy_target import _by_gain_per_cost, _companion_step
 from ffrf.pipeline import body_roms, companions
 from multibody.accuracy import (SKIPPED, SOURCES, SensorEstimate, combined, difference, estimate_errors,
                                  richardson_factor)
@@ -152,6 +152,24 @@ def test_companion_step_is_as_long_as_the_target_allows():
     assert later({"tip": est(None)}) == 2 and _companion_step(scene, {}, 0.1, 0.0)({"tip": est(None)}) == 1
 
 
+def test_the_knob_refined_is_the_most_error_removed_per_cost():
+    """A solid's mesh error, twice its step's and three times its modes', is still refined last:
+    half the element size costs 8x its DOFs (0.06 · 0.5 / 7), against the modes' 0.02 · 0.5 / 0.3
+    and the step's 0.03 · (1 − 1/4) / 1. Stiffening removes all of a first-order model-form error
+    for little. An unresolved step goes first whatever the rest."""
+    scene = pendulum(dt=1e-4)
+
+    def est(**sources):
+        return SensorEstimate(1.0, {s: sources.get(s) for s in SOURCES})
+
+    assert _by_gain_per_cost(scene, est(time_step=0.03, modes=0.02, mesh=0.06), 0.02) == \
+        ["modes", "time_step", "mesh"]
+    assert _by_gain_per_cost(scene, est(time_step=0.03, model_form=0.03), 0.02)[0] == "model_form"
+    e = est(time_step=0.01, mesh=0.5)
+    e.unresolved = True
+    assert _by_gain_per_cost(scene, e, 0.02) == ["time_step"]
+
+
 def test_richardson_with_the_observed_order():
     """d_h(t) = sin(ω(1 + c h²) t), the phase error of a second-order method."""
     t = np.linspace(0.0, 1.0, 4001)
@@ -237,7 +255,7 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     assert models[0]["runs_reused"] == 0
     done = set(models[0]["estimated"])
     for before, m in zip(models, models[1:]):
-        assert before["dominant"] in m["estimated"] and set(m["estimated"]) - {before["dominant"]} <= every - done
+        assert before["refined"] in m["estimated"] and set(m["estimated"]) - {before["refined"]} <= every - done
         done |= set(m["estimated"])
     assert done == every
     final = t["models"][-1]
