@@ -16,10 +16,12 @@ empty build directory with a link to that FE file under its build-cache name, so
 finds an up-to-date model and does not rebuild it. Per-stage wall times of rank 0:
 
 - `read`: `read_fe_body` (once on a cache hit: format, content checksum, shape and physics checks, then the model)
-- `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc
-- `eigensolve`: `ShiftInvertEigensolver.solve` + `solve_shifted`, the factorisation included
-  (SLEPc factorises inside EPSSetUp; the factor's size is MUMPS's INFOG(29) or CHOLMOD's entries
-  as PETSc reports them, the flops MUMPS's RINFOG(3); CHOLMOD reports none)
+- `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc; in one
+  process the upper triangle of K − σM
+- `eigensolve`: the solver's `solve` + `solve_shifted` (reduce/eigensolver.py), the factorisation
+  included (at the first solve; the factor's size is MUMPS's INFOG(29) or CHOLMOD's entries as
+  PETSc reports them, the flops MUMPS's RINFOG(3); CHOLMOD reports none); in one process the
+  block Lanczos solver also records its factorisation and block solve times (`solver` in --json)
 
 Serial runs are repeated with each package of --serial-packages (CHOLMOD, reduce's choice in one
 process, and MUMPS, its choice under mpirun), so their ratio comes from one invocation.
@@ -78,9 +80,7 @@ def worker_reduce(args):
     """One reduce_body run, instrumented from outside (the reduce code is not changed)."""
     from mpi4py import MPI
 
-    import reduce.craig_bampton as cb
     import reduce.eigensolver as es
-    import reduce.free_free as ff
     import reduce.run as run
     from contracts.scene import scene_from_dict
 
@@ -99,32 +99,50 @@ def worker_reduce(args):
         return wrapper
 
     run.read_fe_body = timed("read", run.read_fe_body)
-    for mod in (ff, cb):
-        mod.petsc_matrix = timed("distribute", mod.petsc_matrix)
-        mod.petsc_vectors = timed("distribute", mod.petsc_vectors)
-    cls = es.ShiftInvertEigensolver
-    cls.solve = timed("eigensolve", cls.solve)
-    cls.solve_shifted = timed("eigensolve", cls.solve_shifted)
-    destroy = cls.destroy
+    es.petsc_matrix = timed("distribute", es.petsc_matrix)
+    es.petsc_vectors = timed("distribute", es.petsc_vectors)
+    es.BlockShiftInvert.__init__ = timed("distribute", es.BlockShiftInvert.__init__)   # the upper triangle
 
-    def destroy_and_record(self):
-        info = {}
-        try:
-            info["ncv"] = self.eps.getDimensions()[1]
-            info["restarts"] = self.eps.getIterationNumber()
-            F = self.ksp.getPC().getFactorMatrix()
-            info.update({"factor_package": F.getType(), "n": self.K.getSize()[0]})
-            if F.getType() == "mumps":
-                info.update({"factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
-                             "mumps_mem_mb_max": F.getMumpsInfog(21), "mumps_mem_mb_sum": F.getMumpsInfog(22),
-                             "ordering": F.getMumpsInfog(7)})
-            else:                                   # CHOLMOD: PETSc reports the factor's entries, not its flops
-                info["factor_entries"] = int(F.getInfo()["nz_used"])
-        except Exception as e:  # noqa: BLE001 - record what is there
-            info["info_error"] = str(e)
-        extra["solver"].append(info)
-        return destroy(self)
-    cls.destroy = destroy_and_record
+    def eigensolve(fn):
+        """fn's time less the distribution inside it (Krylov–Schur's vectors to PETSc)."""
+        def wrapper(*a, **kw):
+            t0, d0 = time.perf_counter(), times.get("distribute", 0.0)
+            try:
+                return fn(*a, **kw)
+            finally:
+                times["eigensolve"] = times.get("eigensolve", 0.0) + time.perf_counter() - t0 \
+                    - (times.get("distribute", 0.0) - d0)
+        return wrapper
+
+    def recorder(destroy):
+        def destroy_and_record(self):
+            info = {}
+            try:
+                if isinstance(self, es.BlockShiftInvert):
+                    info.update(self.stats, solver="block-lanczos", factor_package=es.SERIAL_PACKAGE,
+                                n=self.M.shape[0])
+                else:
+                    info["solver"] = "krylov-schur"
+                    info["ncv"] = self.eps.getDimensions()[1]
+                    info["restarts"] = self.eps.getIterationNumber()
+                    F = self.ksp.getPC().getFactorMatrix()
+                    info.update({"factor_package": F.getType(), "n": self.K.getSize()[0]})
+                    if F.getType() == "mumps":
+                        info.update({"factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
+                                     "mumps_mem_mb_max": F.getMumpsInfog(21), "mumps_mem_mb_sum": F.getMumpsInfog(22),
+                                     "ordering": F.getMumpsInfog(7)})
+                    else:                           # CHOLMOD: PETSc reports the factor's entries, not its flops
+                        info["factor_entries"] = int(F.getInfo()["nz_used"])
+            except Exception as e:  # noqa: BLE001 - record what is there
+                info["info_error"] = str(e)
+            extra["solver"].append(info)
+            return destroy(self)
+        return destroy_and_record
+
+    for cls in (es.BlockShiftInvert, es.KrylovSchur):
+        cls.solve = eigensolve(cls.solve)
+        cls.solve_shifted = eigensolve(cls.solve_shifted)
+        cls.destroy = recorder(cls.destroy)
 
     build = Path(args.build_dir)
     scene = scene_from_dict(box_scene(args.size, args.order, reduction=reduction_of(args.method, args.modes)), base_dir=str(build))
@@ -167,9 +185,8 @@ def worker_eig(args):
         lam = eigsh(K, k=k, M=M, sigma=sigma, which="LM", return_eigenvectors=True)[0]
         info = {}
     else:
-        from reduce.eigensolver import ShiftInvertEigensolver, petsc_matrix
-        Kp, Mp = petsc_matrix(comm, K, n), petsc_matrix(comm, M, n)
-        s = ShiftInvertEigensolver(Kp, Mp, sigma)
+        from reduce.eigensolver import shift_invert_solver
+        s = shift_invert_solver(comm, K, M, n, sigma)
         lam = s.solve(k)[0]
         info = dict(getattr(s, "stats", {}))
         s.destroy()
@@ -279,7 +296,8 @@ def report(data: dict, command: str) -> str:
     main = [r for r in runs if r.get("part") == "main" and not r.get("failed")]
     out += ["### reduce_body: time per stage (s, rank 0) and peak memory", ""]
     out += md_head(["DOFs", "method", "modes", "ranks", "package", *STAGES, "api s", "process s", "cpu / wall",
-                  "RSS r0 GiB", "RSS sum GiB", "factor GB", "factor Tflop", "ncv / restarts", "busy"])
+                  "RSS r0 GiB", "RSS sum GiB", "factor GB", "factor Tflop", "factorisation s",
+                  "solves s / vectors", "ncv / restarts", "busy"])
     for r in main:
         t = r["times"]
         sv = r["solver"][0] if r["solver"] else {}
@@ -289,12 +307,15 @@ def report(data: dict, command: str) -> str:
                          f"{gib(r['rss_kib'][0]):.2f}", f"**{gib(sum(r['rss_kib'])):.2f}**",
                          f"{sv.get('factor_entries', 0) * 8 / 1e9:.2f}",
                          f"{sv['factor_flops'] / 1e12:.2f}" if "factor_flops" in sv else "–",
-                         f"{sv.get('ncv')} / {sv.get('restarts')}", f"{r['others_busy_cores']:.2f}"]))
+                         f"{sv['factor_s']:.1f}" if "factor_s" in sv else "–",
+                         f"{sv['solve_s']:.1f} / {sv['vectors']}" if "solve_s" in sv else "–",
+                         f"{sv.get('ncv')} / {sv.get('restarts')}" if "ncv" in sv else "–",
+                         f"{r['others_busy_cores']:.2f}"]))
     for r in runs:
         if r.get("failed") and r.get("part") == "main":
             out.append(md_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], r.get("package"), "FAILED: " +
                              r["stderr"].strip().splitlines()[-1][:80] if r["stderr"].strip() else "FAILED",
-                             *([""] * 14)]))
+                             *([""] * 16)]))
     out.append("")
 
     def ratio_table(title, rss_head, pick, base_of, rss):

@@ -15,12 +15,11 @@ Static load cases (geometric stiffening) reuse the factorisation of K_ii: with t
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from contracts.errors import InputError
 from contracts.parallel import share
 
-from .eigensolver import ShiftInvertEigensolver, petsc_matrix, petsc_vectors
+from .eigensolver import shift_invert_solver
 from .modal_basis import rayleigh_ritz
 
 
@@ -33,11 +32,14 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
     field that holds the body, named when it does not hold every piece (K_ii singular)."""
     root = comm.rank == 0
     if root:
-        Kt, Mt = (T.T @ K @ T).tocsr(), (T.T @ M @ T).tocsr()
         interior = np.setdiff1d(np.arange(T.shape[1]), boundary)
-        K_ii, M_ii = Kt[interior][:, interior], Mt[interior][:, interior]
-        K_ib = Kt[interior][:, boundary].toarray()
+        Kt = (T.T @ K @ T).tocsr()
         K_bb = Kt[boundary][:, boundary].toarray()
+        Kt = Kt[interior]
+        K_ib = Kt[:, boundary].toarray()
+        K_ii = Kt[:, interior]
+        M_ii = (T.T @ M @ T).tocsr()[interior][:, interior]
+        del Kt
     n_i = share(comm, len(interior) if root else None)
     n_b = share(comm, len(boundary) if root else None)
     if n_i < 2:                                   # the interfaces hold (nearly) every node
@@ -46,25 +48,23 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
                          "of its surface (a smaller `within`, a plane through a face)")
     if n_modes > n_i - 1:
         raise InputError(f"{where}.modes", n_modes, f"more modes than free DOFs; allowed: <= {n_i - 1}")
-    Kp = petsc_matrix(comm, K_ii if root else None, n_i)
-    Mp = petsc_matrix(comm, M_ii if root else None, n_i)
-    solver = ShiftInvertEigensolver(Kp, Mp, 0.0, progress, singular=(
-        *held, "K is singular with these DOFs held: a piece of the body is free (disjoint volumes?); allowed: "
-        "reference conditions that hold every piece, or method = 'free-free'"))
+    solver = shift_invert_solver(comm, K_ii if root else None, M_ii if root else None, n_i, 0.0, progress,
+                                 singular=(*held, "K is singular with these DOFs held: a piece of the body is free "
+                                           "(disjoint volumes?); allowed: reference conditions that hold every "
+                                           "piece, or method = 'free-free'"))
+    if root:
+        del K_ii                                   # the solver holds what it needs (its factor, or copies)
     Phi_n = solver.solve(n_modes)[1] if n_modes else (np.zeros((n_i, 0)) if root else None)
     if n_b:
         if progress is not None:
             progress.say(f"  {n_b} static constraint modes")
-        Psi = solver.solve_shifted(petsc_vectors(comm, -K_ib if root else None, n_i, n_b))
+        Psi = solver.solve_shifted(-K_ib if root else None)
     n_loads = share(comm, 0 if not root or loads is None else int(loads.shape[1]))
     if n_loads:
         if progress is not None:
             progress.say(f"  {n_loads} static load cases")
-        f_i = np.ascontiguousarray(loads[interior]) if root else None
-        Kf = solver.solve_shifted(petsc_vectors(comm, f_i, n_i, n_loads))
+        Kf = solver.solve_shifted(np.ascontiguousarray(loads[interior]) if root else None)
     solver.destroy()
-    for A in (Kp, Mp):
-        A.destroy()
     if not root:
         return None, None, None
     U = None

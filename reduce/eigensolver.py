@@ -1,13 +1,20 @@
-"""Generalised symmetric eigenproblem K φ = λ M φ with SLEPc: Krylov–Schur, shift-and-invert
-with a Cholesky factorisation of K − σM: CHOLMOD in one process (supernodal, METIS ordering;
-faster than Debian's PORD-only MUMPS, bench/RESULTS.md "Reduce at 1e6 P2 DOFs"), MUMPS
-distributed under mpirun (CHOLMOD is sequential in PETSc).
+"""Generalised symmetric eigenproblem K φ = λ M φ nearest σ by shift-and-invert with a Cholesky
+factorisation of K − σM, and static solves with the same factor.
+
+In one process: block Lanczos (reduce/block_lanczos.py) with CHOLMOD (supernodal, METIS
+ordering; reduce/cholesky.py), whose multi-right-hand-side solves cost a fraction of a single
+solve per vector. Under mpirun, or for small problems: SLEPc's Krylov–Schur, with CHOLMOD in one
+process and MUMPS distributed (CHOLMOD is sequential in PETSc). Both converge each pair to the
+relative residual `tol` of the shift-inverted operator, so they return the same pairs
+(bench/RESULTS.md "Reduce at 1e6 P2 DOFs").
 
 Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
 factorisation is kept so that static solves with K − σM (Craig–Bampton constraint modes, σ = 0)
 reuse it.
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -17,6 +24,9 @@ from slepc4py import SLEPc
 
 from contracts.errors import InputError
 from contracts.parallel import gather_rows, row_range, scatter_rows_csr
+
+from .block_lanczos import BlockLanczos
+from .cholesky import ZERO_PIVOT, Cholesky
 
 
 def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
@@ -64,28 +74,93 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
 
 
 SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-packages cholmod mumps compares the two
-ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
+BLOCK_MIN_DOFS = 5000        # below: Krylov–Schur (the block basis would be a large part of the space)
 
 
-class ShiftInvertEigensolver:
-    """Lowest `nev` eigenpairs of (K, M) nearest σ; M-normalised eigenvectors gathered on root.
+def shift_invert_solver(comm, K: sp.csr_matrix | None, M: sp.csr_matrix | None, n: int, sigma: float,
+                        progress=None, tol: float = 1e-10, singular: tuple | None = None):
+    """The eigensolver of (K, M) nearest σ (n DOFs; K, M on root only): block Lanczos in one
+    process, Krylov–Schur under mpirun or below BLOCK_MIN_DOFS. K − σM must be positive definite;
+    if it is singular, `singular` = (field, value, allowed) is the InputError raised."""
+    singular = singular or ("K − σM", f"σ = {sigma:.3g}", "singular: the body is not held (a piece "
+                            "without reference conditions?)")
+    if comm.size == 1 and n >= BLOCK_MIN_DOFS:
+        return BlockShiftInvert(K, M, sigma, progress, tol, singular)
+    return KrylovSchur(comm, K, M, n, sigma, progress, tol, singular)
 
-    K − σM must be positive definite; if it is singular, `singular` = (field, value, allowed)
-    is the InputError raised (default: a generic one)."""
 
-    def __init__(self, K: PETSc.Mat, M: PETSc.Mat, sigma: float, progress=None, tol: float = 1e-10,
-                 singular: tuple | None = None):
-        self.comm = K.getComm().tompi4py()
-        self.K, self.M, self.sigma, self.progress, self.tol = K, M, sigma, progress, tol
-        self.singular = singular or ("K − σM", f"σ = {sigma:.3g}", "singular: the body is not held (a piece "
-                                     "without reference conditions?)")
-        eps = SLEPc.EPS().create(comm=K.getComm())
+def _warn_split_pair(progress, values, following: float, sigma: float):
+    """A symmetric section has pairs of equal frequencies; keeping one of a pair keeps an
+    arbitrary mix of the two (e.g. in- and out-of-plane bending of a square bar)."""
+    last = values[-1]
+    if progress is not None and abs(following - last) <= 1e-3 * abs(last - sigma):
+        f = np.sqrt(max(last, 0.0)) / (2 * np.pi)
+        progress.say(f"  warning: the last mode kept ({f:.5g} Hz) has a twin of the same frequency that is "
+                     f"not kept: the kept one is an arbitrary mix of the two; ask for one more mode "
+                     f"(reduction.modes)")
+
+
+class BlockShiftInvert:
+    """One process: K − σM = L Lᵀ (CHOLMOD), factorised at the first solve, then block Lanczos.
+    Keeps the upper triangle of K − σM until it is factorised and M (the Lanczos inner product),
+    not K: the caller may drop its K before the factorisation."""
+
+    def __init__(self, K, M, sigma, progress, tol, singular):
+        self.A_upper = upper_triangle(K - sigma * M if sigma else K)
+        self.M, self.sigma, self.progress, self.tol, self.singular = M, sigma, progress, tol, singular
+        self.factor = None
+        self.stats = {"factor_s": 0.0, "solve_s": 0.0, "solves": 0, "vectors": 0}
+
+    def _solve(self, B: np.ndarray) -> np.ndarray:
+        if self.factor is None:
+            t0 = time.perf_counter()
+            self.factor = Cholesky(self.A_upper, self.singular, SERIAL_PACKAGE)
+            self.A_upper = None
+            self.stats["factor_s"] = time.perf_counter() - t0
+            self.stats["factor_entries"] = self.factor.entries
+        t0 = time.perf_counter()
+        X = self.factor.solve(B)
+        self.stats["solve_s"] += time.perf_counter() - t0
+        self.stats["solves"] += 1
+        self.stats["vectors"] += B.shape[1]
+        return X
+
+    def solve(self, nev: int, deflation: np.ndarray | None = None):
+        """(λ ascending, X (n x nev) M-orthonormal, the largest relative residual); `deflation`:
+        M-orthonormal vectors kept out (known eigenvectors)."""
+        lanczos = BlockLanczos(self._solve, self.M, self.sigma, self.tol)
+        if self.progress is not None:
+            self.progress.say(f"  eigensolve: block Lanczos, blocks of {lanczos.block}")
+        values, X, err, following = lanczos.eigenpairs(nev, deflation)
+        self.stats["blocks"] = self.stats.get("blocks", 0) + lanczos.n_blocks
+        _warn_split_pair(self.progress, values, following, self.sigma)
+        return values, X, err
+
+    def solve_shifted(self, B: np.ndarray) -> np.ndarray:
+        """(K − σM)⁻¹ B, one block solve."""
+        return self._solve(B)
+
+    def destroy(self):
+        if self.factor is not None:
+            self.factor.destroy()
+
+
+class KrylovSchur:
+    """SLEPc's Krylov–Schur, shift-and-invert, on row-distributed SBAIJ copies of root's K and M;
+    M-normalised eigenvectors gathered on root."""
+
+    def __init__(self, comm, K, M, n, sigma, progress, tol, singular):
+        self.comm, self.n = comm, n
+        self.K, self.M = petsc_matrix(comm, K, n), petsc_matrix(comm, M, n)
+        self.sigma, self.progress, self.tol, self.singular = sigma, progress, tol, singular
+        eps = SLEPc.EPS().create(comm=self.K.getComm())
         eps.setOptionsPrefix(f"ffrf{id(self)}_")   # its own: the MUMPS option below is this solver's only
-        eps.setOperators(K, M)
+        eps.setOperators(self.K, self.M)
         eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
         eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
         eps.setTarget(sigma)
+        eps.setPurify(False)        # the callers' Rayleigh–Ritz in (K, M) follows; 20 solves fewer
         st = eps.getST()
         st.setType(SLEPc.ST.Type.SINVERT)
         st.setShift(sigma)
@@ -113,14 +188,17 @@ class ShiftInvertEigensolver:
             raise InputError(*self.singular)
         self._ready = True
 
-    def solve(self, nev: int, deflation: list | None = None):
+    def solve(self, nev: int, deflation: np.ndarray | None = None):
+        """(λ ascending, X (n x nev) on root, the largest relative error); `deflation`: root's
+        M-orthonormal vectors kept out."""
         eps = self.eps
-        n = self.K.getSize()[0]
-        ncv = min(n, max(2 * nev + 10, 30))
+        ncv = min(self.n, max(2 * nev + 10, 30))
         eps.setDimensions(nev=nev, ncv=ncv)
         eps.setTolerances(self.tol, 500)
-        if deflation:
-            eps.setDeflationSpace(deflation)
+        k = 0 if deflation is None else deflation.shape[1]
+        k = self.comm.bcast(k, root=0)
+        if k:
+            eps.setDeflationSpace(petsc_vectors(self.comm, deflation, self.n, k))
         if self.progress is not None:
             last = [-1]
 
@@ -146,27 +224,19 @@ class ShiftInvertEigensolver:
         values = np.array(values)[order]
         X = np.column_stack([vectors[i] for i in order]) if self.comm.rank == 0 else None
         if nconv > nev:
-            self._warn_split_pair(values, eps.getEigenpair(nev).real)
+            _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
         return values, X, float(max(errors))
 
-    def _warn_split_pair(self, values, following: float):
-        """A symmetric section has pairs of equal frequencies; keeping one of a pair keeps an
-        arbitrary mix of the two (e.g. in- and out-of-plane bending of a square bar)."""
-        last = values[-1]
-        if self.progress is not None and abs(following - last) <= 1e-3 * abs(last - self.sigma):
-            f = np.sqrt(max(last, 0.0)) / (2 * np.pi)
-            self.progress.say(f"  warning: the last mode kept ({f:.5g} Hz) has a twin of the same frequency that is "
-                              f"not kept: the kept one is an arbitrary mix of the two; ask for one more mode "
-                              f"(reduction.modes)")
-
-    def solve_shifted(self, rhs: list) -> np.ndarray | None:
-        """x_j = (K − σM)⁻¹ b_j with the eigensolver's factorisation; columns gathered on root."""
+    def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
+        """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;
+        gathered on root."""
         if not self._ready:          # factorise K − σM without an eigensolve (no normal modes asked)
             self.eps.setDimensions(nev=1)
             self._factorise()
+        k = self.comm.bcast(None if B is None else B.shape[1], root=0)
         x = self.K.createVecRight()
         out = []
-        for b in rhs:
+        for b in petsc_vectors(self.comm, B, self.n, k):
             self.ksp.solve(b, x)
             out.append(gather_vector(self.comm, x))
         return np.column_stack(out) if self.comm.rank == 0 and out else None
@@ -174,3 +244,5 @@ class ShiftInvertEigensolver:
     def destroy(self):
         PETSc.Options().delValue(f"{self.ksp.getOptionsPrefix()}mat_mumps_icntl_24")
         self.eps.destroy()
+        for A in (self.K, self.M):
+            A.destroy()

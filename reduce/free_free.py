@@ -18,7 +18,7 @@ from contracts.parallel import share
 from .coupling import rigid_map
 from .load_cases import relieve
 
-from .eigensolver import ShiftInvertEigensolver, petsc_matrix, petsc_vectors
+from .eigensolver import shift_invert_solver
 from .modal_basis import m_orthonormalise, rayleigh_ritz
 
 ZERO_MODE = 1e-8        # |λ| below this fraction of the shift scale is a rigid (zero) mode
@@ -39,21 +39,17 @@ def free_free_modes(K: sp.csr_matrix | None, M: sp.csr_matrix | None, X: np.ndar
     scale = float(K.diagonal().mean() / M.diagonal().mean()) if root else 0.0
     scale = share(comm, scale)
     sigma = -1e-7 * scale
-    Kp, Mp = petsc_matrix(comm, K, n), petsc_matrix(comm, M, n)
-    solver = ShiftInvertEigensolver(Kp, Mp, sigma, progress)
+    solver = shift_invert_solver(comm, K, M, n, sigma, progress)
     # Deflate the exact rigid modes. A body in several pieces has more zero modes: they are
     # found, counted and dropped, and the solve repeated for as many more.
-    deflation = petsc_vectors(comm, R, n, 6)
-    lam, Phi, _ = solver.solve(n_modes, deflation=deflation)
+    lam, Phi, _ = solver.solve(n_modes, deflation=R)
     n_zero = share(comm, int(np.sum(np.abs(lam) <= ZERO_MODE * abs(sigma))) if root else None)
     if n_zero:
         if progress is not None:
             progress.say(f"  {n_zero} more zero-frequency modes (disjoint pieces): dropped")
-        lam, Phi, _ = solver.solve(n_modes + n_zero, deflation=deflation)
+        lam, Phi, _ = solver.solve(n_modes + n_zero, deflation=R)
     U = _relieved_static(K, M, R, loads, solver, comm, n, progress)
     solver.destroy()
-    for A in (Kp, Mp):
-        A.destroy()
     if not root:
         return None, None, None
     Phi = Phi[:, np.abs(lam) > ZERO_MODE * abs(sigma)]
@@ -73,7 +69,7 @@ def _relieved_static(K, M, R, loads, solver, comm, n, progress):
         progress.say(f"  {k} static load cases (inertia relief)")
 
     def precondition(r):
-        z = solver.solve_shifted(petsc_vectors(comm, r, n, k))
+        z = solver.solve_shifted(r)
         return z - R @ (R.T @ (M @ z)) if root else None
 
     r = relieve(M, R, loads) if root else None

@@ -1,0 +1,68 @@
+"""A = L Lᵀ in one process with CHOLMOD (supernodal, METIS ordering) through PETSc, and solves
+with many right-hand sides at once (one pass over the factor for a whole block).
+
+The matrix goes in as its upper triangle (SBAIJ, no copy inside CHOLMOD) and is released once
+factorised: only the factor stays.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from petsc4py import PETSc
+
+from contracts.errors import InputError
+
+ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
+
+
+def sbaij(A_upper: sp.csr_matrix) -> PETSc.Mat:
+    """A serial PETSc SBAIJ matrix of an upper triangle in CSR (sorted rows)."""
+    n = A_upper.shape[0]
+    P = PETSc.Mat().createSBAIJ(size=(n, n), bsize=1, comm=PETSc.COMM_SELF,
+                                csr=(A_upper.indptr, A_upper.indices, A_upper.data))
+    P.assemble()
+    return P
+
+
+class Cholesky:
+    """The factor of the symmetric positive definite A, given by its upper triangle (CSR);
+    `singular` is the InputError (field, value, allowed) raised at a zero pivot."""
+
+    def __init__(self, A_upper: sp.csr_matrix, singular: tuple, package: str = "cholmod"):
+        A = sbaij(A_upper)
+        ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        ksp.setOperators(A)
+        ksp.setType(PETSc.KSP.Type.PREONLY)
+        pc = ksp.getPC()
+        pc.setType(PETSc.PC.Type.CHOLESKY)
+        pc.setFactorSolverType(package)
+        try:
+            ksp.setUp()
+        except PETSc.Error as e:
+            if e.ierr not in ZERO_PIVOT:
+                raise
+            raise InputError(*singular) from None
+        self.F = pc.getFactorMatrix()
+        self.n = A_upper.shape[0]
+        self.entries = int(self.F.getInfo()["nz_used"])
+        ksp.destroy()                        # the factor outlives them: its own reference
+        A.destroy()
+
+    def solve(self, B: np.ndarray) -> np.ndarray:
+        """A⁻¹ B for B (n x k): one block solve."""
+        B = np.asfortranarray(B, dtype=float)
+        k = B.shape[1]
+        X = np.zeros_like(B, order="F")
+        if k == 1:
+            b, x = (PETSc.Vec().createWithArray(v[:, 0], comm=PETSc.COMM_SELF) for v in (B, X))
+            self.F.solve(b, x)
+            return X
+        Bm, Xm = (PETSc.Mat().createDense((self.n, k), array=v, comm=PETSc.COMM_SELF) for v in (B, X))
+        self.F.matSolve(Bm, Xm)
+        for m in (Bm, Xm):
+            m.destroy()
+        return X
+
+    def destroy(self):
+        self.F.destroy()
+
