@@ -10,7 +10,10 @@ the one-vector solves of a Krylov–Schur iteration (bench/RESULTS.md, 2026-12-2
 
 A Ritz pair (θ, x = V y) is converged when ‖S x − θ x‖_M / θ = ‖B_m y_m‖ / θ ≤ tol (y_m: the
 last block of y), SLEPc's relative criterion on the same operator, so the pairs are those its
-Krylov–Schur returns.
+Krylov–Schur returns. The converged vectors are then purified, x ← S x (one block solve), as
+SLEPc does: what x keeps of a mode j far above σ shrinks by θ_j/θ. It matters for the Rayleigh
+quotient xᵀKx of the callers' Rayleigh–Ritz, which weighs that part by λ_j: unpurified, a 1e-10
+residual moves the lowest frequencies by ~1e-9 (Ericsson & Ruhe 1980; bench/RESULTS.md, 2026-12-24).
 """
 from __future__ import annotations
 
@@ -58,7 +61,7 @@ class BlockLanczos:
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
-                return (*self._vectors(theta[top], Y[:, top], V[1:], res[top] / np.abs(theta[top])), following)
+                return (*self._vectors(theta[top], Y[:, top], V, MV, res[top] / np.abs(theta[top])), following)
 
     def _orthonormalise(self, W, V, MV):
         """W − V (MVᵀ W), twice, then M-orthonormal by Cholesky QR: (C, V_new, M V_new, R) with
@@ -92,9 +95,16 @@ class BlockLanczos:
         theta, Y = la.eigh(H)
         return theta, Y, np.linalg.norm(columns[-1][-1] @ Y[-p:], axis=0)
 
-    def _vectors(self, theta, Y, V, rel):
+    def _vectors(self, theta, Y, V, MV, rel):
+        """λ ascending and the purified Ritz vectors S V y, M-orthonormal and M-orthogonal to the
+        locked V[0] (S amplifies what round-off left of them by their θ)."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
         theta, Y = theta[order], Y[:, order]
         p = self.block
-        X = sum(Vi @ Y[i * p:(i + 1) * p] for i, Vi in enumerate(V))
+        X = sum(Vi @ Y[i * p:(i + 1) * p] for i, Vi in enumerate(V[1:]))
+        X = self.solve(self.M @ X)
+        X -= V[0] @ (MV[0].T @ X)
+        MX = self.M @ X
+        L = la.cholesky(X.T @ MX, lower=True)
+        X = la.solve_triangular(L, X.T, lower=True).T
         return self.sigma + 1.0 / theta, X, float(rel.max())

@@ -1,13 +1,12 @@
 """A = L Lᵀ in one process with CHOLMOD (supernodal, METIS ordering) through PETSc, and solves
 with many right-hand sides at once (one pass over the factor for a whole block).
 
-The matrix goes in as its upper triangle (SBAIJ, no copy inside CHOLMOD) and is released once
-factorised: only the factor stays.
+The matrix goes in as a PETSc SBAIJ matrix (its upper triangle, no copy inside CHOLMOD) and is
+destroyed once factorised: only the factor stays.
 """
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from petsc4py import PETSc
 
 from contracts.errors import InputError
@@ -15,21 +14,12 @@ from contracts.errors import InputError
 ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
 
 
-def sbaij(A_upper: sp.csr_matrix) -> PETSc.Mat:
-    """A serial PETSc SBAIJ matrix of an upper triangle in CSR (sorted rows)."""
-    n = A_upper.shape[0]
-    P = PETSc.Mat().createSBAIJ(size=(n, n), bsize=1, comm=PETSc.COMM_SELF,
-                                csr=(A_upper.indptr, A_upper.indices, A_upper.data))
-    P.assemble()
-    return P
-
-
 class Cholesky:
-    """The factor of the symmetric positive definite A, given by its upper triangle (CSR);
+    """The factor of the symmetric positive definite A (serial SBAIJ, reduce.eigensolver.petsc_matrix;
+    destroyed here);
     `singular` is the InputError (field, value, allowed) raised at a zero pivot."""
 
-    def __init__(self, A_upper: sp.csr_matrix, singular: tuple, package: str = "cholmod"):
-        A = sbaij(A_upper)
+    def __init__(self, A: PETSc.Mat, singular: tuple, package: str = "cholmod"):
         ksp = PETSc.KSP().create(PETSc.COMM_SELF)
         ksp.setOperators(A)
         ksp.setType(PETSc.KSP.Type.PREONLY)
@@ -39,11 +29,13 @@ class Cholesky:
         try:
             ksp.setUp()
         except PETSc.Error as e:
+            ksp.destroy()
+            A.destroy()
             if e.ierr not in ZERO_PIVOT:
                 raise
             raise InputError(*singular) from None
         self.F = pc.getFactorMatrix()
-        self.n = A_upper.shape[0]
+        self.n = A.getSize()[0]
         self.entries = int(self.F.getInfo()["nz_used"])
         ksp.destroy()                        # the factor outlives them: its own reference
         A.destroy()

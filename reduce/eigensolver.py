@@ -75,18 +75,19 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
 
 SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-packages cholmod mumps compares the two
 BLOCK_MIN_DOFS = 5000        # below: Krylov–Schur (the block basis would be a large part of the space)
+TOL = 1e-10                  # relative residual of each pair in the shift-inverted operator
 
 
 def shift_invert_solver(comm, K: sp.csr_matrix | None, M: sp.csr_matrix | None, n: int, sigma: float,
-                        progress=None, tol: float = 1e-10, singular: tuple | None = None):
+                        progress=None, singular: tuple | None = None):
     """The eigensolver of (K, M) nearest σ (n DOFs; K, M on root only): block Lanczos in one
     process, Krylov–Schur under mpirun or below BLOCK_MIN_DOFS. K − σM must be positive definite;
     if it is singular, `singular` = (field, value, allowed) is the InputError raised."""
     singular = singular or ("K − σM", f"σ = {sigma:.3g}", "singular: the body is not held (a piece "
                             "without reference conditions?)")
     if comm.size == 1 and n >= BLOCK_MIN_DOFS:
-        return BlockShiftInvert(K, M, sigma, progress, tol, singular)
-    return KrylovSchur(comm, K, M, n, sigma, progress, tol, singular)
+        return BlockShiftInvert(K, M, sigma, progress, TOL, singular)
+    return KrylovSchur(comm, K, M, n, sigma, progress, TOL, singular)
 
 
 def _warn_split_pair(progress, values, following: float, sigma: float):
@@ -102,11 +103,11 @@ def _warn_split_pair(progress, values, following: float, sigma: float):
 
 class BlockShiftInvert:
     """One process: K − σM = L Lᵀ (CHOLMOD), factorised at the first solve, then block Lanczos.
-    Keeps the upper triangle of K − σM until it is factorised and M (the Lanczos inner product),
-    not K: the caller may drop its K before the factorisation."""
+    Keeps the upper triangle of K − σM (in PETSc) until it is factorised and M (the Lanczos inner
+    product), not K: the caller may drop its K before the factorisation."""
 
     def __init__(self, K, M, sigma, progress, tol, singular):
-        self.A_upper = upper_triangle(K - sigma * M if sigma else K)
+        self.A = petsc_matrix(MPI.COMM_SELF, K - sigma * M if sigma else K, K.shape[0])
         self.M, self.sigma, self.progress, self.tol, self.singular = M, sigma, progress, tol, singular
         self.factor = None
         self.stats = {"factor_s": 0.0, "solve_s": 0.0, "solves": 0, "vectors": 0}
@@ -114,8 +115,8 @@ class BlockShiftInvert:
     def _solve(self, B: np.ndarray) -> np.ndarray:
         if self.factor is None:
             t0 = time.perf_counter()
-            self.factor = Cholesky(self.A_upper, self.singular, SERIAL_PACKAGE)
-            self.A_upper = None
+            self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE)
+            self.A = None
             self.stats["factor_s"] = time.perf_counter() - t0
             self.stats["factor_entries"] = self.factor.entries
         t0 = time.perf_counter()
@@ -143,6 +144,8 @@ class BlockShiftInvert:
     def destroy(self):
         if self.factor is not None:
             self.factor.destroy()
+        elif self.A is not None:
+            self.A.destroy()
 
 
 class KrylovSchur:
@@ -160,7 +163,6 @@ class KrylovSchur:
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
         eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
         eps.setTarget(sigma)
-        eps.setPurify(False)        # the callers' Rayleigh–Ritz in (K, M) follows; 20 solves fewer
         st = eps.getST()
         st.setType(SLEPc.ST.Type.SINVERT)
         st.setShift(sigma)

@@ -1,0 +1,106 @@
+"""The serial block Lanczos eigensolver against SLEPc's Krylov–Schur (the path under mpirun and
+below BLOCK_MIN_DOFS) on a real gmsh/dolfinx body: the same eigenpairs, the same ROM; residuals,
+M-orthonormality and deflation of the pairs it returns.
+
+The eigenvalues are compared as the solvers return them, the ROM's frequencies after the
+callers' Rayleigh–Ritz in (K, M): its Rayleigh quotients xᵀKx cancel ~λ_max/λ in K x, so two
+sets of vectors equal to 1e-12 give frequencies equal only to what that round-off leaves
+(~1e-9 for the lowest bending pair of a 1:50 bar, 1e-12 for the 1:10 box here)."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+import reduce.eigensolver as es
+from conftest import scene_dict, solid_body
+from contracts.cache import cache_path
+from contracts.errors import InputError
+from contracts.hashing import body_input_hash
+from contracts.rom import read_rom
+from contracts.scene import scene_from_dict
+from preprocess import read_fe_body
+from reduce import reduce_body
+from reduce.coupling import rigid_map
+from reduce.modal_basis import m_orthonormalise
+
+ROOT_FACE = {"center": [-0.5, 0.0, 0.0], "select": {"plane": {"point": [-0.5, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}}}
+
+
+def box(tmp_path, reduction):
+    """The steel box 1.0 x 0.1 x 0.1 m of bench/reduce_scaling.py at ~1.4e4 P2 DOFs, reduced:
+    (ROM, FE model)."""
+    scene = scene_from_dict(scene_dict(solid_body(geometry={"box": [1.0, 0.1, 0.1]}, size=0.03,
+                                                  interfaces={"root": ROOT_FACE}, reduction=reduction)))
+    s = reduce_body(scene, "bar", build_dir=tmp_path)
+    fe = read_fe_body(cache_path(tmp_path, "bar", body_input_hash(scene, scene.body("bar")), "fe"))
+    return read_rom(s["rom"]), fe
+
+
+def recorded(monkeypatch):
+    """What each solver's solve returned, by class name."""
+    got = {}
+    for cls in (es.BlockShiftInvert, es.KrylovSchur):
+        def wrapped(self, *a, _solve=cls.solve, _name=cls.__name__, **kw):
+            out = _solve(self, *a, **kw)
+            got.setdefault(_name, []).append(out)
+            return out
+        monkeypatch.setattr(cls, "solve", wrapped)
+    return got
+
+
+def same_modes(Phi_a, Phi_b, M, freqs, tol):
+    """Φ_a and Φ_b span the same space per group of equal frequencies (a pair of bending modes of
+    a square section is any rotation within the pair): Φ_bᵀ M Φ_a is orthogonal block by block."""
+    C = Phi_b.T @ (M @ Phi_a)
+    groups = np.split(np.arange(len(freqs)), np.flatnonzero(np.diff(freqs) / freqs[1:] > 1e-3) + 1)
+    for g in groups:
+        assert np.abs(np.linalg.svd(C[np.ix_(g, g)], compute_uv=False) - 1).max() < tol
+        assert np.abs(C[np.ix_(g, np.setdiff1d(np.arange(len(freqs)), g))]).max() < tol
+
+
+@pytest.mark.parametrize("reduction", [{"method": "craig-bampton", "modes": 20, "frame": "root"},
+                                       {"method": "free-free", "modes": 20}])
+def test_block_lanczos_gives_the_eigenpairs_and_rom_of_krylov_schur(tmp_path, monkeypatch, reduction):
+    got = recorded(monkeypatch)
+    rom_b, fe = box(tmp_path / "block", reduction)
+    assert fe.K.shape[0] >= es.BLOCK_MIN_DOFS and "BlockShiftInvert" in got
+    monkeypatch.setattr(es, "BLOCK_MIN_DOFS", 10**9)
+    rom_k, _ = box(tmp_path / "ks", reduction)
+    (lam_b, _, err_b), (lam_k, _, _) = got["BlockShiftInvert"][0], got["KrylovSchur"][0]
+    assert err_b <= es.TOL
+    assert np.abs(lam_b / lam_k - 1).max() < 1e-12
+    f_b, f_k = rom_b.frequencies_hz, rom_k.frequencies_hz
+    assert np.abs(f_b / f_k - 1).max() < 1e-10
+    same_modes(rom_b.modes, rom_k.modes, fe.M, f_b, 1e-7)
+    for key in ("mass", "center_of_mass", "inertia"):
+        assert np.allclose(rom_b.mass_properties[key], rom_k.mass_properties[key], rtol=1e-12, atol=0)
+    ab = rom_b.residual_flexibility["U"] if rom_b.residual_flexibility else None
+    if ab is not None:
+        ak = rom_k.residual_flexibility["U"]
+        assert np.abs(ab - ak).max() < 1e-6 * np.abs(ak).max()
+
+
+def test_block_lanczos_pairs_are_converged_m_orthonormal_and_deflated(tmp_path):
+    fe = box(tmp_path, {"method": "free-free", "modes": 2})[1]
+    K, M = fe.K, fe.M
+    R = m_orthonormalise(M, rigid_map(fe.nodes, fe.nodes.mean(axis=0)))
+    sigma = -1e-7 * float(K.diagonal().mean() / M.diagonal().mean())
+    solver = es.shift_invert_solver(MPI.COMM_SELF, K, M, K.shape[0], sigma)
+    assert isinstance(solver, es.BlockShiftInvert)
+    lam, X, err = solver.solve(20, deflation=R)
+    assert err <= 1e-10 and np.all(np.diff(lam) >= 0) and lam[0] > 1.0
+    assert np.abs(X.T @ (M @ X) - np.eye(20)).max() < 1e-12
+    assert np.abs(R.T @ (M @ X)).max() < 1e-12
+    res = np.linalg.norm(K @ X - (M @ X) * lam, axis=0) / np.linalg.norm(K @ X, axis=0)
+    assert res.max() < 1e-8
+    B = np.random.default_rng(1).standard_normal((K.shape[0], 5))
+    U = solver.solve_shifted(B)
+    assert np.linalg.norm((K - sigma * M) @ U - B) < 1e-10 * np.linalg.norm(B)
+    solver.destroy()
+
+
+def test_a_body_not_held_is_refused_by_the_block_path(tmp_path):
+    fe = box(tmp_path, {"method": "free-free", "modes": 2})[1]
+    solver = es.shift_invert_solver(MPI.COMM_SELF, fe.K, fe.M, fe.K.shape[0], 0.0)
+    with pytest.raises(InputError, match="singular"):
+        solver.solve(4)
+    solver.destroy()
