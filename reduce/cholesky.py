@@ -2,9 +2,14 @@
 with many right-hand sides at once (one pass over the factor for a whole block).
 
 The matrix goes in as a PETSc SBAIJ matrix (its upper triangle, no copy inside CHOLMOD) and is
-destroyed once factorised: only the factor stays.
+destroyed once factorised: only the factor stays. Before factorising, the C heap's free pages go
+back to the system: the factor is one large mapping that cannot reuse them, and reading a 1e6-DOF
+FE file alone leaves 2.1 GiB of them resident (bench/RESULTS.md, 2026-12-24).
 """
 from __future__ import annotations
+
+import ctypes
+import ctypes.util
 
 import numpy as np
 from petsc4py import PETSc
@@ -12,6 +17,14 @@ from petsc4py import PETSc
 from contracts.errors import InputError
 
 ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
+
+
+def release_free_heap():
+    """glibc's malloc_trim(0): free heap pages back to the system (a no-op elsewhere)."""
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c")).malloc_trim(0)
+    except (OSError, AttributeError, TypeError):
+        pass
 
 
 class Cholesky:
@@ -26,6 +39,7 @@ class Cholesky:
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.CHOLESKY)
         pc.setFactorSolverType(package)
+        release_free_heap()
         try:
             ksp.setUp()
         except PETSc.Error as e:
