@@ -40,19 +40,19 @@ class BlockLanczos:
         (inf unless its Ritz pair is near convergence, residual ≤ 1e-3 θ))."""
         n, p = self.M.shape[0], self.block
         locked = np.zeros((n, 0)) if locked is None else locked
-        V, MV = [locked], [self.M @ locked]
-        Vj, MVj = self._orthonormalise(np.random.default_rng(self.seed).standard_normal((n, p)), V, MV)[1:3]
+        self.M_locked = self.M @ locked
+        V = [locked]                                        # M V is not kept: memory of the basis
+        Vj, MVj = self._orthonormalise(np.random.default_rng(self.seed).standard_normal((n, p)), V)[1:3]
         columns = []                                        # H's columns, block by block
         while True:
             V.append(Vj)
-            MV.append(MVj)
             size = (len(columns) + 1) * p
             if size > MAX_BASIS[0] + MAX_BASIS[1] * nev or size + p > n - locked.shape[1]:
                 raise InputError("reduction.modes", nev, f"block Lanczos did not converge {nev} eigenpairs in "
                                  f"{len(columns) * p} vectors; ask for fewer modes")
             W = self.solve(MVj)
             self.n_blocks += 1
-            C, Vj, MVj, B = self._orthonormalise(W, V, MV)
+            C, Vj, MVj, B = self._orthonormalise(W, V)
             columns.append(C + [B])                          # H_ij = V_iᵀ M S V_j, i ≤ j; H_j+1,j = B_j
             theta, Y, res = self._ritz(columns, p)
             order = np.argsort(-theta)
@@ -61,18 +61,20 @@ class BlockLanczos:
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
-                return (*self._vectors(theta[top], Y[:, top], V, MV, res[top] / np.abs(theta[top])), following)
+                return (*self._vectors(theta[top], Y[:, top], V, res[top] / np.abs(theta[top])), following)
 
-    def _orthonormalise(self, W, V, MV):
-        """W − V (MVᵀ W), twice, then M-orthonormal by Cholesky QR: (C, V_new, M V_new, R) with
-        W = Σ_i V_i C_i + V_new R over the blocks after the locked one."""
+    def _orthonormalise(self, W, V):
+        """W − V (Vᵀ M W) over the locked block V[0] and the basis V[1:], twice (block classical
+        Gram–Schmidt), then M-orthonormal by Cholesky QR: (C, V_new, M V_new, R) with
+        W = Σ_i V_i C_i + V_new R over the basis blocks."""
         C = [0.0] * (len(V) - 1)
         for _ in range(2):
-            for i, (Vi, MVi) in enumerate(zip(V, MV)):
-                Ci = MVi.T @ W
+            W -= V[0] @ (self.M_locked.T @ W)
+            MW = self.M @ W
+            Cs = [Vi.T @ MW for Vi in V[1:]]
+            for i, (Vi, Ci) in enumerate(zip(V[1:], Cs)):
                 W -= Vi @ Ci
-                if i:
-                    C[i - 1] = C[i - 1] + Ci
+                C[i] = C[i] + Ci
         MW = self.M @ W
         R = np.eye(W.shape[1])
         for _ in range(2):                         # a second pass restores orthonormality to round-off
@@ -95,7 +97,7 @@ class BlockLanczos:
         theta, Y = la.eigh(H)
         return theta, Y, np.linalg.norm(columns[-1][-1] @ Y[-p:], axis=0)
 
-    def _vectors(self, theta, Y, V, MV, rel):
+    def _vectors(self, theta, Y, V, rel):
         """λ ascending and the purified Ritz vectors S V y, M-orthonormal and M-orthogonal to the
         locked V[0] (S amplifies what round-off left of them by their θ)."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
@@ -103,7 +105,7 @@ class BlockLanczos:
         p = self.block
         X = sum(Vi @ Y[i * p:(i + 1) * p] for i, Vi in enumerate(V[1:]))
         X = self.solve(self.M @ X)
-        X -= V[0] @ (MV[0].T @ X)
+        X -= V[0] @ (self.M_locked.T @ X)
         MX = self.M @ X
         L = la.cholesky(X.T @ MX, lower=True)
         X = la.solve_triangular(L, X.T, lower=True).T

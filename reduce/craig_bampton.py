@@ -33,13 +33,14 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
     root = comm.rank == 0
     if root:
         interior = np.setdiff1d(np.arange(T.shape[1]), boundary)
-        Kt = (T.T @ K @ T).tocsr()
-        K_bb = Kt[boundary][:, boundary].toarray()
-        Kt = Kt[interior]
-        K_ib = Kt[:, boundary].toarray()
-        K_ii = Kt[:, interior]
-        M_ii = (T.T @ M @ T).tocsr()[interior][:, interior]
-        del Kt
+        T = T.tocsc()
+        T_i, T_b = T[:, interior], T[:, boundary]       # the condensed blocks directly: no slicing of Tᵀ K T
+        K_ii = (T_i.T @ (K @ T_i)).tocsr()
+        KT_b = K @ T_b
+        K_ib = (T_i.T @ KT_b).toarray()
+        K_bb = (T_b.T @ KT_b).toarray()
+        M_ii = (T_i.T @ (M @ T_i)).tocsr()
+        del T_i, T_b, KT_b
     n_i = share(comm, len(interior) if root else None)
     n_b = share(comm, len(boundary) if root else None)
     if n_i < 2:                                   # the interfaces hold (nearly) every node
