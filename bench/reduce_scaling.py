@@ -76,6 +76,27 @@ def worker_preprocess(args):
               "rss_kib": rss})
 
 
+def cholmod_memory(F) -> dict:
+    """CHOLMOD's own account of its memory (bytes), from PETSc's info view of the factor: what the
+    factor holds (memory_inuse: values with the supernodes' padding, and its integer structure)
+    and the peak of the factorisation (memory_usage)."""
+    import re
+
+    from petsc4py import PETSc
+    with tempfile.NamedTemporaryFile("r", suffix=".txt") as f:
+        v = PETSc.Viewer().createASCII(f.name, comm=PETSc.COMM_SELF)
+        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)
+        F.view(v)
+        v.destroy()
+        text = f.read()
+    out = {}
+    for key, name in (("memory_inuse", "cholmod_inuse_bytes"), ("memory_usage", "cholmod_peak_bytes")):
+        m = re.search(rf"Common\.{key}\s+([0-9.e+]+)", text)
+        if m:
+            out[name] = float(m.group(1))
+    return out
+
+
 def worker_reduce(args):
     """One reduce_body run, instrumented from outside (the reduce code is not changed)."""
     from mpi4py import MPI
@@ -121,6 +142,8 @@ def worker_reduce(args):
                 if isinstance(self, es.BlockShiftInvert):
                     info.update(self.stats, solver="block-lanczos", factor_package=es.SERIAL_PACKAGE,
                                 n=self.M.shape[0])
+                    if self.factor is not None and es.SERIAL_PACKAGE == "cholmod":
+                        info.update(cholmod_memory(self.factor.F))
                 else:
                     info["solver"] = "krylov-schur"
                     info["ncv"] = self.eps.getDimensions()[1]
@@ -296,7 +319,7 @@ def report(data: dict, command: str) -> str:
     main = [r for r in runs if r.get("part") == "main" and not r.get("failed")]
     out += ["### reduce_body: time per stage (s, rank 0) and peak memory", ""]
     out += md_head(["DOFs", "method", "modes", "ranks", "package", *STAGES, "api s", "process s", "cpu / wall",
-                  "RSS r0 GiB", "RSS sum GiB", "factor GB", "factor Tflop", "factorisation s",
+                  "RSS r0 GiB", "RSS sum GiB", "factor GB", "CHOLMOD in use / peak GiB", "factor Tflop", "factorisation s",
                   "solves s / vectors", "ncv / restarts", "busy"])
     for r in main:
         t = r["times"]
@@ -306,6 +329,8 @@ def report(data: dict, command: str) -> str:
                          f"**{r['api_s']:.1f}**", f"{r['process_s']:.1f}", f"{r['cpu_s'] / r['process_s']:.2f}",
                          f"{gib(r['rss_kib'][0]):.2f}", f"**{gib(sum(r['rss_kib'])):.2f}**",
                          f"{sv.get('factor_entries', 0) * 8 / 1e9:.2f}",
+                         f"{gib(sv['cholmod_inuse_bytes'] / 1024):.2f} / {gib(sv['cholmod_peak_bytes'] / 1024):.2f}"
+                         if "cholmod_inuse_bytes" in sv else "–",
                          f"{sv['factor_flops'] / 1e12:.2f}" if "factor_flops" in sv else "–",
                          f"{sv['factor_s']:.1f}" if "factor_s" in sv else "–",
                          f"{sv['solve_s']:.1f} / {sv['vectors']}" if "solve_s" in sv else "–",
@@ -315,7 +340,7 @@ def report(data: dict, command: str) -> str:
         if r.get("failed") and r.get("part") == "main":
             out.append(md_row([f"{r['target']:.0e}", r["method"], r["modes"], r["ranks"], r.get("package"), "FAILED: " +
                              r["stderr"].strip().splitlines()[-1][:80] if r["stderr"].strip() else "FAILED",
-                             *([""] * 16)]))
+                             *([""] * 17)]))
     out.append("")
 
     def ratio_table(title, rss_head, pick, base_of, rss):

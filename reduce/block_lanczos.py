@@ -3,8 +3,8 @@
 The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with eigenvalues
 θ = 1/(λ − σ); the wanted λ nearest σ are its largest θ. The Krylov basis grows a block of p
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
-M-orthonormal by full reorthogonalisation (two block classical Gram–Schmidt passes, then Cholesky
-QR), never restarted: the Ritz pairs of H = Vᵀ M S V converge in a few blocks, and each block is
+M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
+one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted: the Ritz pairs of H = Vᵀ M S V converge in a few blocks, and each block is
 one multi-right-hand-side solve with the Cholesky factor, several times cheaper per vector than
 the one-vector solves of a Krylov–Schur iteration (bench/RESULTS.md, 2026-12-24).
 
@@ -41,18 +41,19 @@ class BlockLanczos:
         n, p = self.M.shape[0], self.block
         locked = np.zeros((n, 0)) if locked is None else locked
         self.M_locked = self.M @ locked
-        V = [locked]                                        # M V is not kept: memory of the basis
-        Vj, MVj = self._orthonormalise(np.random.default_rng(self.seed).standard_normal((n, p)), V)[1:3]
-        columns = []                                        # H's columns, block by block
+        V = [locked]                                        # M V is kept for the last two blocks only
+        Vj, MVj = self._orthonormalise(np.random.default_rng(self.seed).standard_normal((n, p)), V, [])[1:3]
+        columns, MV = [], []                                # H's columns, block by block
         while True:
             V.append(Vj)
+            MV = MV[-1:] + [MVj]
             size = (len(columns) + 1) * p
             if size > MAX_BASIS[0] + MAX_BASIS[1] * nev or size + p > n - locked.shape[1]:
                 raise InputError("reduction.modes", nev, f"block Lanczos did not converge {nev} eigenpairs in "
                                  f"{len(columns) * p} vectors; ask for fewer modes")
             W = self.solve(MVj)
             self.n_blocks += 1
-            C, Vj, MVj, B = self._orthonormalise(W, V)
+            C, Vj, MVj, B = self._orthonormalise(W, V, MV)
             columns.append(C + [B])                          # H_ij = V_iᵀ M S V_j, i ≤ j; H_j+1,j = B_j
             theta, Y, res = self._ritz(columns, p)
             order = np.argsort(-theta)
@@ -63,18 +64,23 @@ class BlockLanczos:
                     else np.inf
                 return (*self._vectors(theta[top], Y[:, top], V, res[top] / np.abs(theta[top])), following)
 
-    def _orthonormalise(self, W, V):
-        """W − V (Vᵀ M W) over the locked block V[0] and the basis V[1:], twice (block classical
-        Gram–Schmidt), then M-orthonormal by Cholesky QR: (C, V_new, M V_new, R) with
-        W = Σ_i V_i C_i + V_new R over the basis blocks."""
+    def _orthonormalise(self, W, V, MV):
+        """W less its M-projection on the locked block V[0] and the basis V[1:], then M-orthonormal
+        by Cholesky QR: (C, V_new, M V_new, R) with W = Σ_i V_i C_i + V_new R over the basis blocks.
+        The recurrence's terms first, with MV = M V of the last len(MV) blocks, then one pass
+        against everything for what round-off left (complete reorthogonalisation)."""
         C = [0.0] * (len(V) - 1)
-        for _ in range(2):
-            W -= V[0] @ (self.M_locked.T @ W)
-            MW = self.M @ W
-            Cs = [Vi.T @ MW for Vi in V[1:]]
-            for i, (Vi, Ci) in enumerate(zip(V[1:], Cs)):
-                W -= Vi @ Ci
-                C[i] = C[i] + Ci
+        first = len(V) - 1 - len(MV)
+        for i, MVi in enumerate(MV, start=first):
+            Ci = MVi.T @ W
+            W -= V[1 + i] @ Ci
+            C[i] = C[i] + Ci
+        W -= V[0] @ (self.M_locked.T @ W)
+        MW = self.M @ W
+        Cs = [Vi.T @ MW for Vi in V[1:]]
+        for i, (Vi, Ci) in enumerate(zip(V[1:], Cs)):
+            W -= Vi @ Ci
+            C[i] = C[i] + Ci
         MW = self.M @ W
         R = np.eye(W.shape[1])
         for _ in range(2):                         # a second pass restores orthonormality to round-off
