@@ -190,7 +190,8 @@ def worker_reduce(args):
 def worker_eig(args):
     """The bare eigenproblem on the FE file's matrices, free-free: k = modes + 6 eigenpairs nearest
     the shift σ = -1e-7 mean(diag K)/mean(diag M) (reduce/free_free.py's shift), rigid modes
-    included, no deflation: SLEPc through reduce's ShiftInvertEigensolver, or scipy's eigsh."""
+    included, no deflation: reduce's shift_invert_solver (block Lanczos in one process, SLEPc's
+    Krylov–Schur under mpirun), or scipy's eigsh."""
     import numpy as np
     from mpi4py import MPI
     from preprocess import read_fe_body
@@ -372,7 +373,7 @@ def report(data: dict, command: str) -> str:
     # scipy vs slepc
     eig = [r for r in runs if r.get("part") == "eig"]
     if eig:
-        out += ["### Bare eigenproblem, same matrices: SLEPc (reduce's ShiftInvertEigensolver) against scipy "
+        out += ["### Bare eigenproblem, same matrices: reduce's shift_invert_solver against scipy "
                 "`eigsh(K, M=M, sigma=σ, which='LM')`", "",
                 "Free-free, k = modes + 6 eigenpairs nearest σ = -1e-7 mean(diag K)/mean(diag M) (rigid modes included, "
                 "no deflation, as Exudyn's FEMinterface does it); wall time from the scipy matrices in memory to the "

@@ -4,9 +4,10 @@ The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with
 θ = 1/(λ − σ); the wanted λ nearest σ are its largest θ. The Krylov basis grows a block of p
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
 M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
-one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted: the Ritz pairs of H = Vᵀ M S V converge in a few blocks, and each block is
-one multi-right-hand-side solve with the Cholesky factor, several times cheaper per vector than
-the one-vector solves of a Krylov–Schur iteration (bench/RESULTS.md, 2026-12-24).
+one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted. It
+takes about twice the vectors of SLEPc's one-vector Krylov–Schur (20 modes: 104–112 in blocks of
+8, against ~51), but each block is one multi-right-hand-side solve with the Cholesky factor, 1.8–5x
+cheaper per vector than a single solve at 1e6 DOFs (blocks of 8–32; bench/RESULTS.md, 2026-12-24).
 
 A Ritz pair (θ, x = V y) is converged when ‖S x − θ x‖_M / θ = ‖B_m y_m‖ / θ ≤ tol (y_m: the
 last block of y), SLEPc's relative criterion on the same operator, so the pairs are those its

@@ -38,10 +38,10 @@ def imported(body, base=DATA, progress=None):
 
 def lowest_eigenvalues(K, M, k=12):
     """The k lowest ω² of (K, M), free–free: shift-invert below zero (reduce/eigensolver.py)."""
-    from reduce.eigensolver import ShiftInvertEigensolver, petsc_matrix
+    from reduce.eigensolver import shift_invert_solver
     n = K.shape[0]
     sigma = -1e-7 * K.diagonal().mean() / M.diagonal().mean()
-    solver = ShiftInvertEigensolver(petsc_matrix(MPI.COMM_WORLD, K, n), petsc_matrix(MPI.COMM_WORLD, M, n), sigma)
+    solver = shift_invert_solver(MPI.COMM_WORLD, K, M, n, sigma)
     lam, _, _ = solver.solve(k)
     solver.destroy()
     return lam
