@@ -5,8 +5,8 @@ The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
 M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
 one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted. It
-takes about twice the vectors of SLEPc's one-vector Krylov–Schur (20 modes: 104–112 in blocks of
-8, against ~51), but each block is one multi-right-hand-side solve with the Cholesky factor, 1.8–5x
+takes about twice the vectors of SLEPc's one-vector Krylov–Schur (20 modes: 112 in blocks of 8,
+against ~51), but each block is one multi-right-hand-side solve with the Cholesky factor, 1.8–5x
 cheaper per vector than a single solve at 1e6 DOFs (blocks of 8–32; bench/RESULTS.md, 2026-12-24).
 
 A Ritz pair (θ, x = V y) is converged when ‖S x − θ x‖_M / θ = ‖B_m y_m‖ / θ ≤ tol (y_m: the
@@ -24,7 +24,7 @@ import scipy.linalg as la
 from contracts.errors import InputError
 
 BLOCK = 8                   # vectors per block solve (bench/RESULTS.md, 2026-12-24)
-MAX_BASIS = (160, 12)       # the basis at most 160 + 12·nev vectors (20 modes take ~100 at 1e5 DOFs)
+MAX_BASIS = (160, 12)       # the basis at most 160 + 12·nev vectors (20 modes take 112 at 1e5–1e6 DOFs)
 
 
 class BlockLanczos:
