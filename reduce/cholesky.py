@@ -28,9 +28,9 @@ def release_free_heap():
 
 
 class Cholesky:
-    """The factor of the symmetric positive definite A (serial SBAIJ, reduce.eigensolver.petsc_matrix;
-    destroyed here);
-    `singular` is the InputError (field, value, allowed) raised at a zero pivot."""
+    """The factor of the symmetric positive definite A, a serial SBAIJ matrix
+    (reduce.eigensolver.petsc_matrix) destroyed here; `singular` is the InputError (field, value,
+    allowed) raised at a zero pivot."""
 
     def __init__(self, A: PETSc.Mat, singular: tuple, package: str = "cholmod"):
         ksp = PETSc.KSP().create(PETSc.COMM_SELF)
