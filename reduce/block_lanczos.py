@@ -36,10 +36,9 @@ class BlockLanczos:
         self.solve, self.M, self.sigma, self.tol, self.block, self.seed = solve, M, sigma, tol, block, seed
         self.n_blocks = 0           # block solves, for the benchmarks
 
-    def eigenpairs(self, nev: int, locked: np.ndarray | None = None, rhs: np.ndarray | None = None):
+    def eigenpairs(self, nev: int, locked: np.ndarray | None = None):
         """(λ ascending, X (n x nev) M-orthonormal, the largest relative Ritz residual, the next λ
-        (inf unless its Ritz pair is near convergence, residual ≤ 1e-3 θ), (K − σM)⁻¹ rhs or None:
-        solved in the purification's block, one solve for both)."""
+        (inf unless its Ritz pair is near convergence, residual ≤ 1e-3 θ))."""
         n, p = self.M.shape[0], self.block
         locked = np.zeros((n, 0)) if locked is None else locked
         self.M_locked = self.M @ locked
@@ -64,8 +63,7 @@ class BlockLanczos:
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
-                lam, X, U = self._vectors(theta[top], Y[:, top], V, rhs)
-                return lam, X, float((res[top] / np.abs(theta[top])).max()), following, U
+                return (*self._vectors(theta[top], Y[:, top], V, res[top] / np.abs(theta[top])), following)
 
     def _orthonormalise(self, W, V, MV):
         """W less its M-projection on the locked block V[0] and the basis V[1:], then M-orthonormal
@@ -106,17 +104,16 @@ class BlockLanczos:
         theta, Y = la.eigh(H)
         return theta, Y, np.linalg.norm(columns[-1][-1] @ Y[-p:], axis=0)
 
-    def _vectors(self, theta, Y, V, rhs):
-        """λ ascending, the purified Ritz vectors S V y, M-orthonormal and M-orthogonal to the
-        locked V[0] (S amplifies what round-off left of them by their θ), and (K − σM)⁻¹ rhs."""
+    def _vectors(self, theta, Y, V, rel):
+        """λ ascending and the purified Ritz vectors S V y, M-orthonormal and M-orthogonal to the
+        locked V[0] (S amplifies what round-off left of them by their θ)."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
         theta, Y = theta[order], Y[:, order]
         p = self.block
         X = sum(Vi @ Y[i * p:(i + 1) * p] for i, Vi in enumerate(V[1:]))
-        k = X.shape[1]
-        Z = self.solve(self.M @ X if rhs is None else np.hstack([self.M @ X, rhs]))
-        X, U = Z[:, :k], (None if rhs is None else Z[:, k:])
+        X = self.solve(self.M @ X)
         X -= V[0] @ (self.M_locked.T @ X)
-        L = la.cholesky(X.T @ (self.M @ X), lower=True)
+        MX = self.M @ X
+        L = la.cholesky(X.T @ MX, lower=True)
         X = la.solve_triangular(L, X.T, lower=True).T
-        return self.sigma + 1.0 / theta, X, U
+        return self.sigma + 1.0 / theta, X, float(rel.max())

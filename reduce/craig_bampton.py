@@ -55,21 +55,16 @@ def craig_bampton(K, M, T, boundary: np.ndarray, n_modes: int, comm, progress=No
                                            "piece, or method = 'free-free'"))
     if root:
         del K_ii                                   # the solver holds what it needs (its factor, or copies)
+    Phi_n = solver.solve(n_modes)[1] if n_modes else (np.zeros((n_i, 0)) if root else None)
+    if n_b:
+        if progress is not None:
+            progress.say(f"  {n_b} static constraint modes")
+        Psi = solver.solve_shifted(-K_ib if root else None)
     n_loads = share(comm, 0 if not root or loads is None else int(loads.shape[1]))
-    if progress is not None:
-        for k, what in ((n_b, "static constraint modes"), (n_loads, "static load cases")):
-            if k:
-                progress.say(f"  {k} {what}")
-    rhs = None                                     # Ψ's and the loads': solved in one block with the
-    if root and n_b + n_loads:                     # eigenvectors' purification
-        rhs = np.hstack([-K_ib] + ([loads[interior]] if n_loads else []))
-    if n_modes:
-        _, Phi_n, _, Z = solver.solve(n_modes, rhs=rhs)
-    else:
-        Phi_n = np.zeros((n_i, 0)) if root else None
-        Z = solver.solve_shifted(rhs) if n_b + n_loads else None
-    if root and Z is not None:
-        Psi, Kf = Z[:, :n_b], Z[:, n_b:]
+    if n_loads:
+        if progress is not None:
+            progress.say(f"  {n_loads} static load cases")
+        Kf = solver.solve_shifted(np.ascontiguousarray(loads[interior]) if root else None)
     solver.destroy()
     if not root:
         return None, None, None

@@ -126,16 +126,16 @@ class BlockShiftInvert:
         self.stats["vectors"] += B.shape[1]
         return X
 
-    def solve(self, nev: int, deflation: np.ndarray | None = None, rhs: np.ndarray | None = None):
-        """(λ ascending, X (n x nev) M-orthonormal, the largest relative residual, (K − σM)⁻¹ rhs
-        or None); `deflation`: M-orthonormal vectors kept out (known eigenvectors)."""
+    def solve(self, nev: int, deflation: np.ndarray | None = None):
+        """(λ ascending, X (n x nev) M-orthonormal, the largest relative residual); `deflation`:
+        M-orthonormal vectors kept out (known eigenvectors)."""
         lanczos = BlockLanczos(self._solve, self.M, self.sigma, self.tol)
         if self.progress is not None:
             self.progress.say(f"  eigensolve: block Lanczos, blocks of {lanczos.block}")
-        values, X, err, following, U = lanczos.eigenpairs(nev, deflation, rhs)
+        values, X, err, following = lanczos.eigenpairs(nev, deflation)
         self.stats["blocks"] = self.stats.get("blocks", 0) + lanczos.n_blocks
         _warn_split_pair(self.progress, values, following, self.sigma)
-        return values, X, err, U
+        return values, X, err
 
     def solve_shifted(self, B: np.ndarray) -> np.ndarray:
         """(K − σM)⁻¹ B, one block solve."""
@@ -190,9 +190,9 @@ class KrylovSchur:
             raise InputError(*self.singular)
         self._ready = True
 
-    def solve(self, nev: int, deflation: np.ndarray | None = None, rhs: np.ndarray | None = None):
-        """(λ ascending, X (n x nev) on root, the largest relative error, (K − σM)⁻¹ rhs on root or
-        None); `deflation`: root's M-orthonormal vectors kept out."""
+    def solve(self, nev: int, deflation: np.ndarray | None = None):
+        """(λ ascending, X (n x nev) on root, the largest relative error); `deflation`: root's
+        M-orthonormal vectors kept out."""
         eps = self.eps
         ncv = min(self.n, max(2 * nev + 10, 30))
         eps.setDimensions(nev=nev, ncv=ncv)
@@ -227,8 +227,7 @@ class KrylovSchur:
         X = np.column_stack([vectors[i] for i in order]) if self.comm.rank == 0 else None
         if nconv > nev:
             _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
-        k = self.comm.bcast(None if rhs is None else rhs.shape[1], root=0)
-        return values, X, float(max(errors)), self.solve_shifted(rhs) if k else None
+        return values, X, float(max(errors))
 
     def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
         """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;

@@ -42,12 +42,12 @@ def free_free_modes(K: sp.csr_matrix | None, M: sp.csr_matrix | None, X: np.ndar
     solver = shift_invert_solver(comm, K, M, n, sigma, progress)
     # Deflate the exact rigid modes. A body in several pieces has more zero modes: they are
     # found, counted and dropped, and the solve repeated for as many more.
-    lam, Phi = solver.solve(n_modes, deflation=R)[:2]
+    lam, Phi, _ = solver.solve(n_modes, deflation=R)
     n_zero = share(comm, int(np.sum(np.abs(lam) <= ZERO_MODE * abs(sigma))) if root else None)
     if n_zero:
         if progress is not None:
             progress.say(f"  {n_zero} more zero-frequency modes (disjoint pieces): dropped")
-        lam, Phi = solver.solve(n_modes + n_zero, deflation=R)[:2]
+        lam, Phi, _ = solver.solve(n_modes + n_zero, deflation=R)
     U = _relieved_static(K, M, R, loads, solver, comm, n, progress)
     solver.destroy()
     if not root:

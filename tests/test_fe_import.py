@@ -42,7 +42,7 @@ def lowest_eigenvalues(K, M, k=12):
     n = K.shape[0]
     sigma = -1e-7 * K.diagonal().mean() / M.diagonal().mean()
     solver = shift_invert_solver(MPI.COMM_WORLD, K, M, n, sigma)
-    lam = solver.solve(k)[0]
+    lam, _, _ = solver.solve(k)
     solver.destroy()
     return lam
 

@@ -65,7 +65,7 @@ def test_block_lanczos_gives_the_eigenpairs_and_rom_of_krylov_schur(tmp_path, mo
     assert fe.K.shape[0] >= es.BLOCK_MIN_DOFS and "BlockShiftInvert" in got
     monkeypatch.setattr(es, "BLOCK_MIN_DOFS", 10**9)
     rom_k, _ = box(tmp_path / "ks", reduction)
-    (lam_b, _, err_b, _), (lam_k, _, _, _) = got["BlockShiftInvert"][0], got["KrylovSchur"][0]
+    (lam_b, _, err_b), (lam_k, _, _) = got["BlockShiftInvert"][0], got["KrylovSchur"][0]
     assert err_b <= es.TOL
     assert np.abs(lam_b / lam_k - 1).max() < 1e-12
     f_b, f_k = rom_b.frequencies_hz, rom_k.frequencies_hz
@@ -86,15 +86,15 @@ def test_block_lanczos_pairs_are_converged_m_orthonormal_and_deflated(tmp_path):
     sigma = -1e-7 * float(K.diagonal().mean() / M.diagonal().mean())
     solver = es.shift_invert_solver(MPI.COMM_SELF, K, M, K.shape[0], sigma)
     assert isinstance(solver, es.BlockShiftInvert)
-    B = np.random.default_rng(1).standard_normal((K.shape[0], 5))
-    lam, X, err, U = solver.solve(20, deflation=R, rhs=B)
+    lam, X, err = solver.solve(20, deflation=R)
     assert err <= 1e-10 and np.all(np.diff(lam) >= 0) and lam[0] > 1.0
     assert np.abs(X.T @ (M @ X) - np.eye(20)).max() < 1e-12
     assert np.abs(R.T @ (M @ X)).max() < 1e-12
     res = np.linalg.norm(K @ X - (M @ X) * lam, axis=0) / np.linalg.norm(K @ X, axis=0)
     assert res.max() < 1e-8
-    for U in (U, solver.solve_shifted(B)):            # with the purification, and alone
-        assert np.linalg.norm((K - sigma * M) @ U - B) < 1e-10 * np.linalg.norm(B)
+    B = np.random.default_rng(1).standard_normal((K.shape[0], 5))
+    U = solver.solve_shifted(B)
+    assert np.linalg.norm((K - sigma * M) @ U - B) < 1e-10 * np.linalg.norm(B)
     solver.destroy()
 
 
