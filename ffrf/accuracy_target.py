@@ -98,12 +98,14 @@ def _dt_factor(scene: Scene, e, allowed: float) -> float:
 # 2x its elements).
 REFINED_SHARE = {"modes": 0.5, "model_form": 1.0, "mesh": 0.5}
 ADDED_COST = {"modes": 0.3, "model_form": 0.3, "mesh_solid": 7.0, "mesh_beam": 1.0}
+MIN_GAIN = 0.25               # of the excess over the target a refinement is expected to remove
 
 
 def _by_gain_per_cost(scene: Scene, e, allowed: float) -> list:
     """The sources of estimate `e` in the order their knob's refinement removes the most error
-    per unit of added cost (REFINED_SHARE, ADDED_COST); the step alone where it does not resolve
-    the motion."""
+    per unit of added cost (REFINED_SHARE, ADDED_COST), first those that remove at least
+    MIN_GAIN of the excess over what is allowed (a cheap knob that barely moves the total is not
+    progress); the step alone where it does not resolve the motion."""
     if e.unresolved:
         return ["time_step"]
     solids = any(b["type"] == "flexible" and b.get("model") != "beam" for b in scene.bodies)
@@ -117,8 +119,8 @@ def _by_gain_per_cost(scene: Scene, e, allowed: float) -> list:
         else:
             share = REFINED_SHARE[s]
             cost = ADDED_COST[f"mesh_{'solid' if solids else 'beam'}"] if s == "mesh" else ADDED_COST[s]
-        rows.append((v * share / cost, s))
-    return [s for _, s in sorted(rows, reverse=True)]
+        rows.append((v * share >= MIN_GAIN * (e.total_m - allowed), v * share / cost, s))
+    return [s for _, _, s in sorted(rows, reverse=True)]
 
 
 def _refine_dt(scene: Scene, e, allowed: float) -> Scene:

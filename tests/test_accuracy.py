@@ -156,15 +156,18 @@ def test_the_knob_refined_is_the_most_error_removed_per_cost():
     """A solid's mesh error, twice its step's and three times its modes', is still refined last:
     half the element size costs 8x its DOFs (0.06 · 0.5 / 7), against the modes' 0.02 · 0.5 / 0.3
     and the step's 0.03 · (1 − 1/4) / 1. Stiffening removes all of a first-order model-form error
-    for little. An unresolved step goes first whatever the rest."""
+    for little. A knob that would remove less than a quarter of the excess over the target waits.
+    An unresolved step goes first whatever the rest."""
     scene = pendulum(dt=1e-4)
 
     def est(**sources):
         return SensorEstimate(1.0, {s: sources.get(s) for s in SOURCES})
 
-    assert _by_gain_per_cost(scene, est(time_step=0.03, modes=0.02, mesh=0.06), 0.02) == \
+    assert _by_gain_per_cost(scene, est(time_step=0.03, modes=0.02, mesh=0.06), 0.08) == \
         ["modes", "time_step", "mesh"]
     assert _by_gain_per_cost(scene, est(time_step=0.03, model_form=0.03), 0.02)[0] == "model_form"
+    small = est(time_step=0.033, modes=0.005)          # total 0.038 against 0.005 allowed: the modes'
+    assert _by_gain_per_cost(scene, small, 0.005)[0] == "time_step"    # 0.0025 is not a quarter of it
     e = est(time_step=0.01, mesh=0.5)
     e.unresolved = True
     assert _by_gain_per_cost(scene, e, 0.02) == ["time_step"]
