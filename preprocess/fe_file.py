@@ -169,12 +169,21 @@ def rigid_motions(X: np.ndarray) -> np.ndarray:
     return R.reshape(3 * n, 6)
 
 
-def uniform_strain(X: np.ndarray) -> np.ndarray:
-    """(3n,): the displacement u_x = x (ε_xx = 1, all else 0), which P1 and P2 elements represent
-    exactly: its strain energy uᵀ K u is ∫ (λ + 2μ) dV."""
-    u = np.zeros((len(X), 3))
-    u[:, 0] = X[:, 0] - X[:, 0].mean()
-    return u.ravel()
+VOIGT_PAIRS = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))     # engineering strains, ffrf's Voigt order
+
+
+def strain_states(X: np.ndarray) -> np.ndarray:
+    """(3n, 6): u = ε_v (x − x̄) of the six unit engineering strains (a shear γ_ab = 1 as
+    u_a = x_b / 2, u_b = x_a / 2), which P1 and P2 elements represent exactly: the energy
+    uᵀ K u of the first (ε_xx = 1) is ∫ (λ + 2μ) dV."""
+    x = X - X.mean(axis=0)
+    U = np.zeros((len(X), 3, 6))
+    for v, (a, b) in enumerate(VOIGT_PAIRS):
+        if a == b:
+            U[:, a, v] = x[:, a]
+        else:
+            U[:, a, v], U[:, b, v] = 0.5 * x[:, b], 0.5 * x[:, a]
+    return U.reshape(-1, 6)
 
 
 def physics_problem(body: FEBody, stored_mass: float) -> str | None:
@@ -202,7 +211,7 @@ def physics_problem(body: FEBody, stored_mass: float) -> str | None:
     if materials and all(m == materials[0] for m in materials):
         mat = materials[0]
         lam, mu = lame(mat["E"], mat["nu"])
-        u = uniform_strain(body.nodes)
+        u = strain_states(body.nodes)[:, 0]
         for what, got, want in (("strain energy of a uniform unit strain", float(u @ (K @ u)), (lam + 2 * mu) * body.volume),
                                 ("total mass", mass, mat["rho"] * body.volume)):
             if not abs(got - want) <= MATERIAL_RTOL * abs(want):

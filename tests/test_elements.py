@@ -7,7 +7,8 @@ import pytest
 from preprocess import element_integrals
 from preprocess.elements import hex8, hex20, tet4, tet10
 from preprocess.fe_assembly import lame
-from preprocess.fe_import.elastic import isotropic_C, strain_states
+from preprocess.fe_file import strain_states
+from preprocess.fe_import.elastic import isotropic_C
 
 EPS = np.finfo(float).eps
 RNG = np.random.default_rng(7)

@@ -21,7 +21,8 @@ from preprocess import element_integrals
 from preprocess.elements import element_of, hex8, hex20
 from preprocess.fe_assembly import lame
 from preprocess.fe_file import rigid_motions
-from preprocess.fe_import.elastic import isotropic_C, round_off, strain_states
+from preprocess.fe_file import strain_states
+from preprocess.fe_import.elastic import isotropic_C, round_off
 from reduce.stress_modes import element_stress_modes
 
 DATA = ROOT / "tests" / "data" / "interop"

@@ -30,24 +30,11 @@ from contracts.errors import InputError
 from .. import element_integrals
 from ..elements import element_of
 from ..fe_assembly import lame
+from ..fe_file import strain_states
 
-VOIGT_PAIRS = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))     # engineering strains, ffrf's Voigt order
 ISO_LAMBDA = np.outer([1, 1, 1, 0, 0, 0], [1, 1, 1, 0, 0, 0]).astype(float)
 ISO_MU = np.diag([2.0, 2, 2, 1, 1, 1])
 SAMPLE = 2000                       # entries read for the printed digits
-
-
-def strain_states(X: np.ndarray) -> np.ndarray:
-    """(3n, 6): u = ε_v (x − x̄) of the six unit engineering strains (a shear γ_ab = 1 as
-    u_a = x_b / 2, u_b = x_a / 2)."""
-    x = X - X.mean(axis=0)
-    U = np.zeros((len(X), 3, 6))
-    for v, (a, b) in enumerate(VOIGT_PAIRS):
-        if a == b:
-            U[:, a, v] = x[:, a]
-        else:
-            U[:, a, v], U[:, b, v] = 0.5 * x[:, b], 0.5 * x[:, a]
-    return U.reshape(-1, 6)
 
 
 def printed_digits(values: np.ndarray) -> int:
