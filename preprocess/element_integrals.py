@@ -60,6 +60,13 @@ def volume(X: np.ndarray, elements: dict) -> float:
     return float(sum(wd.sum() for _, _, wd in _blocks(X, elements, "stiffness_rule", 1)))
 
 
+def corner_volumes(X: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(c,) signed volumes det[b − a, c − a, d − a] / 6 of the cells' corner tetrahedra (their
+    first four nodes): negative for an inverted corner order."""
+    a, b, c, d = (X[cells[:, k]] for k in range(4))
+    return np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
+
+
 def moments(X: np.ndarray, elements: dict) -> tuple[float, np.ndarray, np.ndarray]:
     """(∫ dV, ∫ x dV, ∫ x xᵀ dV) over the cells' corner geometry: exact for straight-sided
     cells. A tetrahedron with corners v_i: V, V v̄ and (V/20)(Σ v_i v_iᵀ + 16 v̄ v̄ᵀ) (exact for
@@ -69,7 +76,7 @@ def moments(X: np.ndarray, elements: dict) -> tuple[float, np.ndarray, np.ndarra
     for cells in elements.values():
         if element_of(cells).NAME in ("C3D4", "C3D10"):
             v = X[cells[:, :4]]                                     # corners first (dolfinx order)
-            vol = np.abs(np.einsum("ij,ij->i", np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), v[:, 3] - v[:, 0])) / 6
+            vol = np.abs(corner_volumes(X, cells))
             c = v.mean(axis=1)
             V, S = V + vol.sum(), S + vol @ c
             P += np.einsum("e,evk,evl->kl", vol, v, v) / 20 + np.einsum("e,ek,el->kl", vol, c, c) * (16 / 20)

@@ -18,7 +18,7 @@ import scipy.sparse.linalg as sla
 from contracts.errors import InputError
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
-from ..element_integrals import moments
+from ..element_integrals import corner_volumes, moments
 from ..fe_file import SYMMETRY_RTOL, sparse_asymmetry
 from ..mass_properties import mass_properties
 from .inp import Deck
@@ -71,14 +71,12 @@ def node_coordinates(deck: Deck, labels: np.ndarray) -> np.ndarray:
 
 def tet_volume(nodes: np.ndarray, cells: np.ndarray) -> float:
     """Σ |det| / 6 of the cells' corner tetrahedra: the volume of straight-sided elements."""
-    a, b, c, d = (nodes[cells[:, k]] for k in range(4))
-    return float(np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6.0)
+    return float(np.abs(corner_volumes(nodes, cells)).sum())
 
 
 def oriented(nodes: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """Linear tetrahedra with positive volume (two corners swapped where negative)."""
-    a, b, c, d = (nodes[cells[:, k]] for k in range(4))
-    flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) < 0
+    flip = corner_volumes(nodes, cells) < 0
     out = cells.copy()
     out[flip, 1], out[flip, 2] = cells[flip, 2], cells[flip, 1]
     return out
