@@ -108,15 +108,20 @@ def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progr
                      interfaces={k: v.center for k, v in fe.interfaces.items()})
 
 
-def companions(scene: Scene, build_dir, progress: Progress | None = None, sources=None) -> dict:
+def companions(scene: Scene, build_dir, progress: Progress | None = None, sources=None,
+               roms: dict | None = None) -> dict:
     """The models the error estimate compares with (multibody.accuracy.estimate_errors), as
     (scene, ROMs) built or from the cache (ffrf/variants.py): "modes" with MODES_FACTOR x the
     modes, "model_form" with geometric stiffening, "mesh" (MESH_RATIO, the two with MESH_RATIO
     and MESH_RATIO² x the element size). None where the scene has no such variant or a body
-    cannot have it (said as a warning). `sources`: only those (default: all)."""
+    cannot have it (said as a warning). `sources`: only those (default: all). `roms`: the scene's
+    own, where known (an "auto" body's companion doubles the modes its ROM kept; else read)."""
     progress = progress or Progress(enabled=False)
     auto = any(b.get("reduction", {}).get("modes") == "auto" for b in scene.bodies if b["type"] == "flexible")
-    kept = {k: r.n_modes for k, r in body_roms(scene, build_dir, progress).items()} if auto else None
+    if auto:
+        kept = {k: r.n_modes for k, r in (roms or body_roms(scene, build_dir, progress)).items()}
+    else:
+        kept = None
     out = {}
     for source, variants in _estimate_variants(scene, sources, kept).items():
         said = progress.within(f"[{source.replace('_', ' ')} estimate's model]")
@@ -133,15 +138,15 @@ class LazyCompanions:
     """companions() source by source, built when the estimate first asks for one (`get`): an
     accuracy target's estimate may skip sources (multibody.accuracy SKIPPED) or ask only one."""
 
-    def __init__(self, scene: Scene, build_dir, progress: Progress):
-        self.scene, self.build_dir, self.progress, self._built = scene, build_dir, progress, {}
+    def __init__(self, scene: Scene, build_dir, progress: Progress, roms: dict):
+        self.scene, self.build_dir, self.progress, self.roms, self._built = scene, build_dir, progress, roms, {}
 
     def __bool__(self) -> bool:
         return True
 
     def get(self, source: str, default=None):
         if source not in self._built:
-            self._built[source] = companions(self.scene, self.build_dir, self.progress, [source])[source]
+            self._built[source] = companions(self.scene, self.build_dir, self.progress, [source], self.roms)[source]
         return self._built[source]
 
 
@@ -197,7 +202,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
         if check is not None:
             check(roms)
         if ahead is not None and ahead.running() and prebuilt:
-            models = companions(scene, build_dir, progress, sources)
+            models = companions(scene, build_dir, progress, sources, roms)
         if ahead is not None:
             ahead.wait(progress)
     finally:
@@ -209,8 +214,8 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     estimates, t_est = {}, 0.0
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
-            models = models or (LazyCompanions(scene, build_dir, progress) if lazy else
-                                companions(scene, build_dir, progress, sources))
+            models = models or (LazyCompanions(scene, build_dir, progress, roms) if lazy else
+                                companions(scene, build_dir, progress, sources, roms))
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est, roms)

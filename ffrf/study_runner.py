@@ -435,7 +435,8 @@ def _work(spec: dict) -> dict:
         t0 = time.perf_counter()
         roms = body_roms(scene, spec["build_dir"], progress, build=False)
         history = simulate(scene, roms)
-        estimates = estimate_errors(scene, roms, history, progress, companions(scene, spec["build_dir"], progress))
+        models = companions(scene, spec["build_dir"], progress, roms=roms)
+        estimates = estimate_errors(scene, roms, history, progress, models)
         return {"work_s": time.perf_counter() - t0, "estimates": {k: e.summary() for k, e in estimates.items()}}
     t0 = time.perf_counter()
     roms = body_roms(scene, spec["build_dir"], progress, build=False)
