@@ -304,13 +304,22 @@ def _mesh(base: CompanionStep, coarse, out: dict, bands: dict, progress, runs: R
 def _ladder(fine: History, coarse: list, name: str) -> tuple:
     """(times, d − d_1 (M, 3), D1 = max |d − d_1|, D2 = max|d_1 − d_2| or None) of a run and one or
     two coarser runs of the same scene, at sensor `name`."""
-    t2, e = difference(fine.t, fine.deflections[name], coarse[0].t, coarse[0].deflections[name])
-    dist = np.linalg.norm(e, axis=1)
-    D2 = None
-    if len(coarse) > 1:
-        D2 = float(np.linalg.norm(difference(coarse[0].t, coarse[0].deflections[name], coarse[1].t,
-                                             coarse[1].deflections[name])[1], axis=1).max())
-    return t2, e, float(dist.max()), D2
+    t2, e, D1 = _first_difference(fine, coarse[0], name)
+    return t2, e, D1, _second_difference(coarse, name)
+
+
+def _first_difference(fine: History, coarse: History, name: str) -> tuple:
+    """(times, d − d_1 (M, 3), D1 = max |d − d_1|) at sensor `name`."""
+    t2, e = difference(fine.t, fine.deflections[name], coarse.t, coarse.deflections[name])
+    return t2, e, float(np.linalg.norm(e, axis=1).max())
+
+
+def _second_difference(coarse: list, name: str) -> float | None:
+    """D2 = max |d_1 − d_2| of the two coarser runs, None with one."""
+    if len(coarse) < 2:
+        return None
+    return float(np.linalg.norm(difference(coarse[0].t, coarse[0].deflections[name], coarse[1].t,
+                                           coarse[1].deflections[name])[1], axis=1).max())
 
 
 def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dict, progress, runs: Runs):
@@ -324,11 +333,13 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         runs_at = {k: f"step_tolerance {k * k * tol:g}" for k in (2, 4)}
     else:
         runs_at = {k: f"{k}·dt = {k * solver['dt']:g} s" for k in (2, 4)}
-    longer, why = [], ""
+    longer, first, why = [], {}, ""
     for k in (2, 4):
-        if k == 4 and not _beyond_linear(history, longer[0], out):
-            why = f"no run at {runs_at[4]}: the differences are linear in the error"
-            break
+        if k == 4:          # the 4·dt run only where some D1 is past the linear range (richardson_factor)
+            first = {name: _first_difference(history, longer[0], name) for name in out}
+            if not any(first[name][2] > LINEAR * est.signal_m for name, est in out.items()):
+                why = f"no run at {runs_at[4]}: the differences are linear in the error"
+                break
         if progress is not None:
             progress.say(f"  time step: the run again at {runs_at[k]}")
         try:
@@ -340,7 +351,8 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         if not longer:
             est.notes["time_step"] = f"{why}: dt is too large to estimate"
             continue
-        t2, e, D1, D2 = _ladder(history, longer, name)
+        t2, e, D1 = first.get(name) or _first_difference(history, longer[0], name)
+        D2 = _second_difference(longer, name)
         f = richardson_factor(D1, D2, order, est.signal_m)
         est.unresolved = f == 1.0
         est.sources["time_step"] = f * D1
@@ -348,12 +360,6 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
                                   is not None else f" ({why}; order {order} assumed)") +
                                   ("; the step does not resolve the motion" if est.unresolved else ""))
         bands[name]["time_step"] = [(t2, f * np.linalg.norm(e, axis=1) if est.unresolved else -f * e)]
-
-
-def _beyond_linear(history: History, longer: History, out: dict) -> bool:
-    """Whether some sensor's D1 = max|d_h − d_2h| exceeds LINEAR of its signal: only then does
-    the time-step estimate use the order observed with the run at 4·dt (richardson_factor)."""
-    return any(_ladder(history, [longer], name)[2] > LINEAR * est.signal_m for name, est in out.items())
 
 
 def _modes(scene: Scene, roms: dict, history: History, step: CompanionStep, richer, out: dict, bands: dict, progress,
