@@ -269,9 +269,9 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"{name}, limited by the {dominant.replace('_', ' ')} error "
                                f"({e.notes.get(dominant, '')}); models tried: "
                                + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
-        if dominant == "model_form" and variant(current, stiffened) is None \
-                and e.sources["model_form"] > allowed and all(b.get("reduction", {}).get("geometric_stiffening")
-                                                              for b in current.bodies if b["type"] == "flexible"):
+        flexible = [b for b in current.bodies if b["type"] == "flexible"]
+        if dominant == "model_form" and e.sources["model_form"] > allowed and \
+                all(b.get("reduction", {}).get("geometric_stiffening") for b in flexible):
             raise TargetNotMet("accuracy.target", target, f"not reached: the stiffened model's model form dominates "
                                f"({100 * e.relative(e.total_m):.3g} % of the deflection of {name}: "
                                f"{e.notes.get('model_form', '')}); the deformation is too large for linear "
