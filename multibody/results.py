@@ -639,8 +639,8 @@ def plot_deflections(path: Path, t, deflections: dict, estimates: dict, largest:
         if e is not None and signal > 0:
             parts = [f"{s.replace('_', ' ')} {v / signal:.2g}" for s, v in e.sources.items() if v is not None]
             missing = [s.replace("_", " ") for s, v in e.sources.items() if v is None]
-            title += (f"\nestimated error (band) / max |d|: total {e.total_m / signal:.2g} (the sources' signed "
-                      f"sum; their maxima: " + ", ".join(parts) + ")"
+            title += (f"\nestimated error (band) / max |d|: total {e.total_m / signal:.2g}, the sources' signed sum"
+                      f"\ntheir maxima: " + ", ".join(parts)
                       + (f"; not estimated: {', '.join(missing)}" if missing else ""))
         elif e is None:
             title += " (no error estimate)"
