@@ -24,9 +24,12 @@ from contracts.scene import Scene
 from .variants import MESH_RATIO, coarser, more_modes, stiffened, variant
 
 
-def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None, build: bool = True) -> dict:
+def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None, build: bool = True,
+              siblings: dict | None = None) -> dict:
     """A ROM for every body of the scene: read, reused from the cache, or built (with
-    build=False a missing or stale one is an error: `ffrf study` builds them beforehand)."""
+    build=False a missing or stale one is an error: `ffrf study` builds them beforehand).
+    `siblings`: body name -> more reduction tables of it to build with its own, where they share
+    its factorisation (reduce.run.shares_factorisation; the error estimate's companions)."""
     progress = progress or Progress(enabled=False)
     build_dir = Path(build_dir)
     roms = {}
@@ -41,7 +44,7 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None,
         elif b["type"] == "rigid":
             roms[name] = _rigid_from_geometry(scene, b, build_dir, progress, build)
         else:
-            roms[name] = flexible_rom(scene, b, build_dir, progress, build)
+            roms[name] = flexible_rom(scene, b, build_dir, progress, build, (siblings or {}).get(name, ()))
     return roms
 
 
@@ -66,9 +69,11 @@ def _not_built(path: Path):
     return RuntimeError(f"{path} is missing or stale and building is off")
 
 
-def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool = True):
+def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool = True, siblings=()):
     """The body's ROM from build_dir when its input hash matches, else built: the seed's beam
-    route (numpy/scipy, no meshing) or the solid route (FE code imported only then)."""
+    route (numpy/scipy, no meshing) or the solid route (FE code imported only then), with those
+    of `siblings` (reduction tables) not in the cache that share its factorisation; without
+    them where they cannot be built (more modes than the mesh has: each companion then says so)."""
     name = b["name"]
     _, want = built_inputs(scene, b)
     beam = b["model"] == "beam"
@@ -84,7 +89,16 @@ def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bui
         reduce_beam(scene, name, path, build_dir, progress=progress)
     else:
         from reduce import reduce_body
-        reduce_body(scene, name, path, build_dir, progress=progress)
+        from reduce.run import shares_factorisation
+        fe_hash = body_input_hash(scene, b)
+        todo = [s for s in siblings if shares_factorisation(b["reduction"], s)
+                and not cache_path(build_dir, name, rom_input_hash(fe_hash, s), "rom").is_file()]
+        try:
+            reduce_body(scene, name, path, build_dir, progress=progress, siblings=todo)
+        except InputError:
+            if not todo:
+                raise
+            reduce_body(scene, name, path, build_dir, progress=progress)
     rom = read_rom(path)
     bound(build_dir, name, progress)
     return rom
@@ -198,7 +212,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     variants = [v for vs in _estimate_variants(scene, sources).values() for v in vs] if prebuilt else []
     ahead = compile_ahead.start(scene, progress) if _fe_work([scene, *variants], build_dir) else None
     try:
-        roms = body_roms(scene, build_dir, progress)
+        roms = body_roms(scene, build_dir, progress, siblings=_siblings(scene, sources) if estimate else None)
         if check is not None:
             check(roms)
         if ahead is not None and ahead.running() and prebuilt:
@@ -219,6 +233,19 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
     return Run(scene, history, estimates, t_sim, t_est, roms)
+
+
+def _siblings(scene: Scene, sources=None) -> dict:
+    """body name -> the reduction tables of the modes and model-form companions of `scene` (for
+    `sources`, default all), built with the body's own ROM from its factorisation (body_roms)."""
+    wanted = {"modes", "model_form"} & set(sources or ("modes", "model_form"))
+    out = {}
+    for v in (vs[0] for vs in _estimate_variants(scene, wanted).values()):
+        for b in v.bodies if v is not None else ():
+            if b["type"] == "flexible" and b.get("model") != "beam" and "reduction" in b and "rom" not in b:
+                if b["reduction"] != scene.body(b["name"])["reduction"]:
+                    out.setdefault(b["name"], []).append(b["reduction"])
+    return out
 
 
 def _fe_work(scenes, build_dir) -> bool:

@@ -23,9 +23,10 @@ from .eigensolver import shift_invert_solver
 from .modal_basis import rayleigh_ritz
 
 
-def craig_bampton(matrices, T, boundary: np.ndarray, n_modes: int, comm, progress=None, where: str = "reduction",
+def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progress=None, where: str = "reduction",
                   loads=None, held: tuple = ("reduction.frame", None)):
-    """On root: (ω², Φ (3n x m), U) with m = n_modes + len(boundary); (None, None, None) elsewhere.
+    """On root: ([(ω², Φ (3n x m)) per count of normal modes in `counts`, m = count + len(boundary)],
+    U), all from one factorisation and eigensolve; (None, None) elsewhere.
     `matrices`, `T`, `boundary` (columns of T that are boundary masters) are needed on root only:
     `matrices.K()`, `matrices.M()` give K and M, asked for the condensation and again after the
     eigensolve, so that root holds neither while K_ii is factorised (reduce.run.Matrices).
@@ -33,6 +34,7 @@ def craig_bampton(matrices, T, boundary: np.ndarray, n_modes: int, comm, progres
     displacements with the frame held (None without loads). `held` = (field, value): the scene
     field that holds the body, named when it does not hold every piece (K_ii singular)."""
     root = comm.rank == 0
+    n_modes = max(counts)
     if root:
         K, M = matrices.K(), matrices.M()
         interior = np.setdiff1d(np.arange(T.shape[1]), boundary)
@@ -70,7 +72,7 @@ def craig_bampton(matrices, T, boundary: np.ndarray, n_modes: int, comm, progres
         Kf = solver.solve_shifted(np.ascontiguousarray(loads[interior]) if root else None)
     solver.destroy()
     if not root:
-        return None, None, None
+        return None, None
     U = None
     if n_loads:
         ut = np.zeros((T.shape[1], n_loads))
@@ -80,10 +82,13 @@ def craig_bampton(matrices, T, boundary: np.ndarray, n_modes: int, comm, progres
             ut[interior] += Psi @ u_b
             ut[boundary] = u_b
         U = T @ ut
-    basis = np.zeros((T.shape[1], n_modes + n_b))
-    basis[interior, :n_modes] = Phi_n
-    if n_b:
-        basis[interior, n_modes:] = Psi
-        basis[boundary, n_modes:] = np.eye(n_b)
     K, M = matrices.K(), matrices.M()
-    return (*rayleigh_ritz(K, M, T @ basis), U)
+    bases = []
+    for m in counts:
+        basis = np.zeros((T.shape[1], m + n_b))
+        basis[interior, :m] = Phi_n[:, :m]
+        if n_b:
+            basis[interior, m:] = Psi
+            basis[boundary, m:] = np.eye(n_b)
+        bases.append(rayleigh_ritz(K, M, T @ basis))
+    return bases, U

@@ -24,14 +24,15 @@ ZERO_MODE = 1e-8        # |λ| below this fraction of the shift scale is a rigid
 STATIC_TOL, STATIC_PASSES = 1e-10, 100    # relative residual of the relieved static solves, CG passes
 
 
-def free_free_modes(matrices, X: np.ndarray | None, center, n_modes: int, comm, progress=None,
+def free_free_modes(matrices, X: np.ndarray | None, center, counts: list, comm, progress=None,
                     where: str = "reduction", loads=None):
-    """Lowest `n_modes` elastic modes on root: (eigenvalues ω², Φ (3n x m), U); (None, None, None)
-    elsewhere. U (3n x k): the static displacements of `loads` (root, (3n, k) or None) under
+    """The lowest elastic modes on root: ([(eigenvalues ω², Φ (3n x m)) per count m in `counts`],
+    U), all from one factorisation and eigensolve; (None, None) elsewhere. U (3n x k): the static displacements of `loads` (root, (3n, k) or None) under
     inertia relief, M-orthogonal to the rigid motions (None without loads). `matrices` (root):
     K and M by `matrices.K()`, `matrices.M()` (reduce.run.Matrices); K is let go while K − σM
     is factorised and asked for again after the eigensolve."""
     root = comm.rank == 0
+    n_modes = max(counts)
     K, M = (matrices.K(), matrices.M()) if root else (None, None)
     n = share(comm, K.shape[0] if root else None)
     if n_modes > n - 6:
@@ -55,10 +56,10 @@ def free_free_modes(matrices, X: np.ndarray | None, center, n_modes: int, comm, 
     U = _relieved_static(K, M, R, loads, solver, comm, n, progress)
     solver.destroy()
     if not root:
-        return None, None, None
+        return None, None
     Phi = Phi[:, np.abs(lam) > ZERO_MODE * abs(sigma)]
     Phi = Phi - R @ (R.T @ (M @ Phi))          # exact M-orthogonality to the rigid modes
-    return (*rayleigh_ritz(K, M, Phi), U)
+    return [rayleigh_ritz(K, M, Phi[:, :m]) for m in counts], U
 
 
 def _relieved_static(K, M, R, loads, solver, comm, n, progress):

@@ -128,10 +128,28 @@ def _plan(body: dict, fe, where: str) -> Plan:
     return Plan({}, {}, [], com, "mean axes: center of mass, geometry axes (modes M-orthogonal to rigid motions)")
 
 
+# What a factorisation and eigensolve do not depend on: reduction tables that differ only in
+# these share them (reduce_body's siblings)
+PER_ROM = ("modes", "geometric_stiffening", "rayleigh", "damping_ratio")
+
+
+def shares_factorisation(a: dict, b: dict) -> bool:
+    """Whether two reduction tables of one FE model can be reduced from one factorisation and
+    eigensolve: equal but in PER_ROM, and neither with "auto" modes (those it keeps are known
+    only after its eigensolve)."""
+    def rest(r):
+        return {k: v for k, v in r.items() if k not in PER_ROM}
+    return rest(a) == rest(b) and "auto" not in (a["modes"], b["modes"])
+
+
 def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.COMM_WORLD,
-                progress: Progress | None = None) -> dict:
+                progress: Progress | None = None, siblings=()) -> dict:
     """Reduce body `name` to a ROM file (default: its place in the build cache,
-    <build_dir>/<name>-<hash>.rom.h5); the summary of docs/design.md section 3 on every rank."""
+    <build_dir>/<name>-<hash>.rom.h5); the summary of docs/design.md section 3 on every rank.
+    `siblings`: more reduction tables of the body that share its factorisation
+    (shares_factorisation: more modes, geometric stiffening, damping), reduced from the same
+    factorisation, eigensolve and static load cases, each written to its place in the build
+    cache; their ROM paths in the summary's "siblings"."""
     t0 = time.perf_counter()
     progress = progress if progress is not None and comm.rank == 0 else Progress(enabled=False)
     body = scene.body(name)
@@ -140,54 +158,71 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
         raise InputError(f"{where}.reduction", body.get("reduction"), "a flexible body with a reduction table is needed")
     build_dir = Path(build_dir)
     red = body["reduction"]
+    settings = [red, *siblings]
+    if not all(shares_factorisation(red, s) for s in siblings):
+        raise ValueError(f"{where}: siblings must share the body's factorisation (reduce.run.shares_factorisation)")
     fe = fe_model(scene, name, build_dir, comm, progress)
     root = comm.rank == 0
     plan = on_root(comm, lambda: _plan(body, fe, where))
     matrices = Matrices(fe, fe_path(scene, name, build_dir)) if root else None
-    stiffen = bool(red.get("geometric_stiffening", False))
-    if stiffen:
+    if any(s.get("geometric_stiffening", False) for s in settings):
         _check_stiffening(fe, where, comm)
     auto = red["modes"] == "auto"
-    n_modes = AUTO_MAX if auto else red["modes"]
+    counts = [AUTO_MAX] if auto else [s["modes"] for s in settings]     # normal modes per ROM
     cases = on_root(comm, lambda: _loaded_interfaces(body, fe))     # static load cases: always (residual
     with progress.stage("modes", f"{red['method']} modes of {name}"):   # flexibility), K_G when stiffened
         if red["method"] == "free-free":
             loads = _nodal_loads(fe, plan, cases) if root else None
-            lam, Phi, U = free_free_modes(matrices, fe.nodes if root else None, plan.origin if root else None,
-                                          n_modes, comm, progress, where + ".reduction", loads)
+            bases, U = free_free_modes(matrices, fe.nodes if root else None, plan.origin if root else None,
+                                       counts, comm, progress, where + ".reduction", loads)
         else:
             tr = on_root(comm, lambda: build_transform(fe.nodes, plan.condensed, fe.nodal_masses, plan.fixed))
             boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
                 if root else None
             loads = _condensed_loads(fe, plan, tr, cases) if root else None
             held = "frame" if red["method"] == "craig-bampton" else "fix"     # what holds the body
-            lam, Phi, U = craig_bampton(matrices, tr.T if root else None, boundary, n_modes, comm, progress,
-                                        where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
+            bases, U = craig_bampton(matrices, tr.T if root else None, boundary, counts, comm, progress,
+                                     where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
         if auto and root:
-            lam, Phi = keep_excited(fe.K, lam, Phi, U, load_case_names(cases), fe.nodes,
-                                    fe.mass_properties()["mass"], red, progress, where)
-    K_G = None
-    if stiffen:
-        with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
-            K_G = reduced_geometric_stiffness(fe, U, Phi, comm, progress)
+            bases = [keep_excited(fe.K, *bases[0], U, load_case_names(cases), fe.nodes,
+                                  fe.mass_properties()["mass"], red, progress, where)]
+    summaries = []
+    for k, s in enumerate(settings):
+        lam, Phi = bases[k] if root else (None, None)
+        K_G = None
+        if s.get("geometric_stiffening", False):
+            with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
+                K_G = reduced_geometric_stiffness(fe, U, Phi, comm, progress)
+        if root:
+            summaries.append(_write_reduced(fe, body, s, plan, lam, Phi, U, cases, K_G,
+                                            out if k == 0 else None, build_dir, progress))
     summary = None
     if root:
-        with progress.stage("invariants", "invariants, interface rows, stress modes"):
-            rom = _assemble_rom(fe, body, plan, lam, Phi)
-            rom.residual_flexibility = _residual_flexibility(fe, plan, lam, Phi, U, load_case_names(cases))
-            if stiffen:
-                rom.geometric_stiffness = {"cases": load_case_names(cases), "K_G": K_G}
-        out = Path(out) if out else cache_path(build_dir, name, rom.input_hash, "rom")
-        with progress.stage("output", f"writing {out}"):
-            write_rom(out, rom)
+        rom, path = summaries[0]
         normal = rom.n_modes if auto else red["modes"]         # "auto" keeps leading modes of the whole basis
-        summary = {"body": name, "rom": str(out), "method": red["method"], "modes": rom.n_modes,
+        summary = {"body": name, "rom": str(path), "method": red["method"], "modes": rom.n_modes,
                    "normal_modes": normal, "constraint_modes": rom.n_modes - normal,
                    "frequencies_hz": rom.frequencies_hz.tolist(), "dofs": int(3 * len(fe.nodes)),
                    "load_cases": len(rom.geometric_stiffness.get("cases", [])),
+                   "siblings": [str(p) for _, p in summaries[1:]],
                    "stage_s": {k: round(v, 3) for k, v in progress.times.items()},
                    "mpi_ranks": comm.size, "wall_s": time.perf_counter() - t0}
     return share(comm, summary)
+
+
+def _write_reduced(fe, body: dict, red: dict, plan: Plan, lam, Phi, U, cases: list, K_G, out,
+                   build_dir: Path, progress) -> tuple:
+    """(ROM, its path) of one reduction table `red` of the body, written (default: its place in
+    the build cache)."""
+    with progress.stage("invariants", "invariants, interface rows, stress modes"):
+        rom = _assemble_rom(fe, red, plan, lam, Phi)
+        rom.residual_flexibility = _residual_flexibility(fe, plan, lam, Phi, U, load_case_names(cases))
+        if K_G is not None:
+            rom.geometric_stiffness = {"cases": load_case_names(cases), "K_G": K_G}
+    out = Path(out) if out else cache_path(build_dir, body["name"], rom.input_hash, "rom")
+    with progress.stage("output", f"writing {out}"):
+        write_rom(out, rom)
+    return rom, out
 
 
 def _loaded_interfaces(body: dict, fe) -> list:
@@ -263,8 +298,7 @@ def _check_stiffening(fe, where: str, comm):
                          "allowed: false for this body")
 
 
-def _assemble_rom(fe, body: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) -> ROM:
-    red = body["reduction"]
+def _assemble_rom(fe, red: dict, plan: Plan, lam: np.ndarray, Phi: np.ndarray) -> ROM:
     origin = np.asarray(plan.origin, float)
     X = fe.nodes - origin
     omega = np.sqrt(np.clip(lam, 0.0, None))

@@ -48,6 +48,42 @@ def test_roms_are_reused_until_their_inputs_change(tmp_path):
     assert abs(rebuilt.frequencies_hz[0] / first.frequencies_hz[0] - (2.1e11 / 7e10) ** 0.5) < 1e-9
 
 
+def test_the_estimates_companions_are_reduced_with_the_body(tmp_path):
+    """A body's more-modes and stiffened companions come from its own factorisation and
+    eigensolve (one reduce): in the cache afterwards, and equal to each built alone within the
+    eigensolver's tolerance (relative residual 1e-10: eigenvalues to ~1e-10, frequencies to half
+    that; 1e-8 leaves room for the Rayleigh–Ritz of a different vector count)."""
+    from ffrf.pipeline import _estimate_variants, _siblings
+    from reduce.run import shares_factorisation
+    body = {"name": "bar", "geometry": {"box": [0.4, 0.03, 0.02]}, "material": {"E": 7e10, "nu": 0.3, "rho": 2700.0},
+            "mesh": {"size": 0.02, "order": 2}, "reduction": {"method": "craig-bampton", "modes": 3, "frame": "end"},
+            "interfaces": {"end": {"center": [-0.2, 0, 0], "coupling": "rigid",
+                                   "select": {"plane": {"point": [-0.2, 0, 0], "normal": [1, 0, 0]}}}}}
+    scene = scene_from_dict({"bodies": [body]})
+    siblings = _siblings(scene)
+    assert [s["modes"] for s in siblings["bar"]] == [6, 3]
+    assert [bool(s.get("geometric_stiffening")) for s in siblings["bar"]] == [False, True]
+    body_roms(scene, tmp_path / "together", siblings=siblings)
+    for source, (variant,) in _estimate_variants(scene, {"modes", "model_form"}).items():
+        together = body_roms(variant, tmp_path / "together", build=False)["bar"]     # no build: in the cache
+        alone = body_roms(variant, tmp_path / "alone")["bar"]
+        assert together.input_hash == alone.input_hash
+        assert abs(together.frequencies_hz / alone.frequencies_hz - 1).max() < 1e-8, source
+        assert bool(together.geometric_stiffness) == (source == "model_form")
+    assert not shares_factorisation(body["reduction"], {**body["reduction"], "frame": "other"})
+    assert not shares_factorisation(body["reduction"], {**body["reduction"], "modes": "auto"})
+
+
+def test_a_companion_with_more_modes_than_the_mesh_has_leaves_the_body_built(tmp_path):
+    """Siblings that cannot be reduced (more modes than free DOFs) do not take the body's own ROM
+    down with them: it is built alone."""
+    body = {"name": "bar", "geometry": {"box": [0.4, 0.03, 0.02]}, "material": {"E": 7e10, "nu": 0.3, "rho": 2700.0},
+            "mesh": {"size": 0.05, "order": 1}, "reduction": {"method": "free-free", "modes": 2}}
+    scene = scene_from_dict({"bodies": [body]})
+    rom = body_roms(scene, tmp_path, siblings={"bar": [{**body["reduction"], "modes": 100000}]})["bar"]
+    assert rom.n_modes == 2
+
+
 def test_slider_crank_runs_planar(tmp_path):
     scene = tmp_path / "sc.toml"
     scene.write_text((ROOT / "scenes" / "slider_crank.toml").read_text()
