@@ -52,6 +52,8 @@ def reactions(system, t, X, L, body_names: list) -> dict:
     N = len(t)
     out = {j.name: {"force": np.zeros((N, 3)), "torque": np.zeros((N, 3)), "on": body_names[end.body]}
            for j, _, _, end in joints}
+    arms = {j.name: np.zeros((N, 3)) for j, _, _, _ in joints}
+    d = 2 if planar else 3
     for k in range(N):
         _, J = system.constraints(X[k], t[k])
         states = system.state(X[k])
@@ -59,21 +61,16 @@ def reactions(system, t, X, L, body_names: list) -> dict:
             sl = system.slices(end.body)
             Q = -J[start:start + n, sl].T @ L[k, start:start + n]
             st = states[end.body]
+            rec = out[j.name]
             if planar:
-                F, tau = np.array([Q[0], Q[1], 0.0]), np.array([0.0, 0.0, Q[2]])
+                rec["force"][k, :2], rec["torque"][k, 2] = Q[:2], Q[2]
             else:
                 p = X[k, sl][3:7]
-                F, tau = Q[:3], st.A @ (G_bar(p) @ Q[3:7]) / (2.0 * (p @ p))
-            arm = _in_3d(end.position(states)) - _in_3d(st.R)
-            rec = out[j.name]
-            rec["force"][k] = F
-            rec["torque"][k] = tau - np.cross(arm, F)
+                rec["force"][k], rec["torque"][k] = Q[:3], st.A @ (G_bar(p) @ Q[3:7]) / (2.0 * (p @ p))
+            arms[j.name][k, :d] = np.asarray(end.position(states))[:d] - np.asarray(st.R)[:d]
+    for name, rec in out.items():                   # about the joint's point: τ − (r − R) × F
+        rec["torque"] -= np.cross(arms[name], rec["force"])
     return out
-
-
-def _in_3d(v) -> np.ndarray:
-    v = np.asarray(v, float)
-    return v if v.size == 3 else np.append(v[:2], 0.0)
 
 
 def drive_power(system, t, X, L) -> dict:
