@@ -27,10 +27,11 @@ STATIC_TOL, STATIC_PASSES = 1e-10, 100    # relative residual of the relieved st
 def free_free_modes(matrices, X: np.ndarray | None, center, counts: list, comm, progress=None,
                     where: str = "reduction", loads=None):
     """The lowest elastic modes on root: ([(eigenvalues ω², Φ (3n x m)) per count m in `counts`],
-    U), all from one factorisation and eigensolve; (None, None) elsewhere. U (3n x k): the static displacements of `loads` (root, (3n, k) or None) under
-    inertia relief, M-orthogonal to the rigid motions (None without loads). `matrices` (root):
-    K and M by `matrices.K()`, `matrices.M()` (reduce.run.Matrices); K is let go while K − σM
-    is factorised and asked for again after the eigensolve."""
+    U), all from one factorisation and eigensolve; (None, None) elsewhere. U (3n x k): the static
+    displacements of `loads` (root, (3n, k) or None) under inertia relief, M-orthogonal to the
+    rigid motions (None without loads). `matrices` (root): K and M by `matrices.K()`,
+    `matrices.M()` (reduce.run.Matrices); K is let go while K − σM is factorised and asked for
+    again after the eigensolve."""
     root = comm.rank == 0
     n_modes = max(counts)
     K, M = (matrices.K(), matrices.M()) if root else (None, None)

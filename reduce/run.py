@@ -186,7 +186,7 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
         if auto and root:
             bases = [keep_excited(fe.K, *bases[0], U, load_case_names(cases), fe.nodes,
                                   fe.mass_properties()["mass"], red, progress, where)]
-    summaries = []
+    written = []                                  # (ROM, path) per reduction table
     for k, s in enumerate(settings):
         lam, Phi = bases[k] if root else (None, None)
         K_G = None
@@ -194,17 +194,17 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
                 K_G = reduced_geometric_stiffness(fe, U, Phi, comm, progress)
         if root:
-            summaries.append(_write_reduced(fe, body, s, plan, lam, Phi, U, cases, K_G,
+            written.append(_write_reduced(fe, body, s, plan, lam, Phi, U, cases, K_G,
                                             out if k == 0 else None, build_dir, progress))
     summary = None
     if root:
-        rom, path = summaries[0]
+        rom, path = written[0]
         normal = rom.n_modes if auto else red["modes"]         # "auto" keeps leading modes of the whole basis
         summary = {"body": name, "rom": str(path), "method": red["method"], "modes": rom.n_modes,
                    "normal_modes": normal, "constraint_modes": rom.n_modes - normal,
                    "frequencies_hz": rom.frequencies_hz.tolist(), "dofs": int(3 * len(fe.nodes)),
                    "load_cases": len(rom.geometric_stiffness.get("cases", [])),
-                   "siblings": [str(p) for _, p in summaries[1:]],
+                   "siblings": [str(p) for _, p in written[1:]],
                    "stage_s": {k: round(v, 3) for k, v in progress.times.items()},
                    "mpi_ranks": comm.size, "wall_s": time.perf_counter() - t0}
     return share(comm, summary)
