@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, jit, rows
+from .core import _body_record, jit
 from .algebra import (G_bar, G_bar_into, _a_skew, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, dot, mm, mv, put,
                       rot2, rotation_into, rotation_matrix, vm)
 
@@ -17,10 +17,13 @@ def _body3_moments(P0, I3, P1, P2q, s0, q):
     m = q.size
     Iq = _mat3v(I3, q)
     S = (s0[0] + Iq[0], s0[1] + Iq[1], s0[2] + Iq[2])
-    B = rows(vm(q, P2q), 0, 9, m)
+    B = np.empty((9, m))                                    # B_kl[j] = P1[kl, j] + Σ_i q_i P2q[i, kl·m + j]
     for kl in range(9):
         for j in range(m):
-            B[kl, j] += P1[kl, j]
+            s = P1[kl, j]
+            for i in range(m):
+                s += q[i] * P2q[i, kl * m + j]
+            B[kl, j] = s
     J = np.empty((3, 3))                                    # P first, then J in its place
     for k in range(3):
         for l in range(3):
@@ -41,6 +44,13 @@ def body3_mass(bf, o, m, A, q):
     """The body's mass matrix in blocks M = [[m I, M_Rω, M_Rq], [·, J, m_ωf], [·, ·, M_qq]] in
     v = [Ṙ, ω̄, q̇], and the moments S, B of _body3_moments."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
+    return _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q)
+
+
+@jit
+def _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q):
+    """body3_mass from the record's invariants."""
+    m = q.size
     S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
     mwf = np.empty((3, m))                                  # m_ωf[a] = ε_abc B_bc
     for j in range(m):
@@ -60,7 +70,7 @@ def body3_terms(bf, o, m, A, q, w, qd):
     """The body's mass matrix in blocks (body3_mass) and f = −Q_v − [0, 0, K q + D q̇] in
     v = [Ṙ, ω̄, q̇] (gravity: kernels/loads.py)."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
-    mass, MRw, MRq, J, mwf, Mqq, S, B = body3_mass(bf, o, m, A, q)
+    mass, MRw, MRq, J, mwf, Mqq, S, B = _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q)
     # Q_v,R = A(ω×(ω×S) + 2 ω×(I3 q̇))
     a, b = _cross3(w, _cross3(w, S)), _cross3(w, _mat3v(I3, qd))
     QvR = _mv3(A, (a[0] + 2.0 * b[0], a[1] + 2.0 * b[1], a[2] + 2.0 * b[2]))
@@ -224,10 +234,14 @@ def _body2_moments(I3, P1, P2q, s0, q):
     S = mv(I3, q)
     S[0] += s0[0]
     S[1] += s0[1]
-    B = rows(vm(q, P2q), 0, 4, q.size)
+    m = q.size
+    B = np.empty((4, m))
     for kl in range(4):
-        for j in range(q.size):
-            B[kl, j] += P1[kl, j]
+        for j in range(m):
+            s = P1[kl, j]
+            for i in range(m):
+                s += q[i] * P2q[i, kl * m + j]
+            B[kl, j] = s
     return S, B
 
 

@@ -37,22 +37,63 @@ except ImportError:                       # numba is optional (tests/test_numba_
 _inverse, _solve = np.linalg.inv, np.linalg.solve
 
 
-# Views of a flat array's stretch as a matrix (C order). numba's reshape costs ~30 ns a call (a C
-# helper with its checks), and the kernels cut the packed records into some fifty matrices per
-# residual; a view made from the strides costs nothing (the slice checks the bounds).
+# Views of the packed model's stretches (I, F and their parts) as vectors and matrices (C order),
+# made from the data pointer with no owner (no meminfo): numba's reference counting (an atomic
+# add and subtract on the owner's count for every view made and dropped) was a third of a
+# step's time, and the kernels cut the packed records into some fifty views per residual. Only
+# for I and F, which the caller holds for the whole call and no kernel returns: a view of a
+# temporary would outlive it.
 if COMPILED:
+    from numba.core import cgutils, types
+    from numba.core.errors import TypingError
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+
+    @intrinsic
+    def _view(typingctx, a, o, shape):
+        """a[o:o + prod(shape)] (a 1-D C-contiguous array) as a C-order array of that shape, unowned."""
+        if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"):
+            raise TypingError(f"_view: a 1-D C-contiguous array, not {a}")
+        nd = len(shape) if isinstance(shape, types.BaseTuple) else 1
+        out_t = types.Array(a.dtype, nd, "C")
+
+        def codegen(context, builder, sig, args):
+            src = make_array(sig.args[0])(context, builder, args[0])
+            out = make_array(out_t)(context, builder)
+            dims = cgutils.unpack_tuple(builder, args[2]) if nd > 1 or isinstance(sig.args[2], types.BaseTuple) \
+                else [args[2]]
+            tys = sig.args[2].types if isinstance(sig.args[2], types.BaseTuple) else [sig.args[2]]
+            dims = [context.cast(builder, v, t, types.intp) for v, t in zip(dims, tys)]
+            itemsize = context.get_abi_sizeof(context.get_data_type(a.dtype))
+            strides, step = [], cgutils.intp_t(itemsize)
+            for dim in reversed(dims):
+                strides.append(step)
+                step = builder.mul(step, dim)
+            strides.reverse()
+            off = context.cast(builder, args[1], sig.args[1], types.intp)
+            populate_array(out, data=builder.gep(src.data, [off]), shape=dims, strides=strides,
+                           itemsize=cgutils.intp_t(itemsize), meminfo=None)
+            return out._getvalue()
+        return out_t(a, o, shape), codegen
+
+    @jit
+    def flat(a, o, n):
+        """a[o:o + n], unowned."""
+        return _view(a, o, (n,))
+
     @jit
     def rows(a, o, r, c):
-        """a[o:o + r·c] as an (r, c) view."""
-        s = a.itemsize
-        return np.lib.stride_tricks.as_strided(a[o:o + r * c], (r, c), (c * s, s))
+        """a[o:o + r·c] as an (r, c) view, unowned."""
+        return _view(a, o, (r, c))
 
     @jit
     def rows3(a, o, k, r, c):
-        """a[o:o + k·r·c] as a (k, r, c) view."""
-        s = a.itemsize
-        return np.lib.stride_tricks.as_strided(a[o:o + k * r * c], (k, r, c), (r * c * s, c * s, s))
+        """a[o:o + k·r·c] as a (k, r, c) view, unowned."""
+        return _view(a, o, (k, r, c))
 else:
+    def flat(a, o, n):
+        return a[o:o + n]
+
     def rows(a, o, r, c):
         return a[o:o + r * c].reshape(r, c)
 
@@ -129,7 +170,14 @@ def _model(I, F):
     e1 = e0 + I[8]
     e2 = e1 + I[9]
     e3 = e2 + I[10]
-    return Model(I[1], I[2], F[:e0], bi, F[e0:e1], mi, F[e1:e2], ji, F[e2:e3], li, F[e3:e3 + I[11]])
+    return Model(I[1], I[2], flat(F, 0, e0), bi, flat(F, e0, e1 - e0), mi, flat(F, e1, e2 - e1), ji,
+                 flat(F, e2, e3 - e2), li, flat(F, e3, I[11]))
+
+
+@jit
+def _cases_at(o, m, d, nw):
+    """Where the count of geometric stiffening cases sits in the record at o (the layout of pack_body)."""
+    return o + 1 + d + d * d + d * m + d * d * m + d * d * m * m + (3 + nw) * m * m
 
 
 @jit

@@ -52,16 +52,12 @@ def _joints3(model, As, Gs, x, drive, phi, Jc):
     then |p|² − 1 of every body. The Jacobian rows go into Jc unless it is empty."""
     with_jac = Jc.shape[0] > 0
     ji = model.ji
-    none_r, none_d = np.empty((3, 0)), np.empty((3, 3, 0))  # the Jacobians' places without Φ_x
     for j in range(ji.shape[0]):
         slides, driven, k1, k2, row, o, npairs = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5], ji[j, 6]
         T1 = rows(model.jf, o, 3, 3)
         T2 = rows(model.jf, o + 9, 3, 3)
-        if with_jac:
-            Jr1, Jr2 = _jac(model, k1, 3, 7, True), _jac(model, k2, 3, 7, True)
-            Jd1, Jd2 = _triad_jac(model, k1, 7, True), _triad_jac(model, k2, 7, True)
-        else:
-            Jr1, Jr2, Jd1, Jd2 = none_r, none_r, none_d, none_d
+        Jr1, Jr2 = _jac(model, k1, 3, 7, with_jac), _jac(model, k2, 3, 7, with_jac)
+        Jd1, Jd2 = _triad_jac(model, k1, 7, with_jac), _triad_jac(model, k2, 7, with_jac)
         b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, Jr1)
         b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, Jr2)
         use1, use2 = (6 if slides else 0) | (6 if driven else 0), 2 if driven else 0

@@ -54,7 +54,7 @@ def _loads3(loads, model, As, Gs, x, xd, f):
             J1, J2 = _jac(model, k1, 3, 7, True), _jac(model, k2, 3, 7, True)
             b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, J1)
             b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, J2)
-            _spring(model.lf[o:o + 3], xd, f, b1, c1, r1, J1, b2, c2, r2, J2)
+            _spring(model.lf[o:o + 3], xd, f, b1, c1, np.array(r1), J1, b2, c2, np.array(r2), J2)
 
 
 @jit

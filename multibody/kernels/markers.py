@@ -30,24 +30,26 @@ def _local3(xl, Phi, q):
 
 @jit
 def _jac(model, k, rows, nr, want):
-    """Zeros for ∂(·)/∂(its body's coordinates) of marker k (nr rigid ones), or rows x 0 if not wanted."""
-    return np.zeros((rows, nr + model.mi[k, 1] if want else 0))
+    """Zeros for ∂(·)/∂(its body's coordinates) of marker k (nr rigid ones), or rows x 0 if not
+    wanted or on the ground (no coordinates)."""
+    return np.zeros((rows, nr + model.mi[k, 1] if want and model.mi[k, 0] >= 0 else 0))
 
 
 @jit
 def _triad_jac(model, k, nr, want):
-    """Zeros for ∂d_i/∂(its body's coordinates) of marker k's triad (3 x 3 x (nr + m)), or 3 x 3 x 0."""
-    return np.zeros((3, 3, nr + model.mi[k, 1] if want else 0))
+    """Zeros for ∂d_i/∂(its body's coordinates) of marker k's triad (3 x 3 x (nr + m)), or 3 x 3 x 0
+    (not wanted, or on the ground)."""
+    return np.zeros((3, 3, nr + model.mi[k, 1] if want and model.mi[k, 0] >= 0 else 0))
 
 
 @jit
 def _marker3_point(model, As, Gs, k, x, Jr):
-    """Body, its coordinate offset and r; ∂r/∂(R, p, q) = [I, ∂(A u)/∂p, A Φ_t] into Jr
+    """Body, its coordinate offset and r (a 3-tuple); ∂r/∂(R, p, q) = [I, ∂(A u)/∂p, A Φ_t] into Jr
     (zeros of _jac; skipped if it has no columns)."""
     b, m = model.mi[k, 0], model.mi[k, 1]
     xl, Phi_t, Phi_r = _marker_record(model.mf, model.mi[k, 2], m, 3, 3)
     if b < 0:
-        return b, 0, xl.copy()
+        return b, 0, (xl[0], xl[1], xl[2])
     c = model.bi[b, 0]
     A = As[b]
     u = _local3(xl, Phi_t, x[c + 7:c + 7 + m])
@@ -57,44 +59,48 @@ def _marker3_point(model, As, Gs, k, x, Jr):
         _d_rotate_into(Jr, x[c + 3:c + 7], A, Gs[b], u)
         _mm_into(Jr, 7, A, Phi_t, 1.0)
     Au = _mv3(A, u)
-    r = np.empty(3)
-    for i in range(3):
-        r[i] = x[c + i] + Au[i]
-    return b, c, r
+    return b, c, (x[c] + Au[0], x[c + 1] + Au[1], x[c + 2] + Au[2])
+
+
+@jit
+def _triad_row(A, th, T, i):
+    """d̃ = t + θ × t and A d̃ (3-tuples) of the triad row t = T[i]."""
+    t = (T[i, 0], T[i, 1], T[i, 2])
+    tt = _cross3(th, t)
+    dt = (t[0] + tt[0], t[1] + tt[1], t[2] + tt[2])
+    return dt, _mv3(A, dt)
 
 
 @jit
 def _marker3_triad(model, As, Gs, k, x, T, Jd, use):
     """Directions d_k = A (t_k + θ × t_k), θ = Φ_r q, of the body-frame triad rows t_k (ground:
-    the world triad T); ∂d_k/∂(R, p, q) = [0, ∂(A d̃_k)/∂p, −A [t_k]× Φ_r] into Jd[k] (3 x 3 x w,
-    skipped if w = 0). Only the rows k with bit k of `use` set."""
+    the world triad T), as a tuple of three 3-tuples; ∂d_k/∂(R, p, q) = [0, ∂(A d̃_k)/∂p, −A [t_k]× Φ_r]
+    into Jd[k] (3 x 3 x w, skipped if w = 0) for the rows k with bit k of `use` set."""
     b, m = model.mi[k, 0], model.mi[k, 1]
-    d = T.copy()
     if b < 0:
-        return d
+        return ((T[0, 0], T[0, 1], T[0, 2]), (T[1, 0], T[1, 1], T[1, 2]), (T[2, 0], T[2, 1], T[2, 2]))
     xl, Phi_t, Phi_r = _marker_record(model.mf, model.mi[k, 2], m, 3, 3)
     c = model.bi[b, 0]
-    A, G, p = As[b], Gs[b], x[c + 3:c + 7]
+    A = As[b]
     th = _mat3v(Phi_r, x[c + 7:c + 7 + m])
-    for i in range(3):
-        if not (use >> i) & 1:
-            continue
-        t = T[i]
-        tt = _cross3(th, t)
-        dt = (t[0] + tt[0], t[1] + tt[1], t[2] + tt[2])
-        Adt = _mv3(A, dt)
-        for l in range(3):
-            d[i, l] = Adt[l]
-        if Jd.shape[2] == 0:
-            continue
-        _d_rotate_into(Jd[i], p, A, G, dt)
-        for l in range(3):                       # −A [t]× Φ_r, row l of A[t]× as scalars
-            a0 = A[l, 1] * t[2] - A[l, 2] * t[1]
-            a1 = A[l, 2] * t[0] - A[l, 0] * t[2]
-            a2 = A[l, 0] * t[1] - A[l, 1] * t[0]
-            for j in range(m):
-                Jd[i, l, 7 + j] = -(a0 * Phi_r[0, j] + a1 * Phi_r[1, j] + a2 * Phi_r[2, j])
-    return d
+    dt0, d0 = _triad_row(A, th, T, 0)
+    dt1, d1 = _triad_row(A, th, T, 1)
+    dt2, d2 = _triad_row(A, th, T, 2)
+    if Jd.shape[2] > 0:
+        G, p = Gs[b], x[c + 3:c + 7]
+        dts = (dt0, dt1, dt2)
+        for i in range(3):
+            if not (use >> i) & 1:
+                continue
+            _d_rotate_into(Jd[i], p, A, G, dts[i])
+            t0, t1, t2 = T[i, 0], T[i, 1], T[i, 2]
+            for l in range(3):                   # −A [t]× Φ_r, row l of A[t]× as scalars
+                a0 = A[l, 1] * t2 - A[l, 2] * t1
+                a1 = A[l, 2] * t0 - A[l, 0] * t2
+                a2 = A[l, 0] * t1 - A[l, 1] * t0
+                for j in range(m):
+                    Jd[i, l, 7 + j] = -(a0 * Phi_r[0, j] + a1 * Phi_r[1, j] + a2 * Phi_r[2, j])
+    return (d0, d1, d2)
 
 
 @jit
@@ -110,10 +116,10 @@ def _marker3_rotation_jacobian(model, As, Gs, k, x):
 
 @jit
 def _marker_point(tag, model, As, Gs, k, x, Jr):
-    """r of marker k, 3-D or planar."""
+    """r of marker k, 3-D or planar (an array)."""
     if tag.ndim == 2:
         return _marker2_point(model, k, x, Jr)[2]
-    return _marker3_point(model, As, Gs, k, x, Jr)[2]
+    return np.array(_marker3_point(model, As, Gs, k, x, Jr)[2])
 
 
 @jit

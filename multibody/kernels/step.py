@@ -11,7 +11,7 @@ from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
 from .pattern import band_order, body_rows, jacobian_times, row_bodies
-from .stiffening import _cases, _stiffening_sum
+from .stiffening import _cases, _n_cases, _stiffening_sum
 from .system import _energies_and_residual, _evaluate
 
 
@@ -50,9 +50,8 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
                 H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
         if s != 0.0:
             _velocity_tangent(tag, model, b, x, xd, H, s)
-        KG = _cases(tag, model, b)
-        if KG.shape[0] and ibp != 0.0:           # λ_c lagged: K_t gets Σ λ_c K̂_G,c
-            KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+        if ibp != 0.0 and _n_cases(tag, model, b):   # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+            KGs = _stiffening_sum(tag, model, b, _cases(tag, model, b), x, xd, xdd, lam, Jc)
             for i in range(m):
                 for j in range(m):
                     H[nr + i, nr + j] += KGs[i, j] * ibp

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, _marker_record, _model, entry, jit
+from .core import _body_record, _cases_at, _marker_record, _model, entry, jit
 from .algebra import G_bar, _cross3, _mv4, _tmv3, mv, rot2, rotation_matrix
 from .markers import _local3
 from .joints import _joint_rows
@@ -97,6 +97,13 @@ def _cases(tag, model, b):
 
 
 @jit
+def _n_cases(tag, model, b):
+    """How many geometric stiffening cases body b has (without cutting its record into views)."""
+    d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
+    return int(model.bf[_cases_at(model.bi[b, 2], model.bi[b, 1], d, nw)])
+
+
+@jit
 def _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc):
     """Σ_c λ_c K̂_G,c (m x m) of body b, whose cases KG are not empty."""
     m = model.bi[b, 1]
@@ -122,8 +129,8 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
     """f_q −= (Σ_c λ_c K̂_G,c) q of every body with load cases."""
     nr = 3 if tag.ndim == 2 else 7
     for b in range(model.bi.shape[0]):
-        KG = _cases(tag, model, b)
-        if KG.shape[0]:
+        if _n_cases(tag, model, b):
+            KG = _cases(tag, model, b)
             S = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
             c = model.bi[b, 0] + nr
             Sq = mv(S, x[c:c + S.shape[0]])
