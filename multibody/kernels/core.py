@@ -76,6 +76,21 @@ if COMPILED:
             return out._getvalue()
         return out_t(a, o, shape), codegen
 
+    @intrinsic
+    def unowned(typingctx, a):
+        """a itself without its owner: no reference counting where it is passed. The owner must
+        stay alive (referenced) for as long as the view is used (see `kept`)."""
+        if not isinstance(a, types.Array):
+            raise TypingError(f"unowned: an array, not {a}")
+
+        def codegen(context, builder, sig, args):
+            src = make_array(sig.args[0])(context, builder, args[0])
+            out = make_array(sig.return_type)(context, builder)
+            populate_array(out, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                           meminfo=None)
+            return out._getvalue()
+        return a(a), codegen
+
     @jit
     def flat(a, o, n):
         """a[o:o + n], unowned."""
@@ -91,6 +106,9 @@ if COMPILED:
         """a[o:o + k·r·c] as a (k, r, c) view, unowned."""
         return _view(a, o, (k, r, c))
 else:
+    def unowned(a):
+        return a
+
     def flat(a, o, n):
         return a[o:o + n]
 
@@ -153,6 +171,13 @@ def pack(planar, n, nc, g, bi, bf, mi, mf, ji, jf, li, lf):
     head = [int(planar), n, nc] + [len(t) for t in tables] + [len(a) for a in floats]
     I = np.concatenate([np.array(head, np.int64)] + [t.ravel() for t in tables])
     return I, np.concatenate(floats)
+
+
+@jit
+def kept(*owners):
+    """Nothing: called after the last use of views made `unowned`, it keeps their owners alive
+    until then (numba frees an array after the last statement that names it)."""
+    return len(owners)
 
 
 @jit

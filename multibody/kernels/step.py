@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, _inverse, _model, _solve, entry, jit
+from .core import _body_record, _inverse, _model, _solve, entry, jit, kept, unowned
 from .algebra import _amax, dot, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
@@ -235,36 +235,48 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     whose error estimate meets tol (_converged): M, Φ_x in the buffers are those of the last
     residual's iterate, one update before the accepted state."""
     model = _model(I, F)
-    rb = row_bodies(tag, model)
+    # the caller's arrays, which it holds for the call, and the work arrays below (their owners
+    # held by `kept` at the returns) are passed on without owners: no reference counting per call
+    drives, rates, X, V, A, L, M, f, phi, Jc, E, res = (unowned(drives), unowned(rates), unowned(X), unowned(V),
+                                                          unowned(A), unowned(L), unowned(M), unowned(f),
+                                                          unowned(phi), unowned(Jc), unowned(E), unowned(res))
+    rb_ = row_bodies(tag, model)
+    rb = unowned(rb_)
     if op == EVALUATE:
         M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
         Jc[:] = 0.0
         for k in range(X.shape[0]):
             _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
             res[k] = _amax(phi)
-        return X.shape[0], 0.0
+        return X.shape[0], 0.0 * kept(rb_)
     if op == HISTORY:
         for k in range(X.shape[0]):
             _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k])
             res[k] = _amax(phi)
-        return X.shape[0], 0.0
+        return X.shape[0], 0.0 * kept(rb_)
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
-    f, phi = np.empty(n), np.empty(nc)
-    S = np.empty((n + nc, n + nc))
-    rhs = np.empty(n + nc)
+    Sinv, last, its, state = unowned(Sinv), unowned(last), unowned(its), unowned(state)
+    f_, phi_, S_, rhs_ = np.empty(n), np.empty(nc), np.empty((n + nc, n + nc)), np.empty(n + nc)
+    f, phi, S, rhs = unowned(f_), unowned(phi_), unowned(S_), unowned(rhs_)
     E, none = np.empty(0), np.empty((0, 0))
     nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
-    br, nbr = body_rows(nb, rb)
-    pos, hw = band_order(rb, br, nbr)
+    br_, nbr_ = body_rows(nb, rb)
+    pos_, hw = band_order(rb, br_, nbr_)
+    br, nbr, pos = unowned(br_), unowned(nbr_), unowned(pos_)
     w_max = 1
     for b in range(nb):
         w_max = max(w_max, (3 if tag.ndim == 2 else 7) + model.bi[b, 1])
-    Hinv, wts, JT, Y = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
-    B = np.empty((nc, 2 * hw + 1))
-    xn, xdn, xddn, an, lamn = x0.copy(), xd0.copy(), xdd0.copy(), a0.copy(), lam0.copy()
-    a, xd_p, x_p, dx_last = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    x, xd, xdd, lam = np.empty(n), np.empty(n), np.empty(n), np.empty(nc)      # the Newton iterate
+    Hinv_, wts_, JT_, Y_ = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
+    B_ = np.empty((nc, 2 * hw + 1))
+    Hinv, wts, JT, Y, B = unowned(Hinv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
+    W_ = np.empty((10, n))                       # the steps' vectors: the last state, the predictor, the iterate
+    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),
+                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),
+                                                       unowned(W_[6]), unowned(W_[7]), unowned(W_[8]), unowned(W_[9]))
+    xn[:], xdn[:], xddn[:], an[:] = x0, xd0, xdd0, a0
+    xdd_, lamn_, lam_ = np.empty(n), lam0.copy(), np.empty(nc)       # the Newton iterate: x, xd, xdd, lam
+    xdd, lamn, lam = unowned(xdd_), unowned(lamn_), unowned(lam_)
     res = np.nan
     for step in range(drives.shape[0]):
         drive = drives[step]
@@ -357,7 +369,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
-            return step, res
+            return step, res + 0.0 * kept(rb_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_, B_, W_, xdd_,
+                                          lamn_, lam_)
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
             _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts,
                               JT, Y, B)
@@ -369,7 +382,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
-    return drives.shape[0], res
+    return drives.shape[0], res + 0.0 * kept(rb_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_, B_, W_,
+                                             xdd_, lamn_, lam_)
 
 
 _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
