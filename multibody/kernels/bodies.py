@@ -154,15 +154,12 @@ def body3_velocity_tangent(bf, o, m, A, q, w, qd):
 
 
 @jit
-def _frames3(model, x):
-    """A(p) (nb, 3, 3) and Ḡ(p) (nb, 3, 4) of every body, once per evaluation."""
-    nb = model.bi.shape[0]
-    As, Gs = np.empty((nb, 3, 3)), np.empty((nb, 3, 4))
-    for b in range(nb):
+def _frames3(model, x, As, Gs):
+    """A(p) (nb, 3, 3) and Ḡ(p) (nb, 3, 4) of every body into As, Gs, once per evaluation."""
+    for b in range(model.bi.shape[0]):
         c = model.bi[b, 0]
         rotation_into(As[b], x[c + 3:c + 7])
         G_bar_into(Gs[b], x[c + 3:c + 7])
-    return As, Gs
 
 
 @jit

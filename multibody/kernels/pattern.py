@@ -132,10 +132,9 @@ def clear_jacobian(tag, model, rb, Jc):
 
 
 @jit
-def mass_times(tag, model, M, v):
-    """M v, body block by body block."""
+def mass_times(tag, model, M, v, out):
+    """out = M v, body block by body block."""
     nr = 3 if tag.ndim == 2 else 7
-    out = np.empty(v.size)
     for b in range(model.bi.shape[0]):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
@@ -143,7 +142,6 @@ def mass_times(tag, model, M, v):
             for j in range(w):
                 s += M[c + i, c + j] * v[c + j]
             out[c + i] = s
-    return out
 
 
 @jit

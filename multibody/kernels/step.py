@@ -12,7 +12,7 @@ from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
 from .pattern import band_order, body_rows, jacobian_times, row_bodies
 from .stiffening import _cases, _n_cases, _stiffening_sum
-from .system import _energies_and_residual, _evaluate
+from .system import _energies_and_residual, _evaluate, frames
 
 
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
@@ -84,19 +84,19 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
 
 
 @jit
-def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
+def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z, dl):
     """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
-    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ."""
+    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ.
+    Work arrays: a (overwritten), y (n; returned as dx), z and dl (nc; dl returned)."""
     nb, nc, n = model.bi.shape[0], bb.size, a.size
     nr = 3 if tag.ndim == 2 else 7
-    a2 = a.copy()
+    a2 = a
     if tag.ndim != 2:                            # n_b: the last of body b's rows, |p|² − 1
         for b in range(nb):
             c, rn, last = model.bi[b, 0], nc - nb + b, nbr[b] - 1
             for i in range(4):
                 a2[c + 3 + i] += wts[b] * JT[c + 3 + i, last] * bb[rn]
-    y = np.empty(n)
-    z = np.zeros(nc)                             # Φ_x y − bb, in the band's order
+    z[:] = 0.0                                   # Φ_x y − bb, in the band's order
     for b in range(nb):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
@@ -112,7 +112,6 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
     for k in range(nc):
         z[pos[k]] -= bb[k]
     band_solve(B, hw, z)
-    dl = np.empty(nc)
     for k in range(nc):
         dl[k] = z[pos[k]]
     dx = y
@@ -147,7 +146,8 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
         _joints2(model, x, dp, pp, none)
         _joints2(model, x, dm, pm, none)
     else:
-        As, Gs = _frames3(model, x)
+        As, Gs = frames(tag, model)
+        _frames3(model, x, As, Gs)
         _joints3(model, As, Gs, x, dp, pp, none)
         _joints3(model, As, Gs, x, dm, pm, none)
     c = jacobian_times(tag, model, rb, Jc, xd)
@@ -165,7 +165,8 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
     else:
         _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts,
                        JT, Y, B)                    # ẍ, λ: unused without the stiffening term
-        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
+        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n), np.empty(nc),
+                         np.empty(nc))[0]
     for i in range(n):
         xd[i] += d[i]
 
@@ -241,24 +242,29 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                                                           unowned(A), unowned(L), unowned(M), unowned(f),
                                                           unowned(phi), unowned(Jc), unowned(E), unowned(res))
     rb_ = row_bodies(tag, model)
-    rb = unowned(rb_)
+    As_, Gs_ = frames(tag, model)
+    rb, As, Gs = unowned(rb_), unowned(As_), unowned(Gs_)
     if op == EVALUATE:
         M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
         Jc[:] = 0.0
+        r_ = np.empty(f.size)
         for k in range(X.shape[0]):
-            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k], As, Gs, unowned(r_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_)
+        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, r_)
     if op == HISTORY:
+        none_ = np.empty((0, X.shape[1]))
         for k in range(X.shape[0]):
-            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k])
+            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k], As, Gs, unowned(none_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_)
+        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, none_)
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
     Sinv, last, its, state = unowned(Sinv), unowned(last), unowned(its), unowned(state)
     f_, phi_, S_, rhs_ = np.empty(n), np.empty(nc), np.empty((n + nc, n + nc)), np.empty(n + nc)
     f, phi, S, rhs = unowned(f_), unowned(phi_), unowned(S_), unowned(rhs_)
+    C_ = np.empty((2, nc))                       # the solve's work and its dλ
+    z, dl_w = unowned(C_[0]), unowned(C_[1])
     E, none = np.empty(0), np.empty((0, 0))
     nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
     br_, nbr_ = body_rows(nb, rb)
@@ -270,10 +276,11 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     Hinv_, wts_, JT_, Y_ = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
     B_ = np.empty((nc, 2 * hw + 1))
     Hinv, wts, JT, Y, B = unowned(Hinv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
-    W_ = np.empty((10, n))                       # the steps' vectors: the last state, the predictor, the iterate
-    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),
-                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),
+    W_ = np.empty((12, n))                       # the steps' vectors: the last state, the predictor, the iterate,
+    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),   # the
+                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),   # update
                                                        unowned(W_[6]), unowned(W_[7]), unowned(W_[8]), unowned(W_[9]))
+    dx_w, r_w = unowned(W_[10]), unowned(W_[11])
     xn[:], xdn[:], xddn[:], an[:] = x0, xd0, xdd0, a0
     xdd_, lamn_, lam_ = np.empty(n), lam0.copy(), np.empty(nc)       # the Newton iterate: x, xd, xdd, lam
     xdd, lamn, lam = unowned(xdd_), unowned(lamn_), unowned(lam_)
@@ -301,7 +308,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             k0 = 0                                   # the iteration its tangent was formed at
             d_last = 0.0                             # the last update, max |Δx| / max(1, max |x|)
             for it in range(max_iter):
-                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, r_w)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -321,14 +328,18 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
+                                           np.empty(n))
                             x[i] = xi - dx
-                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
+                                           np.empty(n))
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
+                                           np.empty(n))
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
+                                           np.empty(n))
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -340,7 +351,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:])
+                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:], dx_w, z,
+                                            dl_w)
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]
@@ -369,8 +381,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
-            return step, res + 0.0 * kept(rb_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_, B_, W_, xdd_,
-                                          lamn_, lam_)
+            return step, res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_,
+                                          B_, W_, xdd_, lamn_, lam_)
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
             _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts,
                               JT, Y, B)
@@ -382,8 +394,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
-    return drives.shape[0], res + 0.0 * kept(rb_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_, B_, W_,
-                                             xdd_, lamn_, lam_)
+    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_,
+                                             Y_, B_, W_, xdd_, lamn_, lam_)
 
 
 _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)

@@ -39,11 +39,12 @@ def switches(planar: bool, load_kinds, project: bool = False) -> tuple:
 
 
 @jit
-def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
+def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, r):
     """M(x), f(x, ẋ) of M ẍ + Φ_xᵀ λ = f, Φ(x, t) and (unless Jc is empty) Φ_x, into the
     buffers, whose entries off the blocks of bodies and rows (rb: pattern.row_bodies) must be
-    zero; returns r = M ẍ − f + Φ_xᵀ λ. With a 3-vector E also the energies: kinetic
-    ½ ẋᵀ M ẋ, potential (gravity and loads), elastic."""
+    zero; r = M ẍ − f + Φ_xᵀ λ into r, which it returns. With a 3-vector E also the energies:
+    kinetic ½ ẋᵀ M ẋ, potential (gravity and loads), elastic. As, Gs (3-D: nb x 3 x 3, nb x 3 x 4):
+    the bodies' frames, work arrays (frames)."""
     clear_jacobian(tag, model, rb, Jc)
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
@@ -52,23 +53,20 @@ def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E):
             _loads2(loads, model, x, xd, f)
         _joints2(model, x, drive, phi, Jc)
     else:
-        As, Gs = _frames3(model, x)
+        _frames3(model, x, As, Gs)
         _bodies3(model, As, Gs, x, xd, M, f)
         _gravity3(model, As, Gs, x, f)
         if loads.ndim >= 2:
             _loads3(loads, model, As, Gs, x, xd, f)
         _joints3(model, As, Gs, x, drive, phi, Jc)
     _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
-    r = mass_times(tag, model, M, xdd)
+    mass_times(tag, model, M, xdd, r)
     for i in range(r.size):
         r[i] -= f[i]
     if Jc.shape[0] > 0:
         add_jacobian_t_times(tag, model, rb, Jc, lam, r)
     if E.size == 3:
-        if tag.ndim == 2:
-            _energies(tag, loads, model, np.empty((0, 3, 3)), np.empty((0, 3, 4)), x, xd, E)
-        else:
-            _energies(tag, loads, model, As, Gs, x, xd, E)
+        _energies(tag, loads, model, As, Gs, x, xd, E)
     return r
 
 
@@ -81,16 +79,22 @@ def _energies(tag, loads, model, As, Gs, x, xd, E):
 
 
 @jit
-def _energies_and_residual(tag, loads, model, x, xd, drive, phi, E):
-    """The energies (_energies) and Φ (no Φ_x) of one state, for a run's history: no forces."""
-    none = np.empty((0, x.size))
+def frames(tag, model):
+    """Work arrays for the 3-D bodies' frames A (nb, 3, 3) and Ḡ (nb, 3, 4) (planar: empty)."""
+    nb = model.bi.shape[0] if tag.ndim != 2 else 0
+    return np.empty((nb, 3, 3)), np.empty((nb, 3, 4))
+
+
+@jit
+def _energies_and_residual(tag, loads, model, x, xd, drive, phi, E, As, Gs, none):
+    """The energies (_energies) and Φ (no Φ_x; none: an empty (0, n) array) of one state, for a
+    run's history: no forces. As, Gs: work arrays (frames)."""
     if tag.ndim == 2:
         _joints2(model, x, drive, phi, none)
-        _energies(tag, loads, model, np.empty((0, 3, 3)), np.empty((0, 3, 4)), x, xd, E)
     else:
-        As, Gs = _frames3(model, x)
+        _frames3(model, x, As, Gs)
         _joints3(model, As, Gs, x, drive, phi, none)
-        _energies(tag, loads, model, As, Gs, x, xd, E)
+    _energies(tag, loads, model, As, Gs, x, xd, E)
 
 
 @entry
