@@ -84,6 +84,53 @@ else:                                     # numpy for the modal-size products
 
 
 @jit
+def lu_in_place(A, piv):
+    """A = P L U in place by Gaussian elimination with partial (row) pivoting (Golub & Van
+    Loan, Matrix Computations, 4th ed., algorithm 3.4.1): L unit lower below the diagonal, U
+    on and above it, piv[k] the row swapped with row k at step k. n³/3 multiply-adds, a third
+    of an explicit inverse's, and no work arrays."""
+    n = A.shape[0]
+    for k in range(n):
+        p, big = k, abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                p, big = i, abs(A[i, k])
+        if not big > 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            li = A[i, k] * inv
+            A[i, k] = li
+            if li != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= li * A[k, j]
+
+
+@jit
+def lu_solve(A, piv, x):
+    """x ← A⁻¹ x from lu_in_place's factors: the row swaps, L y = x forwards, U x = y backwards."""
+    n = A.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= A[i, j] * x[j]
+        x[i] = s
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * x[j]
+        x[i] = s / A[i, i]
+
+
+@jit
 def _amax(v):
     """max |v_i| (0 for an empty v)."""
     s = 0.0

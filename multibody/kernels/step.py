@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .core import _body_record, _inverse, _model, _solve, entry, jit, kept, unowned
-from .algebra import _amax, dot, mv, put, put_t
+from .algebra import _amax, dot, lu_in_place, lu_solve, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
@@ -23,13 +23,14 @@ DENSE_PROJECTION = 20
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + s D + ibp K + s ∂(−f)/∂ẋ
     (s = γ'/β', ibp = 1/β'; K, D the modal blocks of the bodies' records), is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
     the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
-    br[b] (pattern.body_rows): Hinv = H_b'⁻¹, JT = Φ_xᵀ, Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
+    br[b] (pattern.body_rows): Hlu, piv = the LU factors of H_b' (algebra.lu_in_place), JT = Φ_xᵀ,
+    Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
     Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised.
     With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity)."""
     nb = model.bi.shape[0]
@@ -41,7 +42,7 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
         c, m = model.bi[b, 0], model.bi[b, 1]
         w = nr + m
         K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)[8:10]
-        H = np.empty((w, w))
+        H = Hlu[c:c + w, :w]
         for i in range(w):
             for j in range(w):
                 H[i, j] = M[c + i, c + j]
@@ -61,18 +62,14 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
             for i in range(4):
                 for j in range(4):
                     H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
-        Hi = _inverse(H)
-        put(Hinv, c, 0, Hi, 1.0)
+        lu_in_place(H, piv[c:c + w])
         rows = br[b, :nbr[b]]
         for i in range(w):
             for kk in range(rows.size):
                 JT[c + i, kk] = Jc[rows[kk], c + i]
-        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ
-            for kk in range(rows.size):
-                acc = 0.0
-                for j in range(w):
-                    acc += Hi[i, j] * JT[c + j, kk]
-                Y[c + i, kk] = acc
+                Y[c + i, kk] = JT[c + i, kk]
+        for kk in range(rows.size):              # Y = H'⁻¹ Φ_xᵀ
+            lu_solve(H, piv[c:c + w], Y[c:c + w, kk])
         for ii in range(rows.size):              # Φ_x Y, body by body
             pi = pos[rows[ii]]
             for kk in range(rows.size):
@@ -84,7 +81,7 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
 
 
 @jit
-def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z, dl):
+def _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z, dl):
     """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
     y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ.
     Work arrays: a (overwritten), y (n; returned as dx), z and dl (nc; dl returned)."""
@@ -100,10 +97,8 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z,
     for b in range(nb):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
-            acc = 0.0
-            for j in range(w):
-                acc += Hinv[c + i, j] * a2[c + j]
-            y[c + i] = acc
+            y[c + i] = a2[c + i]
+        lu_solve(Hlu[c:c + w, :w], piv[c:c + w], y[c:c + w])
         for kk in range(nbr[b]):
             acc = 0.0
             for j in range(w):
@@ -126,7 +121,7 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z,
 
 
 @jit
-def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B):
     """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
     difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the last residual's iterate, factorised
@@ -163,9 +158,9 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
             rhs[n + i, 0] = c[i]
         d = _solve(A, rhs)[:n, 0]
     else:
-        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts,
-                       JT, Y, B)                    # ẍ, λ: unused without the stiffening term
-        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n), np.empty(nc),
+        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hlu, piv,
+                       wts, JT, Y, B)               # ẍ, λ: unused without the stiffening term
+        d = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n), np.empty(nc),
                          np.empty(nc))[0]
     for i in range(n):
         xd[i] += d[i]
@@ -273,9 +268,9 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     w_max = 1
     for b in range(nb):
         w_max = max(w_max, (3 if tag.ndim == 2 else 7) + model.bi[b, 1])
-    Hinv_, wts_, JT_, Y_ = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
-    B_ = np.empty((nc, 2 * hw + 1))
-    Hinv, wts, JT, Y, B = unowned(Hinv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
+    Hlu_, piv_, wts_ = np.empty((n, w_max)), np.empty(n, np.int64), np.zeros(nb)
+    JT_, Y_, B_ = np.empty((n, br.shape[1])), np.empty((n, br.shape[1])), np.empty((nc, 2 * hw + 1))
+    Hlu, piv, wts, JT, Y, B = unowned(Hlu_), unowned(piv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
     W_ = np.empty((12, n))                       # the steps' vectors: the last state, the predictor, the iterate,
     xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),   # the
                                                        unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),   # update
@@ -316,7 +311,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 if not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
                         _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
-                                       Hinv, wts, JT, Y, B)
+                                       Hlu, piv, wts, JT, Y, B)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
                         S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
@@ -351,8 +346,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:], dx_w, z,
-                                            dl_w)
+                    ddx, ddl = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:], dx_w,
+                                            z, dl_w)
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]
@@ -381,11 +376,11 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
-            return step, res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_, Y_,
+            return step, res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_,
                                           B_, W_, xdd_, lamn_, lam_)
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
-            _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts,
-                              JT, Y, B)
+            _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hlu, piv,
+                              wts, JT, Y, B)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
@@ -394,7 +389,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
-    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hinv_, wts_, JT_,
+    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_,
                                              Y_, B_, W_, xdd_, lamn_, lam_)
 
 
