@@ -20,15 +20,34 @@ def barycentric(vertices: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.column_stack([1 - lam.sum(1), lam])
 
 
+def _holding_cell(nodes: np.ndarray, cells: np.ndarray, x: np.ndarray):
+    """The tetrahedron whose smallest barycentric coordinate of x is largest, and those
+    coordinates. Only the cells whose bounding box holds x can hold it: they are searched first
+    (in their order, so ties between cells sharing x on a face go the same way); all cells
+    only when none of them holds x (a point outside the mesh)."""
+    V = nodes[cells[:, :4]]                                                # (c, 4, 3)
+    pad = 1e-9 * max(1.0, float(np.abs(x).max()))
+    lo = np.minimum(np.minimum(V[:, 0], V[:, 1]), np.minimum(V[:, 2], V[:, 3]))
+    hi = np.maximum(np.maximum(V[:, 0], V[:, 1]), np.maximum(V[:, 2], V[:, 3]))
+    near = np.flatnonzero(((lo - pad <= x) & (x <= hi + pad)).all(axis=1))
+    if near.size:
+        lam = barycentric(V[near], x)
+        k = int(np.argmax(lam.min(axis=1)))
+        if lam[k].min() >= 0.0:
+            return int(near[k]), lam[k]
+    lam = barycentric(V, x)
+    k = int(np.argmax(lam.min(axis=1)))
+    return k, lam[k]
+
+
 def point_rows(nodes: np.ndarray, cells: np.ndarray, order: int, modes: np.ndarray, x, tol=1e-6):
     """(3, m) rows of u(x) = rows @ q, or None when x lies outside the mesh (by more than tol
     in barycentric coordinates)."""
     x = np.asarray(x, float)
-    lam = barycentric(nodes[cells[:, :4]], x)
-    best = int(np.argmax(lam.min(axis=1)))
-    if lam[best].min() < -tol:
+    best, lam = _holding_cell(nodes, cells, x)
+    if lam.min() < -tol:
         return None
-    N = basis(lam[best], order)
+    N = basis(lam, order)
     m = modes.shape[1]
     rows = modes.reshape(-1, 3, m)[cells[best]]                            # (nn, 3, m)
     return np.einsum("i,ikm->km", N, rows)
