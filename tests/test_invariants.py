@@ -23,7 +23,7 @@ from reduce.invariants import invariants
 def _kernel(bf, m, q):
     """S(q), J(q) and M_qq of the packed record bf, as the solver reads and computes them."""
     mass, s0, P0, I3, P1, P2q, Mqq, W, K, D, KG = _body_record(bf, 0, m, 3, 3)
-    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
+    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q, np.empty((9, m)), np.empty((3, 3)))
     return S, J, Mqq.copy()
 
 

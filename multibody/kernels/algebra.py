@@ -187,6 +187,47 @@ def G_bar(p):
 
 
 @jit
+def mm_into(out, A, B, s):
+    """out = s A B."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = s * acc
+
+
+@jit
+def vm_into(out, x, A):
+    """out = xᵀ A (= Aᵀ x)."""
+    for j in range(A.shape[1]):
+        out[j] = 0.0
+    for i in range(A.shape[0]):
+        xi = x[i]
+        for j in range(A.shape[1]):
+            out[j] += xi * A[i, j]
+
+
+@jit
+def mv_into(out, A, x):
+    """out = A x."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@jit
+def _a_skew_into(out, A, v, s):
+    """out = s A [v]× (3 x 3); column j is A (v × e_j)."""
+    for i in range(3):
+        out[i, 0] = s * (A[i, 1] * v[2] - A[i, 2] * v[1])
+        out[i, 1] = s * (A[i, 2] * v[0] - A[i, 0] * v[2])
+        out[i, 2] = s * (A[i, 0] * v[1] - A[i, 1] * v[0])
+
+
+@jit
 def _a_skew(A, v):
     """A [v]× (3 x 3); column j is A (v × e_j)."""
     out = np.empty((3, 3))

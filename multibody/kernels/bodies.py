@@ -5,26 +5,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, jit
-from .algebra import (G_bar, G_bar_into, _a_skew, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, dot, mm, mv, put,
-                      rot2, rotation_into, rotation_matrix, vm)
+from .core import _body_record, flat, jit, rows
+from .algebra import (G_bar_into, _a_skew_into, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, dot, mm, mm_into, mv,
+                      mv_into, put, rot2, rotation_into, vm, vm_into)
+
+
+# The 3-D kernels below cut their temporaries out of one work vector wk (body_work's size, from
+# the caller, who holds it: views of it are made without owners, core.rows) instead of
+# allocating them at each call, which cost numba an allocation, a free and an atomic
+# reference count each, some twenty a residual.
+@jit
+def body_work(m):
+    """The size of the work vector of the 3-D kernels of an m-mode body."""
+    return m * m + 28 * m + 69
 
 
 @jit
-def _body3_moments(P0, I3, P1, P2q, s0, q):
+def _body3_moments(P0, I3, P1, P2q, s0, q, B, J):
     """S = s0 + I3 q (tuple), B_kl = P1[k,l] + qᵀP2[k,l] (9 x m, row 3k + l) and J = tr(P) I − P
-    with P_kl = P0 + B_kl·q + P1[l,k]·q = ∫ρ u_k u_l (symmetrised)."""
+    with P_kl = P0 + B_kl·q + P1[l,k]·q = ∫ρ u_k u_l (symmetrised); B, J into the given arrays."""
     m = q.size
     Iq = _mat3v(I3, q)
     S = (s0[0] + Iq[0], s0[1] + Iq[1], s0[2] + Iq[2])
-    B = np.empty((9, m))                                    # B_kl[j] = P1[kl, j] + Σ_i q_i P2q[i, kl·m + j]
+    # B_kl[j] = P1[kl, j] + Σ_i q_i P2q[i, kl·m + j]
     for kl in range(9):
         for j in range(m):
             s = P1[kl, j]
             for i in range(m):
                 s += q[i] * P2q[i, kl * m + j]
             B[kl, j] = s
-    J = np.empty((3, 3))                                    # P first, then J in its place
+    # P first, then J in its place
     for k in range(3):
         for l in range(3):
             s = P0[k, l]
@@ -40,51 +50,50 @@ def _body3_moments(P0, I3, P1, P2q, s0, q):
 
 
 @jit
-def body3_mass(bf, o, m, A, q):
+def body3_mass(bf, o, m, A, q, wk):
     """The body's mass matrix in blocks M = [[m I, M_Rω, M_Rq], [·, J, m_ωf], [·, ·, M_qq]] in
-    v = [Ṙ, ω̄, q̇], and the moments S, B of _body3_moments."""
+    v = [Ṙ, ω̄, q̇], and the moments S, B of _body3_moments (wk: body_work)."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
-    return _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q)
+    return _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q, wk)
 
 
 @jit
-def _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q):
-    """body3_mass from the record's invariants."""
+def _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q, wk):
+    """body3_mass from the record's invariants; its blocks in wk[:15m + 18]."""
     m = q.size
-    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
-    mwf = np.empty((3, m))                                  # m_ωf[a] = ε_abc B_bc
+    B, J = rows(wk, 0, 9, m), rows(wk, 9 * m, 3, 3)
+    S = _body3_moments(P0, I3, P1, P2q, s0, q, B, J)[0]
+    mwf = rows(wk, 9 * m + 9, 3, m)                         # m_ωf[a] = ε_abc B_bc
     for j in range(m):
         mwf[0, j] = B[5, j] - B[7, j]
         mwf[1, j] = B[6, j] - B[2, j]
         mwf[2, j] = B[1, j] - B[3, j]
-    MRw = _a_skew(A, S)                                     # M_Rω = −A[S]×
-    for k in range(3):
-        for l in range(3):
-            MRw[k, l] = -MRw[k, l]
-    MRq = mm(A, I3)
+    MRw, MRq = rows(wk, 12 * m + 9, 3, 3), rows(wk, 12 * m + 18, 3, m)
+    _a_skew_into(MRw, A, S, -1.0)                           # M_Rω = −A[S]×
+    mm_into(MRq, A, I3, 1.0)
     return mass, MRw, MRq, J, mwf, Mqq, S, B
 
 
 @jit
-def body3_terms(bf, o, m, A, q, w, qd):
+def body3_terms(bf, o, m, A, q, w, qd, wk):
     """The body's mass matrix in blocks (body3_mass) and f = −Q_v − [0, 0, K q + D q̇] in
-    v = [Ṙ, ω̄, q̇] (gravity: kernels/loads.py)."""
+    v = [Ṙ, ω̄, q̇] (gravity: kernels/loads.py); in wk[:19m + 33] (body_work)."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
-    mass, MRw, MRq, J, mwf, Mqq, S, B = _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q)
+    mass, MRw, MRq, J, mwf, Mqq, S, B = _body3_mass(mass, s0, P0, I3, P1, P2q, Mqq, A, q, wk)
     # Q_v,R = A(ω×(ω×S) + 2 ω×(I3 q̇))
     a, b = _cross3(w, _cross3(w, S)), _cross3(w, _mat3v(I3, qd))
     QvR = _mv3(A, (a[0] + 2.0 * b[0], a[1] + 2.0 * b[1], a[2] + 2.0 * b[2]))
     # Q_v,ω = ω×(Jω) + 2(ω tr(Q_uw) − Q_uwᵀ ω), Q_uw[k,l] = B_kl·q̇
-    Quw = mv(B, qd)
+    Quw, f, Wqd = flat(wk, 15 * m + 18, 9), flat(wk, 15 * m + 27, 6 + m), flat(wk, 16 * m + 33, 3 * m)
+    mv_into(Quw, B, qd)
     trQ = Quw[0] + Quw[4] + Quw[8]
     wJw = _cross3(w, _mv3(J, w))
-    f = np.empty(6 + m)
     for l in range(3):
         Qvw = wJw[l] + 2.0 * (w[l] * trQ - (Quw[l] * w[0] + Quw[3 + l] * w[1] + Quw[6 + l] * w[2]))
         f[l] = -QvR[l]
         f[3 + l] = -Qvw
     # Q_v,q = Σ_kl ω_k ω_l B_kl − |ω|² Σ_k B_kk + 2 Σ_a ω_a q̇ᵀ W_a
-    Wqd = vm(qd, Wq)
+    vm_into(Wqd, qd, Wq)
     w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     for j in range(m):
         Qvq = -w2 * (B[0, j] + B[4, j] + B[8, j]) + 2.0 * (w[0] * Wqd[j] + w[1] * Wqd[m + j] + w[2] * Wqd[2 * m + j])
@@ -98,16 +107,22 @@ def body3_terms(bf, o, m, A, q, w, qd):
 
 
 @jit
-def body3_velocity_tangent(bf, o, m, A, q, w, qd):
+def body3_velocity_tangent(bf, o, m, A, q, w, qd, wk):
     """∂Q_v/∂v (v = [Ṙ, ω̄, q̇]; zero in Ṙ) in blocks [[C_Rω, C_Rq], [C_ωω, C_ωq], [C_qω, C_qq]]:
       C_Rω = A(ω Sᵀ + (ω·S) I − 2 S ωᵀ − 2[I3 q̇]×),   C_Rq = 2 A [ω]× I3
       C_ωω = [ω]× J − [Jω]× + 2(tr(Q_uw) I − Q_uwᵀ),   C_ωq[:, j] = 2(ω Σ_k B_kk[j] − Σ_k ω_k B_k·[j])
-      C_qω[j, a] = Σ_l ω_l (B_al + B_la)[j] − 2ω_a Σ_k B_kk[j] + 2 (q̇ᵀ W_a)[j],   C_qq = 2 Σ_a ω_a W_aᵀ."""
+      C_qω[j, a] = Σ_l ω_l (B_al + B_la)[j] − 2ω_a Σ_k B_kk[j] + 2 (q̇ᵀ W_a)[j],   C_qq = 2 Σ_a ω_a W_aᵀ.
+    In wk[:m² + 24m + 45] (body_work)."""
     mass, s0, P0, I3, P1, P2q, Mqq, Wq, K, D, KG = _body_record(bf, o, m, 3, 3)
-    S, B, J = _body3_moments(P0, I3, P1, P2q, s0, q)
+    B, J = rows(wk, 0, 9, m), rows(wk, 9 * m, 3, 3)
+    S = _body3_moments(P0, I3, P1, P2q, s0, q, B, J)[0]
     u = _mat3v(I3, qd)
     wS = _dot3(w, S)
-    T = np.empty((3, 3))
+    T, CRw, wI, CRq = rows(wk, 9 * m + 9, 3, 3), rows(wk, 9 * m + 18, 3, 3), rows(wk, 9 * m + 27, 3, m), \
+        rows(wk, 12 * m + 27, 3, m)
+    Quw, Cww, Cwq, Cqw = flat(wk, 15 * m + 27, 9), rows(wk, 15 * m + 36, 3, 3), rows(wk, 15 * m + 45, 3, m), \
+        rows(wk, 18 * m + 45, m, 3)
+    Cqq, Wqd = rows(wk, 21 * m + 45, m, m), flat(wk, m * m + 21 * m + 45, 3 * m)
     for k in range(3):
         for l in range(3):
             T[k, l] = w[k] * S[l] - 2.0 * S[k] * w[l] + (wS if k == l else 0.0)
@@ -117,16 +132,15 @@ def body3_velocity_tangent(bf, o, m, A, q, w, qd):
     T[1, 0] -= 2.0 * u[2]
     T[2, 0] += 2.0 * u[1]
     T[2, 1] -= 2.0 * u[0]
-    CRw = mm(A, T)
-    wI = np.empty((3, m))                                   # [ω]× I3
+    mm_into(CRw, A, T, 1.0)
+    # [ω]× I3
     for j in range(m):
         c = _cross3(w, (I3[0, j], I3[1, j], I3[2, j]))
         wI[0, j], wI[1, j], wI[2, j] = 2.0 * c[0], 2.0 * c[1], 2.0 * c[2]
-    CRq = mm(A, wI)
-    Quw = mv(B, qd)
+    mm_into(CRq, A, wI, 1.0)
+    mv_into(Quw, B, qd)
     trQ = Quw[0] + Quw[4] + Quw[8]
     Jw = _mv3(J, w)
-    Cww = np.empty((3, 3))
     for k in range(3):
         for l in range(3):                                  # ([ω]× J)_kl − ([Jω]×)_kl
             wJ = w[(k + 1) % 3] * J[(k + 2) % 3, l] - w[(k + 2) % 3] * J[(k + 1) % 3, l]
@@ -137,8 +151,7 @@ def body3_velocity_tangent(bf, o, m, A, q, w, qd):
     Cww[1, 0] -= Jw[2]
     Cww[2, 0] += Jw[1]
     Cww[2, 1] -= Jw[0]
-    Cwq, Cqw, Cqq = np.empty((3, m)), np.empty((m, 3)), np.empty((m, m))
-    Wqd = vm(qd, Wq)
+    vm_into(Wqd, qd, Wq)
     for j in range(m):
         trB = B[0, j] + B[4, j] + B[8, j]
         for l in range(3):
@@ -163,16 +176,16 @@ def _frames3(model, x, As, Gs):
 
 
 @jit
-def _kinetic3(model, As, Gs, x, xd):
+def _kinetic3(model, As, Gs, x, xd, wk):
     """Σ ½ vᵀ M_v v over the bodies, v = [Ṙ, ω̄, q̇] (ω̄ = 2Ḡṗ), M_v in the blocks of body3_mass:
-    the kinetic energy ½ ẋᵀ (Lᵀ M_v L) ẋ without forming Lᵀ M_v L."""
+    the kinetic energy ½ ẋᵀ (Lᵀ M_v L) ẋ without forming Lᵀ M_v L (wk: body_work)."""
     T = 0.0
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
         e = c + 7 + m
         w = _mv4(Gs[b], xd[c + 3:c + 7])
         w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
-        mass, MRw, MRq, J, mwf, Mqq, S, B = body3_mass(model.bf, model.bi[b, 2], m, As[b], x[c + 7:e])
+        mass, MRw, MRq, J, mwf, Mqq, S, B = body3_mass(model.bf, model.bi[b, 2], m, As[b], x[c + 7:e], wk)
         qd = xd[c + 7:e]
         Rd = (xd[c], xd[c + 1], xd[c + 2])
         Jw, Mw = _mv3(J, w), _mv3(MRw, w)
@@ -187,9 +200,9 @@ def _kinetic3(model, As, Gs, x, xd):
 
 
 @jit
-def _bodies3(model, As, Gs, x, xd, M, f):
+def _bodies3(model, As, Gs, x, xd, M, f, wk):
     """Lᵀ M L and Lᵀ f per body, L = diag(I, 2Ḡ, I) (ω̄ = 2Ḡṗ), into the system's M (each body's
-    block whole) and f."""
+    block whole) and f (wk: body_work)."""
     for b in range(model.bi.shape[0]):
         c, m = model.bi[b, 0], model.bi[b, 1]
         A, G = As[b], Gs[b]
@@ -198,8 +211,9 @@ def _bodies3(model, As, Gs, x, xd, M, f):
         w = (2.0 * (G[0, 0] * pd[0] + G[0, 1] * pd[1] + G[0, 2] * pd[2] + G[0, 3] * pd[3]),
              2.0 * (G[1, 0] * pd[0] + G[1, 1] * pd[1] + G[1, 2] * pd[2] + G[1, 3] * pd[3]),
              2.0 * (G[2, 0] * pd[0] + G[2, 1] * pd[1] + G[2, 2] * pd[2] + G[2, 3] * pd[3]))
-        mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e])
-        JG = mm(J, G)
+        mass, MRw, MRq, J, mwf, Mqq, fv = body3_terms(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e], wk)
+        JG = rows(wk, 19 * m + 33, 3, 4)
+        mm_into(JG, J, G, 1.0)
         for i in range(3):
             for j in range(3):                   # M_RR = m I: every entry of the block is written
                 M[c + i, c + j] = mass if i == j else 0.0
@@ -326,9 +340,10 @@ def _bodies2(model, x, xd, M, f):
 
 
 @jit
-def _velocity_tangent(tag, model, b, x, xd, H, s):
+def _velocity_tangent(tag, model, b, x, xd, H, s, As, Gs, wk):
     """H += s ∂(−f)/∂ẋ of body b's quadratic velocity terms, in its own coordinates:
-    Lᵀ (∂Q_v/∂v) L with L = diag(I, 2Ḡ, I) (planar: L = I)."""
+    Lᵀ (∂Q_v/∂v) L with L = diag(I, 2Ḡ, I) (planar: L = I). As, Gs: the frames at x (_frames3),
+    wk: body_work."""
     c, m = model.bi[b, 0], model.bi[b, 1]
     if tag.ndim == 2:
         e = c + 3 + m
@@ -338,11 +353,16 @@ def _velocity_tangent(tag, model, b, x, xd, H, s):
                 H[i, j] += s * C[i, j]
         return
     e = c + 7 + m
-    A, G = rotation_matrix(x[c + 3:c + 7]), G_bar(x[c + 3:c + 7])
+    A, G = As[b], Gs[b]
     w = _mv4(G, xd[c + 3:c + 7])
     w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
-    CRw, CRq, Cww, Cwq, Cqw, Cqq = body3_velocity_tangent(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e])
-    CRp, CwG, CqG = mm(CRw, G), mm(Cww, G), mm(Cqw, G)
+    CRw, CRq, Cww, Cwq, Cqw, Cqq = body3_velocity_tangent(model.bf, model.bi[b, 2], m, A, x[c + 7:e], w, xd[c + 7:e],
+                                                          wk)
+    o = m * m + 24 * m + 45
+    CRp, CwG, CqG = rows(wk, o, 3, 4), rows(wk, o + 12, 3, 4), rows(wk, o + 24, m, 4)
+    mm_into(CRp, CRw, G, 1.0)
+    mm_into(CwG, Cww, G, 1.0)
+    mm_into(CqG, Cqw, G, 1.0)
     for i in range(3):
         for j in range(4):
             H[i, 3 + j] += 2.0 * s * CRp[i, j]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import jit, rows
+from .core import jit, rows, rows3
 from .algebra import _dot3, _perp, dot, mv, rot2
 from .markers import _jac, _triad_jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_triad
 
@@ -47,17 +47,29 @@ def _coincidence(phi, Jc, with_jac, row, d, b1, c1, r1, Jr1, b2, c2, r2, Jr2):
 
 
 @jit
-def _joints3(model, As, Gs, x, drive, phi, Jc):
+def _marker_jacobians(model, k1, k2, with_jac, wk):
+    """Zeroed ∂r/∂x (3 x w) and ∂d_i/∂x (3 x 3 x w) of the markers k1, k2 (w = 7 + m of each
+    one's body; 0 on the ground or without Φ_x), cut from the work vector wk (24 (7 + m_max)
+    entries; views without owners, core.rows)."""
+    w1 = 7 + model.mi[k1, 1] if with_jac and model.mi[k1, 0] >= 0 else 0
+    w2 = 7 + model.mi[k2, 1] if with_jac and model.mi[k2, 0] >= 0 else 0
+    wk[:12 * (w1 + w2)] = 0.0
+    return (rows(wk, 0, 3, w1), rows(wk, 3 * w1, 3, w2), rows3(wk, 3 * (w1 + w2), 3, 3, w1),
+            rows3(wk, 12 * w1 + 3 * w2, 3, 3, w2))
+
+
+@jit
+def _joints3(model, As, Gs, x, drive, phi, Jc, wk):
     """Coincidence r1 − r2, perpendicularity d1_i · d2_j, drive (c1·b2) cos θ_d − (b1·b2) sin θ_d;
-    then |p|² − 1 of every body. The Jacobian rows go into Jc unless it is empty."""
+    then |p|² − 1 of every body. The Jacobian rows go into Jc unless it is empty (wk: a work
+    vector, _marker_jacobians)."""
     with_jac = Jc.shape[0] > 0
     ji = model.ji
     for j in range(ji.shape[0]):
         slides, driven, k1, k2, row, o, npairs = ji[j, 0], ji[j, 1], ji[j, 2], ji[j, 3], ji[j, 4], ji[j, 5], ji[j, 6]
         T1 = rows(model.jf, o, 3, 3)
         T2 = rows(model.jf, o + 9, 3, 3)
-        Jr1, Jr2 = _jac(model, k1, 3, 7, with_jac), _jac(model, k2, 3, 7, with_jac)
-        Jd1, Jd2 = _triad_jac(model, k1, 7, with_jac), _triad_jac(model, k2, 7, with_jac)
+        Jr1, Jr2, Jd1, Jd2 = _marker_jacobians(model, k1, k2, with_jac, wk)
         b1, c1, r1 = _marker3_point(model, As, Gs, k1, x, Jr1)
         b2, c2, r2 = _marker3_point(model, As, Gs, k2, x, Jr2)
         use1, use2 = (6 if slides else 0) | (6 if driven else 0), 2 if driven else 0

@@ -12,7 +12,7 @@ from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
 from .pattern import band_order, body_rows, jacobian_times, row_bodies
 from .stiffening import _cases, _n_cases, _stiffening_sum
-from .system import _energies_and_residual, _evaluate, frames
+from .system import _energies_and_residual, _evaluate, work_arrays
 
 
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
@@ -23,7 +23,7 @@ DENSE_PROJECTION = 20
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B):
+def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B, As, Gs, wk):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + s D + ibp K + s ∂(−f)/∂ẋ
     (s = γ'/β', ibp = 1/β'; K, D the modal blocks of the bodies' records), is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
@@ -32,7 +32,8 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
     br[b] (pattern.body_rows): Hlu, piv = the LU factors of H_b' (algebra.lu_in_place), JT = Φ_xᵀ,
     Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
     Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised.
-    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity)."""
+    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity). As, Gs, wk: the
+    work arrays of the last _evaluate, at x (system.work_arrays)."""
     nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
     d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
@@ -50,7 +51,7 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
             for j in range(m):
                 H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
         if s != 0.0:
-            _velocity_tangent(tag, model, b, x, xd, H, s)
+            _velocity_tangent(tag, model, b, x, xd, H, s, As, Gs, wk)
         if ibp != 0.0 and _n_cases(tag, model, b):   # λ_c lagged: K_t gets Σ λ_c K̂_G,c
             KGs = _stiffening_sum(tag, model, b, _cases(tag, model, b), x, xd, xdd, lam, Jc)
             for i in range(m):
@@ -141,10 +142,10 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
         _joints2(model, x, dp, pp, none)
         _joints2(model, x, dm, pm, none)
     else:
-        As, Gs = frames(tag, model)
+        As, Gs, wk = work_arrays(tag, model)
         _frames3(model, x, As, Gs)
-        _joints3(model, As, Gs, x, dp, pp, none)
-        _joints3(model, As, Gs, x, dm, pm, none)
+        _joints3(model, As, Gs, x, dp, pp, none, wk)
+        _joints3(model, As, Gs, x, dm, pm, none, wk)
     c = jacobian_times(tag, model, rb, Jc, xd)
     for i in range(nc):
         c[i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
@@ -158,8 +159,9 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
             rhs[n + i, 0] = c[i]
         d = _solve(A, rhs)[:n, 0]
     else:
+        As, Gs, wk = work_arrays(tag, model)    # unused without the velocity terms (s = 0)
         _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hlu, piv,
-                       wts, JT, Y, B)               # ẍ, λ: unused without the stiffening term
+                       wts, JT, Y, B, As, Gs, wk)   # ẍ, λ: unused without the stiffening term
         d = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n), np.empty(nc),
                          np.empty(nc))[0]
     for i in range(n):
@@ -237,22 +239,23 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                                                           unowned(A), unowned(L), unowned(M), unowned(f),
                                                           unowned(phi), unowned(Jc), unowned(E), unowned(res))
     rb_ = row_bodies(tag, model)
-    As_, Gs_ = frames(tag, model)
-    rb, As, Gs = unowned(rb_), unowned(As_), unowned(Gs_)
+    As_, Gs_, wk_ = work_arrays(tag, model)
+    rb, As, Gs, wk = unowned(rb_), unowned(As_), unowned(Gs_), unowned(wk_)
     if op == EVALUATE:
         M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
         Jc[:] = 0.0
         r_ = np.empty(f.size)
         for k in range(X.shape[0]):
-            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k], As, Gs, unowned(r_))
+            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k], As, Gs, wk,
+                      unowned(r_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, r_)
+        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, wk_, r_)
     if op == HISTORY:
         none_ = np.empty((0, X.shape[1]))
         for k in range(X.shape[0]):
-            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k], As, Gs, unowned(none_))
+            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k], As, Gs, wk, unowned(none_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, none_)
+        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, wk_, none_)
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
     Sinv, last, its, state = unowned(Sinv), unowned(last), unowned(its), unowned(state)
@@ -303,7 +306,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             k0 = 0                                   # the iteration its tangent was formed at
             d_last = 0.0                             # the last update, max |Δx| / max(1, max |x|)
             for it in range(max_iter):
-                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, r_w)
+                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, wk, r_w)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -311,7 +314,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 if not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
                         _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
-                                       Hlu, piv, wts, JT, Y, B)
+                                       Hlu, piv, wts, JT, Y, B, As, Gs, wk)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
                         S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
@@ -324,17 +327,17 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
                             rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
-                                           np.empty(n))
+                                           wk, np.empty(n))
                             x[i] = xi - dx
                             rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
-                                           np.empty(n))
+                                           wk, np.empty(n))
                             x[i] = xi
                             xd[i] = vi + dv
                             vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
-                                           np.empty(n))
+                                           wk, np.empty(n))
                             xd[i] = vi - dv
                             vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
-                                           np.empty(n))
+                                           wk, np.empty(n))
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -376,8 +379,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
-            return step, res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_,
-                                          B_, W_, xdd_, lamn_, lam_)
+            return step, res + 0.0 * kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_,
+                                          wts_, JT_, Y_, B_, W_, xdd_, lamn_, lam_)
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
             _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hlu, piv,
                               wts, JT, Y, B)
@@ -389,8 +392,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
-    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_,
-                                             Y_, B_, W_, xdd_, lamn_, lam_)
+    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_,
+                                             wts_, JT_, Y_, B_, W_, xdd_, lamn_, lam_)
 
 
 _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)

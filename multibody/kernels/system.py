@@ -7,7 +7,7 @@ import numpy as np
 
 from .core import entry, jit
 from .algebra import put, rot2, rotation_matrix
-from .bodies import _bodies2, _bodies3, _frames3, _kinetic2, _kinetic3
+from .bodies import _bodies2, _bodies3, _frames3, _kinetic2, _kinetic3, body_work
 from .markers import marker_position
 from .pattern import add_jacobian_t_times, clear_jacobian, mass_times
 from .joints import _joints2, _joints3
@@ -39,12 +39,12 @@ def switches(planar: bool, load_kinds, project: bool = False) -> tuple:
 
 
 @jit
-def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, r):
+def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, wk, r):
     """M(x), f(x, ẋ) of M ẍ + Φ_xᵀ λ = f, Φ(x, t) and (unless Jc is empty) Φ_x, into the
     buffers, whose entries off the blocks of bodies and rows (rb: pattern.row_bodies) must be
     zero; r = M ẍ − f + Φ_xᵀ λ into r, which it returns. With a 3-vector E also the energies:
-    kinetic ½ ẋᵀ M ẋ, potential (gravity and loads), elastic. As, Gs (3-D: nb x 3 x 3, nb x 3 x 4):
-    the bodies' frames, work arrays (frames)."""
+    kinetic ½ ẋᵀ M ẋ, potential (gravity and loads), elastic. Work arrays (work_arrays): As, Gs
+    (3-D: nb x 3 x 3, nb x 3 x 4), the bodies' frames at x on return, and wk."""
     clear_jacobian(tag, model, rb, Jc)
     if tag.ndim == 2:
         _bodies2(model, x, xd, M, f)
@@ -54,11 +54,11 @@ def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, A
         _joints2(model, x, drive, phi, Jc)
     else:
         _frames3(model, x, As, Gs)
-        _bodies3(model, As, Gs, x, xd, M, f)
+        _bodies3(model, As, Gs, x, xd, M, f, wk)
         _gravity3(model, As, Gs, x, f)
         if loads.ndim >= 2:
             _loads3(loads, model, As, Gs, x, xd, f)
-        _joints3(model, As, Gs, x, drive, phi, Jc)
+        _joints3(model, As, Gs, x, drive, phi, Jc, wk)
     _stiffening(tag, model, x, xd, xdd, lam, Jc, f)
     mass_times(tag, model, M, xdd, r)
     for i in range(r.size):
@@ -66,35 +66,40 @@ def _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, A
     if Jc.shape[0] > 0:
         add_jacobian_t_times(tag, model, rb, Jc, lam, r)
     if E.size == 3:
-        _energies(tag, loads, model, As, Gs, x, xd, E)
+        _energies(tag, loads, model, As, Gs, x, xd, E, wk)
     return r
 
 
 @jit
-def _energies(tag, loads, model, As, Gs, x, xd, E):
+def _energies(tag, loads, model, As, Gs, x, xd, E, wk):
     """E = (kinetic ½ ẋᵀ M ẋ, potential of gravity and loads, elastic) at (x, ẋ) (As, Gs: the 3-D
-    bodies' frames, _frames3; planar: unused)."""
-    E[0] = _kinetic2(model, x, xd) if tag.ndim == 2 else _kinetic3(model, As, Gs, x, xd)
+    bodies' frames, _frames3; planar: unused; wk: bodies.body_work)."""
+    E[0] = _kinetic2(model, x, xd) if tag.ndim == 2 else _kinetic3(model, As, Gs, x, xd, wk)
     E[1], E[2] = _potential(tag, loads, model, As, Gs, x)
 
 
 @jit
-def frames(tag, model):
-    """Work arrays for the 3-D bodies' frames A (nb, 3, 3) and Ḡ (nb, 3, 4) (planar: empty)."""
+def work_arrays(tag, model):
+    """Work arrays of _evaluate: the 3-D bodies' frames A (nb, 3, 3) and Ḡ (nb, 3, 4), and the
+    work vector of the 3-D body kernels and joints (bodies.body_work, joints._marker_jacobians;
+    planar: all empty)."""
     nb = model.bi.shape[0] if tag.ndim != 2 else 0
-    return np.empty((nb, 3, 3)), np.empty((nb, 3, 4))
+    size = 0
+    for b in range(nb):
+        size = max(size, body_work(model.bi[b, 1]), 24 * (7 + model.bi[b, 1]))
+    return np.empty((nb, 3, 3)), np.empty((nb, 3, 4)), np.empty(size)
 
 
 @jit
-def _energies_and_residual(tag, loads, model, x, xd, drive, phi, E, As, Gs, none):
+def _energies_and_residual(tag, loads, model, x, xd, drive, phi, E, As, Gs, wk, none):
     """The energies (_energies) and Φ (no Φ_x; none: an empty (0, n) array) of one state, for a
-    run's history: no forces. As, Gs: work arrays (frames)."""
+    run's history: no forces. As, Gs, wk: work arrays (work_arrays)."""
     if tag.ndim == 2:
         _joints2(model, x, drive, phi, none)
     else:
         _frames3(model, x, As, Gs)
-        _joints3(model, As, Gs, x, drive, phi, none)
-    _energies(tag, loads, model, As, Gs, x, xd, E)
+        _joints3(model, As, Gs, x, drive, phi, none, wk)
+    _energies(tag, loads, model, As, Gs, x, xd, E, wk)
 
 
 @entry
