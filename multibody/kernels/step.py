@@ -122,7 +122,8 @@ def _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y
 
 
 @jit
-def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B):
+def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B,
+                      As, Gs, wk):
     """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
     difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the last residual's iterate, factorised
@@ -130,7 +131,7 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
     at the next step's first iterate), or for n + nc ≤ DENSE_PROJECTION (one body) solved
     densely, which costs less there. The switch is tested here, not in the caller: numba
     prunes on it only in the function that takes it as an argument, not in code inlined from
-    elsewhere."""
+    elsewhere. As, Gs, wk: work arrays (system.work_arrays)."""
     if proj.ndim != 2:
         return
     n, nc = x.size, Jc.shape[0]
@@ -142,7 +143,6 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
         _joints2(model, x, dp, pp, none)
         _joints2(model, x, dm, pm, none)
     else:
-        As, Gs, wk = work_arrays(tag, model)
         _frames3(model, x, As, Gs)
         _joints3(model, As, Gs, x, dp, pp, none, wk)
         _joints3(model, As, Gs, x, dm, pm, none, wk)
@@ -159,11 +159,10 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
             rhs[n + i, 0] = c[i]
         d = _solve(A, rhs)[:n, 0]
     else:
-        As, Gs, wk = work_arrays(tag, model)    # unused without the velocity terms (s = 0)
         _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hlu, piv,
                        wts, JT, Y, B, As, Gs, wk)   # ẍ, λ: unused without the stiffening term
-        d = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n), np.empty(nc),
-                         np.empty(nc))[0]
+        d = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n),
+                         np.empty(nc), np.empty(nc))[0]
     for i in range(n):
         xd[i] += d[i]
 
@@ -249,13 +248,15 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k], As, Gs, wk,
                       unowned(r_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, wk_, r_)
+        kept(rb_, As_, Gs_, wk_, r_)
+        return X.shape[0], 0.0
     if op == HISTORY:
         none_ = np.empty((0, X.shape[1]))
         for k in range(X.shape[0]):
             _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k], As, Gs, wk, unowned(none_))
             res[k] = _amax(phi)
-        return X.shape[0], 0.0 * kept(rb_, As_, Gs_, wk_, none_)
+        kept(rb_, As_, Gs_, wk_, none_)
+        return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
     Sinv, last, its, state = unowned(Sinv), unowned(last), unowned(its), unowned(state)
@@ -274,9 +275,10 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     Hlu_, piv_, wts_ = np.empty((n, w_max)), np.empty(n, np.int64), np.zeros(nb)
     JT_, Y_, B_ = np.empty((n, br.shape[1])), np.empty((n, br.shape[1])), np.empty((nc, 2 * hw + 1))
     Hlu, piv, wts, JT, Y, B = unowned(Hlu_), unowned(piv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
-    W_ = np.empty((12, n))                       # the steps' vectors: the last state, the predictor, the iterate,
-    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),   # the
-                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),   # update
+    # the steps' vectors: the last state, the predictor, the iterate, the update and the residual
+    W_ = np.empty((12, n))
+    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),
+                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),
                                                        unowned(W_[6]), unowned(W_[7]), unowned(W_[8]), unowned(W_[9]))
     dx_w, r_w = unowned(W_[10]), unowned(W_[11])
     xn[:], xdn[:], xddn[:], an[:] = x0, xd0, xdd0, a0
@@ -349,8 +351,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:], dx_w,
-                                            z, dl_w)
+                    ddx, ddl = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:],
+                                            dx_w, z, dl_w)
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]
@@ -379,11 +381,12 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
-            return step, res + 0.0 * kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_,
-                                          wts_, JT_, Y_, B_, W_, xdd_, lamn_, lam_)
+            kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_, B_, W_, xdd_,
+                 lamn_, lam_)
+            return step, res
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
             _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hlu, piv,
-                              wts, JT, Y, B)
+                              wts, JT, Y, B, As, Gs, wk)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
@@ -392,8 +395,9 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
-    return drives.shape[0], res + 0.0 * kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_,
-                                             wts_, JT_, Y_, B_, W_, xdd_, lamn_, lam_)
+    kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_, B_, W_, xdd_, lamn_,
+         lam_)
+    return drives.shape[0], res
 
 
 _NONE1, _NONE2, _NOINT = np.empty(0), np.empty((0, 0)), np.empty(0, np.int64)
