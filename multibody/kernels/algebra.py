@@ -84,6 +84,53 @@ else:                                     # numpy for the modal-size products
 
 
 @jit
+def lu_in_place(A, piv):
+    """A = P L U in place by Gaussian elimination with partial (row) pivoting (Golub & Van
+    Loan, Matrix Computations, 4th ed., algorithm 3.4.1): L unit lower below the diagonal, U
+    on and above it, piv[k] the row swapped with row k at step k. n³/3 multiply-adds, a third
+    of an explicit inverse's, and no work arrays."""
+    n = A.shape[0]
+    for k in range(n):
+        p, big = k, abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                p, big = i, abs(A[i, k])
+        if not big > 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            li = A[i, k] * inv
+            A[i, k] = li
+            if li != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= li * A[k, j]
+
+
+@jit
+def lu_solve(A, piv, x):
+    """x ← A⁻¹ x from lu_in_place's factors: the row swaps, L y = x forwards, U x = y backwards."""
+    n = A.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= A[i, j] * x[j]
+        x[i] = s
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * x[j]
+        x[i] = s / A[i, i]
+
+
+@jit
 def _amax(v):
     """max |v_i| (0 for an empty v)."""
     s = 0.0
@@ -137,6 +184,47 @@ def G_bar(p):
     G = np.empty((3, 4))
     G_bar_into(G, p)
     return G
+
+
+@jit
+def mm_into(out, A, B, s):
+    """out = s A B."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = s * acc
+
+
+@jit
+def vm_into(out, x, A):
+    """out = xᵀ A (= Aᵀ x)."""
+    for j in range(A.shape[1]):
+        out[j] = 0.0
+    for i in range(A.shape[0]):
+        xi = x[i]
+        for j in range(A.shape[1]):
+            out[j] += xi * A[i, j]
+
+
+@jit
+def mv_into(out, A, x):
+    """out = A x."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@jit
+def _a_skew_into(out, A, v, s):
+    """out = s A [v]× (3 x 3); column j is A (v × e_j)."""
+    for i in range(3):
+        out[i, 0] = s * (A[i, 1] * v[2] - A[i, 2] * v[1])
+        out[i, 1] = s * (A[i, 2] * v[0] - A[i, 0] * v[2])
+        out[i, 2] = s * (A[i, 0] * v[1] - A[i, 1] * v[0])
 
 
 @jit

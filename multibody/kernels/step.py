@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import _body_record, _inverse, _model, _solve, entry, jit
-from .algebra import _amax, dot, mv, put, put_t
+from .core import _body_record, _inverse, _model, _solve, entry, jit, kept, unowned
+from .algebra import _amax, dot, lu_in_place, lu_solve, mv, put, put_t
 from .band import band_lu, band_solve
 from .bodies import _frames3, _velocity_tangent
 from .joints import _joints2, _joints3
 from .pattern import band_order, body_rows, jacobian_times, row_bodies
-from .stiffening import _cases, _stiffening_sum
-from .system import _energies_and_residual, _evaluate
+from .stiffening import _cases, _n_cases, _stiffening_sum
+from .system import _energies_and_residual, _evaluate, work_arrays
 
 
 SLOW = 6                                  # Newton updates after which a tangent counts as poor
@@ -23,15 +23,17 @@ DENSE_PROJECTION = 20
 
 
 @jit
-def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B, As, Gs, wk):
     """The analytic iteration matrix [[H, Φ_xᵀ], [Φ_x, 0]], H = M + s D + ibp K + s ∂(−f)/∂ẋ
     (s = γ'/β', ibp = 1/β'; K, D the modal blocks of the bodies' records), is block-
     diagonal in H: factorised by bodies. H_b' = H_b + w_b n_bᵀ n_b (3-D: n_b the Φ_x row of the
     body's |p|² − 1, which closes H_b's null direction along p; an augmented Lagrangian, it leaves
     the solution unchanged). By body b, on its coordinates (rows c_b ...) and its constraint rows
-    br[b] (pattern.body_rows): Hinv = H_b'⁻¹, JT = Φ_xᵀ, Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
+    br[b] (pattern.body_rows): Hlu, piv = the LU factors of H_b' (algebra.lu_in_place), JT = Φ_xᵀ,
+    Y = H_b'⁻¹ Φ_xᵀ; B = the Schur complement
     Σ_b Φ_x,b Y_b, band-stored in the rows' places pos (pattern.band_order), LU-factorised.
-    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity)."""
+    With s = ibp = 0, H = M: the factors of [[M, Φ_xᵀ], [Φ_x, 0]] (_project_velocity). As, Gs, wk: the
+    work arrays of the last _evaluate, at x (system.work_arrays)."""
     nb = model.bi.shape[0]
     nr = 3 if tag.ndim == 2 else 7
     d, nw = (2, 1) if tag.ndim == 2 else (3, 3)
@@ -41,7 +43,7 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
         c, m = model.bi[b, 0], model.bi[b, 1]
         w = nr + m
         K, D = _body_record(model.bf, model.bi[b, 2], m, d, nw)[8:10]
-        H = np.empty((w, w))
+        H = Hlu[c:c + w, :w]
         for i in range(w):
             for j in range(w):
                 H[i, j] = M[c + i, c + j]
@@ -49,10 +51,9 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
             for j in range(m):
                 H[nr + i, nr + j] += s * D[i, j] + K[i, j] * ibp
         if s != 0.0:
-            _velocity_tangent(tag, model, b, x, xd, H, s)
-        KG = _cases(tag, model, b)
-        if KG.shape[0] and ibp != 0.0:           # λ_c lagged: K_t gets Σ λ_c K̂_G,c
-            KGs = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
+            _velocity_tangent(tag, model, b, x, xd, H, s, As, Gs, wk)
+        if ibp != 0.0 and _n_cases(tag, model, b):   # λ_c lagged: K_t gets Σ λ_c K̂_G,c
+            KGs = _stiffening_sum(tag, model, b, _cases(tag, model, b), x, xd, xdd, lam, Jc)
             for i in range(m):
                 for j in range(m):
                     H[nr + i, nr + j] += KGs[i, j] * ibp
@@ -62,18 +63,14 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
             for i in range(4):
                 for j in range(4):
                     H[3 + i, 3 + j] += wts[b] * Jc[rn, c + 3 + i] * Jc[rn, c + 3 + j]
-        Hi = _inverse(H)
-        put(Hinv, c, 0, Hi, 1.0)
+        lu_in_place(H, piv[c:c + w])
         rows = br[b, :nbr[b]]
         for i in range(w):
             for kk in range(rows.size):
                 JT[c + i, kk] = Jc[rows[kk], c + i]
-        for i in range(w):                       # Y = H'⁻¹ Φ_xᵀ
-            for kk in range(rows.size):
-                acc = 0.0
-                for j in range(w):
-                    acc += Hi[i, j] * JT[c + j, kk]
-                Y[c + i, kk] = acc
+                Y[c + i, kk] = JT[c + i, kk]
+        for kk in range(rows.size):              # Y = H'⁻¹ Φ_xᵀ
+            lu_solve(H, piv[c:c + w], Y[c:c + w, kk])
         for ii in range(rows.size):              # Φ_x Y, body by body
             pi = pos[rows[ii]]
             for kk in range(rows.size):
@@ -85,26 +82,24 @@ def _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, s, ibp, br, nbr, pos, hw,
 
 
 @jit
-def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
+def _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y, z, dl):
     """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
-    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ."""
+    y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ.
+    Work arrays: a (overwritten), y (n; returned as dx), z and dl (nc; dl returned)."""
     nb, nc, n = model.bi.shape[0], bb.size, a.size
     nr = 3 if tag.ndim == 2 else 7
-    a2 = a.copy()
+    a2 = a
     if tag.ndim != 2:                            # n_b: the last of body b's rows, |p|² − 1
         for b in range(nb):
             c, rn, last = model.bi[b, 0], nc - nb + b, nbr[b] - 1
             for i in range(4):
                 a2[c + 3 + i] += wts[b] * JT[c + 3 + i, last] * bb[rn]
-    y = np.empty(n)
-    z = np.zeros(nc)                             # Φ_x y − bb, in the band's order
+    z[:] = 0.0                                   # Φ_x y − bb, in the band's order
     for b in range(nb):
         c, w = model.bi[b, 0], nr + model.bi[b, 1]
         for i in range(w):
-            acc = 0.0
-            for j in range(w):
-                acc += Hinv[c + i, j] * a2[c + j]
-            y[c + i] = acc
+            y[c + i] = a2[c + i]
+        lu_solve(Hlu[c:c + w, :w], piv[c:c + w], y[c:c + w])
         for kk in range(nbr[b]):
             acc = 0.0
             for j in range(w):
@@ -113,7 +108,6 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
     for k in range(nc):
         z[pos[k]] -= bb[k]
     band_solve(B, hw, z)
-    dl = np.empty(nc)
     for k in range(nc):
         dl[k] = z[pos[k]]
     dx = y
@@ -128,7 +122,8 @@ def _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, a, bb):
 
 
 @jit
-def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hinv, wts, JT, Y, B):
+def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, pos, hw, Hlu, piv, wts, JT, Y, B,
+                      As, Gs, wk):
     """With proj ON: ẋ ← ẋ + δ, δ the mass-orthogonal correction onto Φ_x ẋ + Φ_t = 0:
     [[M, Φ_xᵀ], [Φ_x, 0]] [δ; μ] = [0; −(Φ_x ẋ + Φ_t)] (Bayo & Ledesma 1996), Φ_t by a central
     difference in the drive angles θ_d ± ε θ̇_d. M, Φ_x of the last residual's iterate, factorised
@@ -136,7 +131,7 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
     at the next step's first iterate), or for n + nc ≤ DENSE_PROJECTION (one body) solved
     densely, which costs less there. The switch is tested here, not in the caller: numba
     prunes on it only in the function that takes it as an argument, not in code inlined from
-    elsewhere."""
+    elsewhere. As, Gs, wk: work arrays (system.work_arrays)."""
     if proj.ndim != 2:
         return
     n, nc = x.size, Jc.shape[0]
@@ -148,9 +143,9 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
         _joints2(model, x, dp, pp, none)
         _joints2(model, x, dm, pm, none)
     else:
-        As, Gs = _frames3(model, x)
-        _joints3(model, As, Gs, x, dp, pp, none)
-        _joints3(model, As, Gs, x, dm, pm, none)
+        _frames3(model, x, As, Gs)
+        _joints3(model, As, Gs, x, dp, pp, none, wk)
+        _joints3(model, As, Gs, x, dm, pm, none, wk)
     c = jacobian_times(tag, model, rb, Jc, xd)
     for i in range(nc):
         c[i] = -(c[i] + (pp[i] - pm[i]) / (2 * eps))
@@ -164,9 +159,10 @@ def _project_velocity(proj, tag, model, rb, x, xd, drive, rate, M, Jc, br, nbr, 
             rhs[n + i, 0] = c[i]
         d = _solve(A, rhs)[:n, 0]
     else:
-        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hinv, wts,
-                       JT, Y, B)                    # ẍ, λ: unused without the stiffening term
-        d = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c)[0]
+        _block_tangent(tag, model, x, xd, np.zeros(n), np.zeros(nc), M, Jc, 0.0, 0.0, br, nbr, pos, hw, Hlu, piv,
+                       wts, JT, Y, B, As, Gs, wk)   # ẍ, λ: unused without the stiffening term
+        d = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, np.zeros(n), c, np.empty(n),
+                         np.empty(nc), np.empty(nc))[0]
     for i in range(n):
         xd[i] += d[i]
 
@@ -236,36 +232,58 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
     whose error estimate meets tol (_converged): M, Φ_x in the buffers are those of the last
     residual's iterate, one update before the accepted state."""
     model = _model(I, F)
-    rb = row_bodies(tag, model)
+    # the caller's arrays, which it holds for the call, and the work arrays below (their owners
+    # held by `kept` at the returns) are passed on without owners: no reference counting per call
+    drives, rates, X, V, A, L, M, f, phi, Jc, E, res = (unowned(drives), unowned(rates), unowned(X), unowned(V),
+                                                          unowned(A), unowned(L), unowned(M), unowned(f),
+                                                          unowned(phi), unowned(Jc), unowned(E), unowned(res))
+    rb_ = row_bodies(tag, model)
+    As_, Gs_, wk_ = work_arrays(tag, model)
+    rb, As, Gs, wk = unowned(rb_), unowned(As_), unowned(Gs_), unowned(wk_)
     if op == EVALUATE:
         M[:] = 0.0                               # off the blocks, which _evaluate leaves alone
         Jc[:] = 0.0
+        r_ = np.empty(f.size)
         for k in range(X.shape[0]):
-            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k])
+            _evaluate(tag, loads, model, rb, X[k], V[k], A[k], L[k], drives[k], M, f, phi, Jc, E[k], As, Gs, wk,
+                      unowned(r_))
             res[k] = _amax(phi)
+        kept(rb_, As_, Gs_, wk_, r_)
         return X.shape[0], 0.0
     if op == HISTORY:
+        none_ = np.empty((0, X.shape[1]))
         for k in range(X.shape[0]):
-            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k])
+            _energies_and_residual(tag, loads, model, X[k], V[k], drives[k], phi, E[k], As, Gs, wk, unowned(none_))
             res[k] = _amax(phi)
+        kept(rb_, As_, Gs_, wk_, none_)
         return X.shape[0], 0.0
     h, am, af, gamma, beta, bp, gp, tol = par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7]
     n, nc = x0.size, lam0.size
-    f, phi = np.empty(n), np.empty(nc)
-    S = np.empty((n + nc, n + nc))
-    rhs = np.empty(n + nc)
+    Sinv, last, its, state = unowned(Sinv), unowned(last), unowned(its), unowned(state)
+    f_, phi_, S_, rhs_ = np.empty(n), np.empty(nc), np.empty((n + nc, n + nc)), np.empty(n + nc)
+    f, phi, S, rhs = unowned(f_), unowned(phi_), unowned(S_), unowned(rhs_)
+    C_ = np.empty((2, nc))                       # the solve's work and its dλ
+    z, dl_w = unowned(C_[0]), unowned(C_[1])
     E, none = np.empty(0), np.empty((0, 0))
     nb = model.bi.shape[0]                       # the analytic tangent's factors (_block_tangent)
-    br, nbr = body_rows(nb, rb)
-    pos, hw = band_order(rb, br, nbr)
+    br_, nbr_ = body_rows(nb, rb)
+    pos_, hw = band_order(rb, br_, nbr_)
+    br, nbr, pos = unowned(br_), unowned(nbr_), unowned(pos_)
     w_max = 1
     for b in range(nb):
         w_max = max(w_max, (3 if tag.ndim == 2 else 7) + model.bi[b, 1])
-    Hinv, wts, JT, Y = np.empty((n, w_max)), np.zeros(nb), np.empty((n, br.shape[1])), np.empty((n, br.shape[1]))
-    B = np.empty((nc, 2 * hw + 1))
-    xn, xdn, xddn, an, lamn = x0.copy(), xd0.copy(), xdd0.copy(), a0.copy(), lam0.copy()
-    a, xd_p, x_p, dx_last = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    x, xd, xdd, lam = np.empty(n), np.empty(n), np.empty(n), np.empty(nc)      # the Newton iterate
+    Hlu_, piv_, wts_ = np.empty((n, w_max)), np.empty(n, np.int64), np.zeros(nb)
+    JT_, Y_, B_ = np.empty((n, br.shape[1])), np.empty((n, br.shape[1])), np.empty((nc, 2 * hw + 1))
+    Hlu, piv, wts, JT, Y, B = unowned(Hlu_), unowned(piv_), unowned(wts_), unowned(JT_), unowned(Y_), unowned(B_)
+    # the steps' vectors: the last state, the predictor, the iterate, the update and the residual
+    W_ = np.empty((12, n))
+    xn, xdn, xddn, an, a, xd_p, x_p, dx_last, x, xd = (unowned(W_[0]), unowned(W_[1]), unowned(W_[2]),
+                                                       unowned(W_[3]), unowned(W_[4]), unowned(W_[5]),
+                                                       unowned(W_[6]), unowned(W_[7]), unowned(W_[8]), unowned(W_[9]))
+    dx_w, r_w = unowned(W_[10]), unowned(W_[11])
+    xn[:], xdn[:], xddn[:], an[:] = x0, xd0, xdd0, a0
+    xdd_, lamn_, lam_ = np.empty(n), lam0.copy(), np.empty(nc)       # the Newton iterate: x, xd, xdd, lam
+    xdd, lamn, lam = unowned(xdd_), unowned(lamn_), unowned(lam_)
     res = np.nan
     for step in range(drives.shape[0]):
         drive = drives[step]
@@ -290,7 +308,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             k0 = 0                                   # the iteration its tangent was formed at
             d_last = 0.0                             # the last update, max |Δx| / max(1, max |x|)
             for it in range(max_iter):
-                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E)
+                r = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, M, f, phi, Jc, E, As, Gs, wk, r_w)
                 res = _amax(r)
                 if not (res < np.inf and _amax(phi) < np.inf):
                     res = np.nan
@@ -298,7 +316,7 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 if not have or (state[0] == 0 and it - k0 == SLOW):
                     if state[0] == 0 and not have:   # analytic: K, D and the velocity terms, by blocks
                         _block_tangent(tag, model, x, xd, xdd, lam, M, Jc, gp / bp, 1.0 / bp, br, nbr, pos, hw,
-                                       Hinv, wts, JT, Y, B)
+                                       Hlu, piv, wts, JT, Y, B, As, Gs, wk)
                     else:                            # S = [[M + K_t/β' + (γ'/β') C_t, Φ_xᵀ], [Φ_x, 0]],
                         state[0] = 1                 # K_t, C_t by central differences of r in x, ẋ
                         S[:] = 0.0                   # (Φ_xᵀ λ does not depend on ẋ)
@@ -310,14 +328,18 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                             xi, vi = x[i], xd[i]
                             dx, dv = 1e-7 * max(1.0, abs(xi)), 1e-7 * max(1.0, abs(vi))
                             x[i] = xi + dx
-                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
+                                           wk, np.empty(n))
                             x[i] = xi - dx
-                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E)
+                            rm = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, Jw, E, As, Gs,
+                                           wk, np.empty(n))
                             x[i] = xi
                             xd[i] = vi + dv
-                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vp = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
+                                           wk, np.empty(n))
                             xd[i] = vi - dv
-                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E)
+                            vn = _evaluate(tag, loads, model, rb, x, xd, xdd, lam, drive, Mw, fw, pw, none, E, As, Gs,
+                                           wk, np.empty(n))
                             xd[i] = vi
                             for k in range(n):
                                 S[k, i] += (rp[k] - rm[k]) / (2 * dx) / bp + (gp / bp) * (vp[k] - vn[k]) / (2 * dv)
@@ -329,7 +351,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
                 for i in range(nc):
                     rhs[n + i] = -phi[i]
                 if state[0] == 0:
-                    ddx, ddl = _block_solve(tag, model, Hinv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:])
+                    ddx, ddl = _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, rhs[:n], rhs[n:],
+                                            dx_w, z, dl_w)
                 else:
                     d = mv(Sinv, rhs)
                     ddx, ddl = d[:n], d[n:]
@@ -358,10 +381,12 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
             if converged:
                 break
         if not converged:
+            kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_, B_, W_, xdd_,
+                 lamn_, lam_)
             return step, res
         if proj.ndim == 2:                       # (a call of twenty arrays costs ~0.3 µs even when it returns at once)
-            _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hinv, wts,
-                              JT, Y, B)
+            _project_velocity(proj, tag, model, rb, x, xd, drive, rates[step], M, Jc, br, nbr, pos, hw, Hlu, piv,
+                              wts, JT, Y, B, As, Gs, wk)
         ca = (1 - af) / (1 - am)
         for i in range(n):
             xn[i], xdn[i], xddn[i], an[i] = x[i], xd[i], xdd[i], a[i] + ca * xdd[i]
@@ -370,6 +395,8 @@ def run(tag, loads, proj, op, I, F, drives, rates, X, V, A, L, x0, xd0, xdd0, a0
         for i in range(nc):
             lamn[i] = lam[i]
             L[step, i] = lam[i]
+    kept(rb_, As_, Gs_, wk_, C_, f_, phi_, S_, rhs_, br_, nbr_, pos_, Hlu_, piv_, wts_, JT_, Y_, B_, W_, xdd_, lamn_,
+         lam_)
     return drives.shape[0], res
 
 
