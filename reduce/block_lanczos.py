@@ -4,17 +4,23 @@ The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with
 θ = 1/(λ − σ); the wanted λ nearest σ are its largest θ. The Krylov basis grows a block of p
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
 M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
-one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted. It
-takes about twice the vectors of SLEPc's one-vector Krylov–Schur (20 modes: 112 in blocks of 8,
-against ~51), but each block is one multi-right-hand-side solve with the Cholesky factor, 1.8–5x
-cheaper per vector than a single solve at 1e6 DOFs (blocks of 8–32; bench/RESULTS.md, 2026-12-24).
+one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted. The
+basis is one array, so that each Gram–Schmidt pass is two matrix products over it.
+
+The first block is the span of `start` when the caller has one: static solutions (K − σM)⁻¹ F
+it needs anyway (Craig–Bampton's load cases) are smooth, mostly the lowest modes, and converge
+20 modes in 11 blocks of 12 against 14 blocks of 8 from a random block (bench/RESULTS.md,
+2026-12-24, "start block"). Each block is one multi-right-hand-side solve with the Cholesky
+factor, 1.8–5x cheaper per vector than a single solve at 1e6 DOFs.
 
 A Ritz pair (θ, x = V y) is converged when ‖S x − θ x‖_M / θ = ‖B_m y_m‖ / θ ≤ tol (y_m: the
 last block of y), SLEPc's relative criterion on the same operator, so the pairs are those its
-Krylov–Schur returns. The converged vectors are then purified, x ← S x (one block solve), as
-SLEPc does: what x keeps of a mode j far above σ shrinks by θ_j/θ. It matters for the Rayleigh
-quotient xᵀKx of the callers' Rayleigh–Ritz, which weighs that part by λ_j: unpurified, a 1e-10
-residual moves the lowest frequencies by ~1e-9 (Ericsson & Ruhe 1980; bench/RESULTS.md, 2026-12-24).
+Krylov–Schur returns. The converged vectors are then purified, x ← S x, as SLEPc does: what x
+keeps of a mode j far above σ shrinks by θ_j/θ. It matters for the Rayleigh quotient xᵀKx of
+the callers' Rayleigh–Ritz, which weighs that part by λ_j: unpurified, a 1e-10 residual moves
+the lowest frequencies by ~1e-9 (Ericsson & Ruhe 1980; bench/RESULTS.md, 2026-12-24). S x needs
+no solve: S V = V_ext H_ext, the coefficients the orthonormalisation split each block's solve
+into (H as computed, not symmetrised, with the block after the last), exact to round-off.
 """
 from __future__ import annotations
 
@@ -23,8 +29,9 @@ import scipy.linalg as la
 
 from contracts.errors import InputError
 
-BLOCK = 8                   # vectors per block solve (bench/RESULTS.md, 2026-12-24)
-MAX_BASIS = (160, 12)       # the basis at most 160 + 12·nev vectors (20 modes take 112 at 1e5–1e6 DOFs)
+BLOCK = 8                   # vectors per block solve from a random start (bench/RESULTS.md, 2026-12-24)
+MAX_START = 16              # a start block of more independent vectors keeps its 16 leading directions
+MAX_BASIS = (160, 12)       # the basis at most 160 + 12·nev vectors (20 modes take 112–132 at 1e5–1e6 DOFs)
 
 
 class BlockLanczos:
@@ -36,83 +43,98 @@ class BlockLanczos:
         self.solve, self.M, self.sigma, self.tol, self.block, self.seed = solve, M, sigma, tol, block, seed
         self.n_blocks = 0           # block solves, for the benchmarks
 
-    def eigenpairs(self, nev: int, locked: np.ndarray | None = None):
+    def eigenpairs(self, nev: int, locked: np.ndarray | None = None, start: np.ndarray | None = None):
         """(λ ascending, X (n x nev) M-orthonormal, the largest relative Ritz residual, the next λ
-        (inf unless its Ritz pair is near convergence, residual ≤ 1e-3 θ))."""
-        n, p = self.M.shape[0], self.block
-        locked = np.zeros((n, 0)) if locked is None else locked
+        (inf unless its Ritz pair is near convergence, residual ≤ 1e-3 θ)). `start` (n x q): the
+        first block spans its columns (dependent ones dropped; random ones added up to `block`)."""
+        n = self.M.shape[0]
+        self.locked = locked = np.zeros((n, 0)) if locked is None else locked
         self.M_locked = self.M @ locked
-        V = [locked]                                        # M V is kept for the last two blocks only
-        Vj, MVj = self._orthonormalise(np.random.default_rng(self.seed).standard_normal((n, p)), V, [])[1:3]
-        columns, MV = [], []                                # H's columns, block by block
+        first, M_first = self._start_block(start)
+        p = self.block = first.shape[1]
+        cap = min(MAX_BASIS[0] + MAX_BASIS[1] * nev, n - locked.shape[1] - p) // p * p
+        V = np.empty((n, cap + p), order="F")               # the basis; only what is filled is resident
+        H = np.zeros((cap + p, cap))                         # H_ij = V_iᵀ M S V_j, H_j+1,j = B_j
+        V[:, :p] = first
+        recurrence = [(0, M_first)]                          # (first column, M V) of the last two blocks
+        m = 0                                                # columns of H: blocks solved × p
         while True:
-            V.append(Vj)
-            MV = MV[-1:] + [MVj]
-            size = (len(columns) + 1) * p
-            if size > MAX_BASIS[0] + MAX_BASIS[1] * nev or size + p > n - locked.shape[1]:
+            if m + p > cap:
                 raise InputError("reduction.modes", nev, f"block Lanczos did not converge {nev} eigenpairs in "
-                                 f"{len(columns) * p} vectors; ask for fewer modes")
-            W = self.solve(MVj)
+                                 f"{m} vectors; ask for fewer modes")
+            W = self.solve(recurrence[-1][1])
             self.n_blocks += 1
-            C, Vj, MVj, B = self._orthonormalise(W, V, MV)
-            columns.append(C + [B])                          # H_ij = V_iᵀ M S V_j, i ≤ j; H_j+1,j = B_j
-            theta, Y, res = self._ritz(columns, p)
+            C, W, MW, B = self._orthonormalise(W, V[:, :m + p], recurrence)
+            H[:m + p, m:m + p], H[m + p:m + 2 * p, m:m + p] = C, B
+            V[:, m + p:m + 2 * p] = W
+            m += p
+            recurrence = recurrence[-1:] + [(m, MW)]
+            theta, Y = la.eigh(0.5 * (H[:m, :m] + H[:m, :m].T))
+            res = np.linalg.norm(B @ Y[-p:], axis=0)
             order = np.argsort(-theta)
             top = order[:nev]
             if len(top) == nev and np.all(res[top] <= self.tol * np.abs(theta[top])):
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
-                return (*self._vectors(theta[top], Y[:, top], V, res[top] / np.abs(theta[top])), following)
+                return (*self._vectors(theta[top], Y[:, top], V[:, :m + p], H[:m + p, :m],
+                                       res[top] / np.abs(theta[top])), following)
 
-    def _orthonormalise(self, W, V, MV):
-        """W less its M-projection on the locked block V[0] and the basis V[1:], then M-orthonormal
-        by Cholesky QR: (C, V_new, M V_new, R) with W = Σ_i V_i C_i + V_new R over the basis blocks.
-        The recurrence's terms first, with MV = M V of the last len(MV) blocks, then one pass
+    def _start_block(self, start):
+        """The first block and M times it: `start`'s span less the locked vectors, M-orthonormal,
+        its directions of M-Gram eigenvalue below 1e-10 of the largest dropped, at most MAX_START;
+        random directions up to `block`. A random block without `start`."""
+        n = self.M.shape[0]
+        rng = np.random.default_rng(self.seed)
+        none = np.zeros((n, 0))
+        if start is None or not start.shape[1]:
+            return self._orthonormalise(rng.standard_normal((n, self.block)), none, [])[1:3]
+        S = np.array(start, dtype=float, order="F")
+        S -= self.locked @ (self.M_locked.T @ S)
+        S /= np.maximum(np.linalg.norm(S, axis=0), np.finfo(float).tiny)
+        g, U = la.eigh(S.T @ (self.M @ S))
+        keep = np.flatnonzero(g > 1e-10 * g.max())[::-1][:MAX_START]
+        S = S @ (U[:, keep] / np.sqrt(g[keep]))
+        if S.shape[1] < self.block:
+            S = np.hstack([S, rng.standard_normal((n, self.block - S.shape[1])) / np.sqrt(n)])
+        return self._orthonormalise(S, none, [])[1:3]
+
+    def _orthonormalise(self, W, V, recurrence):
+        """W less its M-projection on the locked vectors and the basis V (n x k), then M-orthonormal
+        by Cholesky QR: (C (k x p), W_new, M W_new, R) with W = V C + W_new R (+ locked part).
+        The recurrence's terms first, with (first column, M V_i) of the last blocks, then one pass
         against everything for what round-off left (complete reorthogonalisation)."""
-        C = [0.0] * (len(V) - 1)
-        first = len(V) - 1 - len(MV)
-        for i, MVi in enumerate(MV, start=first):
+        k, p = V.shape[1], W.shape[1]
+        W = np.asfortranarray(W)
+        C = np.zeros((k, p))
+        for a, MVi in recurrence:
             Ci = MVi.T @ W
-            W -= V[1 + i] @ Ci
-            C[i] = C[i] + Ci
-        W -= V[0] @ (self.M_locked.T @ W)
+            W -= V[:, a:a + p] @ Ci
+            C[a:a + p] += Ci
+        if self.locked.shape[1]:
+            W -= self.locked @ (self.M_locked.T @ W)
         MW = self.M @ W
-        Cs = [Vi.T @ MW for Vi in V[1:]]
-        for i, (Vi, Ci) in enumerate(zip(V[1:], Cs)):
-            W -= Vi @ Ci
-            C[i] = C[i] + Ci
-        MW = self.M @ W
-        R = np.eye(W.shape[1])
+        if k:
+            Cs = V.T @ MW
+            W -= V @ Cs
+            C += Cs
+            MW = self.M @ W
+        R = np.eye(p)
         for _ in range(2):                         # a second pass restores orthonormality to round-off
             G = W.T @ MW
-            L = la.cholesky(0.5 * (G + G.T), lower=True)
-            W = la.solve_triangular(L, W.T, lower=True).T
-            MW = la.solve_triangular(L, MW.T, lower=True).T
+            L = la.cholesky(0.5 * (G + G.T), lower=True, check_finite=False)
+            Linv_t = la.solve_triangular(L, np.eye(p), lower=True, check_finite=False).T
+            W, MW = W @ Linv_t, MW @ Linv_t
             R = L.T @ R
         return C, W, MW, R
 
-    @staticmethod
-    def _ritz(columns, p):
-        """Ritz values θ, vectors Y of the symmetrised H (m x m), and the residuals ‖B_m y_m‖."""
-        m = len(columns) * p
-        H = np.zeros((m, m))
-        for j, col in enumerate(columns):
-            for i, Hij in enumerate(col[:len(columns)]):
-                H[i * p:(i + 1) * p, j * p:(j + 1) * p] = Hij
-        H = 0.5 * (H + H.T)
-        theta, Y = la.eigh(H)
-        return theta, Y, np.linalg.norm(columns[-1][-1] @ Y[-p:], axis=0)
-
-    def _vectors(self, theta, Y, V, rel):
-        """λ ascending and the purified Ritz vectors S V y, M-orthonormal and M-orthogonal to the
-        locked V[0] (S amplifies what round-off left of them by their θ)."""
+    def _vectors(self, theta, Y, V_ext, H_ext, rel):
+        """λ ascending and the purified Ritz vectors S V y = V_ext (H_ext y), M-orthonormal and
+        M-orthogonal to the locked vectors (S amplifies what round-off left of them by their θ)."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
         theta, Y = theta[order], Y[:, order]
-        p = self.block
-        X = sum(Vi @ Y[i * p:(i + 1) * p] for i, Vi in enumerate(V[1:]))
-        X = self.solve(self.M @ X)
-        X -= V[0] @ (self.M_locked.T @ X)
+        X = V_ext @ (H_ext @ Y)
+        X -= self.locked @ (self.M_locked.T @ X)
         MX = self.M @ X
         L = la.cholesky(X.T @ MX, lower=True)
         X = la.solve_triangular(L, X.T, lower=True).T
