@@ -8,7 +8,9 @@ of every other interface are the boundary coordinates b, the rest interior i:
 (Craig & Bampton, AIAA J. 6 (1968).) With no boundary coordinates this is the modal basis of
 the constrained body, as for the seed's reference conditions (eq. 18).
 
-Static load cases (geometric stiffening) reuse the factorisation of K_ii: with the frame held,
+Static load cases (residual flexibility, geometric stiffening) reuse the factorisation of K_ii,
+and with the constraint modes start the eigensolver's Krylov space (reduce/block_lanczos.py):
+with the frame held,
   u_b = (K_bb + K_bi Ψ)⁻¹ (f_b − K_bi K_ii⁻¹ f_i),   u_i = K_ii⁻¹ f_i + Ψ u_b
 (static condensation on the boundary coordinates, exact).
 """
@@ -58,16 +60,17 @@ def craig_bampton(matrices, T, boundary: np.ndarray, n_modes: int, comm, progres
                                            "piece, or method = 'free-free'"))
     if root:
         del K_ii, M_ii                             # the solver holds what it needs (its factor, or copies)
-    Phi_n = solver.solve(n_modes)[1] if n_modes else (np.zeros((n_i, 0)) if root else None)
-    if n_b:
-        if progress is not None:
-            progress.say(f"  {n_b} static constraint modes")
-        Psi = solver.solve_shifted(-K_ib if root else None)
     n_loads = share(comm, 0 if not root or loads is None else int(loads.shape[1]))
-    if n_loads:
-        if progress is not None:
-            progress.say(f"  {n_loads} static load cases")
-        Kf = solver.solve_shifted(np.ascontiguousarray(loads[interior]) if root else None)
+    if progress is not None and n_b + n_loads:
+        progress.say(f"  {n_b} static constraint modes, {n_loads} static load cases")
+    rhs = np.hstack([-K_ib, loads[interior] if n_loads else np.zeros((n_i, 0))]) if root else None
+    if n_modes:                                   # the static solutions start the block Lanczos space
+        _, Phi_n, _, static = solver.solve_with_static(n_modes, rhs)
+    else:
+        Phi_n, static = np.zeros((n_i, 0)) if root else None, solver.solve_shifted(rhs) if n_b + n_loads else None
+    if root:
+        static = static if static is not None else np.zeros((n_i, 0))
+        Psi, Kf = static[:, :n_b], static[:, n_b:]
     solver.destroy()
     if not root:
         return None, None, None

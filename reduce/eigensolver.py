@@ -149,13 +149,14 @@ class BlockShiftInvert:
         self.stats["vectors"] += B.shape[1]
         return X
 
-    def solve(self, nev: int, deflation: np.ndarray | None = None):
+    def solve(self, nev: int, deflation: np.ndarray | None = None, start: np.ndarray | None = None):
         """(λ ascending, X (n x nev) M-orthonormal, the largest relative residual); `deflation`:
-        M-orthonormal vectors kept out (known eigenvectors)."""
+        M-orthonormal vectors kept out (known eigenvectors); `start`: the Krylov space's first
+        block (reduce/block_lanczos.py)."""
         lanczos = BlockLanczos(self._solve, self.M, self.sigma, self.tol)
+        values, X, err, following = lanczos.eigenpairs(nev, deflation, start)
         if self.progress is not None:
-            self.progress.say(f"  eigensolve: block Lanczos, blocks of {lanczos.block}")
-        values, X, err, following = lanczos.eigenpairs(nev, deflation)
+            self.progress.say(f"  eigensolve: block Lanczos, {lanczos.n_blocks} blocks of {lanczos.block}")
         self.stats["blocks"] = self.stats.get("blocks", 0) + lanczos.n_blocks
         _warn_split_pair(self.progress, values, following, self.sigma)
         return values, X, err
@@ -163,6 +164,13 @@ class BlockShiftInvert:
     def solve_shifted(self, B: np.ndarray) -> np.ndarray:
         """(K − σM)⁻¹ B, one block solve."""
         return self._solve(B)
+
+    def solve_with_static(self, nev: int, B: np.ndarray):
+        """(λ, X, the largest relative residual) of `solve` and U = (K − σM)⁻¹ B: U first, one block
+        solve, and the Krylov space started from it (11 blocks of 12 instead of 14 of 8 and a
+        separate static block, bench/RESULTS.md 2026-12-24)."""
+        U = self.solve_shifted(B) if B.shape[1] else B
+        return (*self.solve(nev, start=U), U)
 
     def destroy(self):
         if self.factor is not None:
@@ -262,6 +270,11 @@ class KrylovSchur:
         if nconv > nev:
             _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
         return values, X, float(max(errors))
+
+    def solve_with_static(self, nev: int, B: np.ndarray | None):
+        """`solve` and then `solve_shifted` of B (SLEPc's own start vector: it takes one, not a
+        block)."""
+        return (*self.solve(nev), self.solve_shifted(B))
 
     def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
         """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;
