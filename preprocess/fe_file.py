@@ -173,16 +173,26 @@ MASS_RTOL = 1e-9                  # 1ᵀ M_s 1 against the stored mass (another 
 MATERIAL_RTOL = 1e-6              # K and M_s against one material's (λ + 2μ) V and ρ V (quadrature)
 
 
+CHUNK = 1 << 21             # entries per pass of the entrywise comparison (16 MiB of temporaries)
+
+
 def sparse_asymmetry(A: sp.spmatrix) -> float:
     """max |A − Aᵀ| relative to max |A|, sparse: entrywise against Aᵀ in CSR when A's pattern is
-    symmetric (assembled matrices: 6x faster than forming A − Aᵀ), else through A − Aᵀ."""
+    symmetric (assembled matrices: 6x faster than forming A − Aᵀ), else through A − Aᵀ. The
+    entrywise pass goes in chunks: whole-array temporaries (|A|, A − Aᵀ: 1.3 GB at 1e6 P2 DOFs)
+    cost more in first-touch page faults than the arithmetic (5 of 6.5 s there)."""
     A = A.tocsr()
-    top = np.abs(A.data).max(initial=0.0)
+    top = max(A.data.max(initial=0.0), -A.data.min(initial=0.0))
     if top == 0:
         return 0.0
     B = A.T.tocsr()                                     # sorted indices
     if A.has_sorted_indices and np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices):
-        return float(np.abs(A.data - B.data).max(initial=0.0) / top)
+        d = np.empty(min(CHUNK, A.nnz))
+        worst = 0.0
+        for i in range(0, A.nnz, CHUNK):
+            c = np.subtract(A.data[i:i + CHUNK], B.data[i:i + CHUNK], out=d[:min(CHUNK, A.nnz - i)])
+            worst = max(worst, c.max(), -c.min())
+        return float(worst / top)
     return float(abs(A - B).max() / top)
 
 
