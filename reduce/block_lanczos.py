@@ -4,8 +4,7 @@ The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with
 θ = 1/(λ − σ); the wanted λ nearest σ are its largest θ. The Krylov basis grows a block of p
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
 M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
-one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted. The
-basis is one array, so that each Gram–Schmidt pass is two matrix products over it.
+one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted.
 
 The first block is the span of `start` when the caller has one: static solutions (K − σM)⁻¹ F
 it needs anyway (Craig–Bampton's load cases) are smooth, mostly the lowest modes, and converge
@@ -53,10 +52,9 @@ class BlockLanczos:
         first, M_first = self._start_block(start)
         p = self.block = first.shape[1]
         cap = min(MAX_BASIS[0] + MAX_BASIS[1] * nev, n - locked.shape[1] - p) // p * p
-        V = np.empty((n, cap + p), order="F")               # the basis; only what is filled is resident
-        H = np.zeros((cap + p, cap))                         # H_ij = V_iᵀ M S V_j, H_j+1,j = B_j
-        V[:, :p] = first
-        recurrence = [(0, M_first)]                          # (first column, M V) of the last two blocks
+        V = [first]                 # the basis' blocks, each its own array: glibc reuses the heap freed
+        H = np.zeros((cap + p, cap))  # by the factorisation for them, not for one large array (+1.2 GiB at 1e6)
+        recurrence = [(0, M_first)]                          # (block, M V) of the last two blocks
         m = 0                                                # columns of H: blocks solved × p
         while True:
             if m + p > cap:
@@ -64,11 +62,11 @@ class BlockLanczos:
                                  f"{m} vectors; ask for fewer modes")
             W = self.solve(recurrence[-1][1])
             self.n_blocks += 1
-            C, W, MW, B = self._orthonormalise(W, V[:, :m + p], recurrence)
-            H[:m + p, m:m + p], H[m + p:m + 2 * p, m:m + p] = C, B
-            V[:, m + p:m + 2 * p] = W
+            C, W, MW, B = self._orthonormalise(W, V, recurrence)
+            H[:m + p, m:m + p], H[m + p:m + 2 * p, m:m + p] = C, B   # H_ij = V_iᵀ M S V_j, H_j+1,j = B_j
+            V.append(W)
+            recurrence = recurrence[-1:] + [(len(V) - 1, MW)]
             m += p
-            recurrence = recurrence[-1:] + [(m, MW)]
             theta, Y = la.eigh(0.5 * (H[:m, :m] + H[:m, :m].T))
             res = np.linalg.norm(B @ Y[-p:], axis=0)
             order = np.argsort(-theta)
@@ -77,7 +75,7 @@ class BlockLanczos:
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
-                return (*self._vectors(theta[top], Y[:, top], V[:, :m + p], H[:m + p, :m],
+                return (*self._vectors(theta[top], Y[:, top], V, H[:m + p, :m],
                                        res[top] / np.abs(theta[top])), following)
 
     def _start_block(self, start):
@@ -86,9 +84,8 @@ class BlockLanczos:
         random directions up to `block`. A random block without `start`."""
         n = self.M.shape[0]
         rng = np.random.default_rng(self.seed)
-        none = np.zeros((n, 0))
         if start is None or not start.shape[1]:
-            return self._orthonormalise(rng.standard_normal((n, self.block)), none, [])[1:3]
+            return self._orthonormalise(rng.standard_normal((n, self.block)), [], [])[1:3]
         S = np.array(start, dtype=float, order="F")
         S -= self.locked @ (self.M_locked.T @ S)
         S /= np.maximum(np.linalg.norm(S, axis=0), np.finfo(float).tiny)
@@ -97,45 +94,63 @@ class BlockLanczos:
         S = S @ (U[:, keep] / np.sqrt(g[keep]))
         if S.shape[1] < self.block:
             S = np.hstack([S, rng.standard_normal((n, self.block - S.shape[1])) / np.sqrt(n)])
-        return self._orthonormalise(S, none, [])[1:3]
+        return self._orthonormalise(S, [], [])[1:3]
 
     def _orthonormalise(self, W, V, recurrence):
-        """W less its M-projection on the locked vectors and the basis V (n x k), then M-orthonormal
-        by Cholesky QR: (C (k x p), W_new, M W_new, R) with W = V C + W_new R (+ locked part).
-        The recurrence's terms first, with (first column, M V_i) of the last blocks, then one pass
+        """W less its M-projection on the locked vectors and the basis' blocks V, then M-orthonormal
+        by Cholesky QR: (C (Σ p_i x p), W_new, M W_new, R) with W = Σ V_i C_i + W_new R (+ locked
+        part). The recurrence's terms first, with (i, M V_i) of the last blocks, then one pass
         against everything for what round-off left (complete reorthogonalisation)."""
-        k, p = V.shape[1], W.shape[1]
-        W = np.asfortranarray(W)
-        C = np.zeros((k, p))
-        for a, MVi in recurrence:
+        p = W.shape[1]
+        W = np.asfortranarray(W)                   # updated in place by BLAS: no n x p temporaries
+        C = np.zeros((sum(Vi.shape[1] for Vi in V), p))
+        rows = np.cumsum([0] + [Vi.shape[1] for Vi in V])
+        for i, MVi in recurrence:
             Ci = MVi.T @ W
-            W -= V[:, a:a + p] @ Ci
-            C[a:a + p] += Ci
+            W = _subtract_product(W, V[i], Ci)
+            C[rows[i]:rows[i + 1]] += Ci
         if self.locked.shape[1]:
-            W -= self.locked @ (self.M_locked.T @ W)
+            W = _subtract_product(W, self.locked, self.M_locked.T @ W)
         MW = self.M @ W
-        if k:
-            Cs = V.T @ MW
-            W -= V @ Cs
-            C += Cs
+        if V:
+            Cs = [Vi.T @ MW for Vi in V]
+            for i, (Vi, Ci) in enumerate(zip(V, Cs)):
+                W = _subtract_product(W, Vi, Ci)
+                C[rows[i]:rows[i + 1]] += Ci
             MW = self.M @ W
         R = np.eye(p)
         for _ in range(2):                         # a second pass restores orthonormality to round-off
             G = W.T @ MW
             L = la.cholesky(0.5 * (G + G.T), lower=True, check_finite=False)
-            Linv_t = la.solve_triangular(L, np.eye(p), lower=True, check_finite=False).T
-            W, MW = W @ Linv_t, MW @ Linv_t
+            W, MW = _right_solve_lt(W, L), _right_solve_lt(MW, L)
             R = L.T @ R
         return C, W, MW, R
 
-    def _vectors(self, theta, Y, V_ext, H_ext, rel):
-        """λ ascending and the purified Ritz vectors S V y = V_ext (H_ext y), M-orthonormal and
-        M-orthogonal to the locked vectors (S amplifies what round-off left of them by their θ)."""
+    def _vectors(self, theta, Y, V, H_ext, rel):
+        """λ ascending and the purified Ritz vectors S V y = V_ext (H_ext y) (V_ext: the blocks V,
+        the last one after the last solved), M-orthonormal and M-orthogonal to the locked vectors
+        (S amplifies what round-off left of them by their θ)."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
         theta, Y = theta[order], Y[:, order]
-        X = V_ext @ (H_ext @ Y)
+        Z = H_ext @ Y
+        rows = np.cumsum([0] + [Vi.shape[1] for Vi in V])
+        X = np.zeros((V[0].shape[0], Y.shape[1]), order="F")
+        for i, Vi in enumerate(V):
+            X = _subtract_product(X, Vi, -Z[rows[i]:rows[i + 1]])
         X -= self.locked @ (self.M_locked.T @ X)
         MX = self.M @ X
         L = la.cholesky(X.T @ MX, lower=True)
         X = la.solve_triangular(L, X.T, lower=True).T
         return self.sigma + 1.0 / theta, X, float(rel.max())
+
+
+def _subtract_product(W, A, B):
+    """W − A B, in place where W is Fortran-ordered (BLAS dgemm)."""
+    return la.blas.dgemm(-1.0, A, B, 1.0, W, overwrite_c=True)
+
+
+def _right_solve_lt(X, L):
+    """X L⁻ᵀ, in place where X is contiguous in either order (BLAS dtrsm; L lower triangular)."""
+    if X.flags.f_contiguous:
+        return la.blas.dtrsm(1.0, L, X, side=1, lower=1, trans_a=1, overwrite_b=True)
+    return la.blas.dtrsm(1.0, L, X.T, side=0, lower=1, overwrite_b=True).T    # Xᵀ ← L⁻¹ Xᵀ
