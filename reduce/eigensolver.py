@@ -168,7 +168,7 @@ class BlockShiftInvert:
     def solve_with_static(self, nev: int, B: np.ndarray):
         """(λ, X, the largest relative residual) of `solve` and U = (K − σM)⁻¹ B: U first, one block
         solve, and the Krylov space started from it (11 blocks of 12 instead of 14 of 8 and a
-        separate static block, bench/RESULTS.md 2026-12-24)."""
+        separate static block: bench/RESULTS.md, "the static solutions as the Lanczos start block")."""
         U = self.solve_shifted(B) if B.shape[1] else B
         return (*self.solve(nev, start=U), U)
 

@@ -101,6 +101,26 @@ def test_block_lanczos_pairs_are_converged_m_orthonormal_and_deflated(tmp_path):
     solver.destroy()
 
 
+def test_a_start_block_with_dependent_columns_gives_the_random_starts_pairs(tmp_path):
+    """The Krylov space started from static solutions with repeated and zero columns (Craig–
+    Bampton's loads on condensed masters have none on the interior): the dependent ones are
+    dropped, and the pairs are those of a random start, each converged to TOL (eigenvalues of
+    pairs converged to a relative residual r agree to ~r², here far below 1e-12)."""
+    fe = box(tmp_path, {"method": "free-free", "modes": 2})[1]
+    K, M = fe.K, fe.M
+    R = m_orthonormalise(M, rigid_map(fe.nodes, fe.nodes.mean(axis=0)))
+    sigma = -1e-7 * float(K.diagonal().mean() / M.diagonal().mean())
+    solver = es.shift_invert_solver(MPI.COMM_SELF, K, M, K.shape[0], sigma)
+    lam_r, X_r, _ = solver.solve(20, deflation=R)
+    F = M @ np.random.default_rng(2).standard_normal((K.shape[0], 6))
+    U = solver.solve_shifted(F)
+    lam_s, X_s, err = solver.solve(20, deflation=R, start=np.hstack([U, U[:, :3], np.zeros((K.shape[0], 2))]))
+    solver.destroy()
+    assert err <= es.TOL and np.abs(lam_s / lam_r - 1).max() < 1e-12
+    assert np.abs(X_s.T @ (M @ X_s) - np.eye(20)).max() < 1e-12 and np.abs(R.T @ (M @ X_s)).max() < 1e-12
+    same_modes(X_s, X_r, M, np.sqrt(lam_r), 1e-7)
+
+
 def test_a_body_not_held_is_refused_by_the_block_path(tmp_path):
     fe = box(tmp_path, {"method": "free-free", "modes": 2})[1]
     solver = es.shift_invert_solver(MPI.COMM_SELF, fe.K, fe.M, fe.K.shape[0], 0.0)
