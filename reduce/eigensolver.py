@@ -27,6 +27,7 @@ from slepc4py import SLEPc
 from contracts.errors import InputError
 from contracts.parallel import gather_rows, row_range, scatter_rows_csr
 
+from .blas_threads import blas_threads
 from .block_lanczos import BlockLanczos
 from .cholesky import ZERO_PIVOT, Cholesky, release_free_heap
 from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_note
@@ -138,12 +139,14 @@ class BlockShiftInvert:
     def _solve(self, B: np.ndarray) -> np.ndarray:
         if self.factor is None:
             t0 = time.perf_counter()
-            self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
+            with blas_threads(None):               # the factorisation on every core
+                self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
             self.A = None
             self.stats["factor_s"] = time.perf_counter() - t0
             self.stats["factor_entries"] = self.factor.entries
         t0 = time.perf_counter()
-        X = self.factor.solve(B)
+        with blas_threads(1):                      # bound by memory traffic (reduce/blas_threads.py)
+            X = self.factor.solve(B)
         self.stats["solve_s"] += time.perf_counter() - t0
         self.stats["solves"] += 1
         self.stats["vectors"] += B.shape[1]
@@ -154,7 +157,8 @@ class BlockShiftInvert:
         M-orthonormal vectors kept out (known eigenvectors); `start`: the Krylov space's first
         block (reduce/block_lanczos.py)."""
         lanczos = BlockLanczos(self._solve, self.M, self.sigma, self.tol)
-        values, X, err, following = lanczos.eigenpairs(nev, deflation, start)
+        with blas_threads(1):                      # its products are bound by memory traffic
+            values, X, err, following = lanczos.eigenpairs(nev, deflation, start)
         if self.progress is not None:
             self.progress.say(f"  eigensolve: block Lanczos, {lanczos.n_blocks} blocks of {lanczos.block}")
         self.stats["blocks"] = self.stats.get("blocks", 0) + lanczos.n_blocks
