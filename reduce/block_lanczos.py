@@ -9,8 +9,8 @@ one block classical Gram–Schmidt pass against all, then Cholesky QR twice), ne
 The first block is the span of `start` when the caller has one: static solutions (K − σM)⁻¹ F
 it needs anyway (Craig–Bampton's load cases) are smooth, mostly the lowest modes, and converge
 20 modes in 11 blocks of 12 against 14 blocks of 8 from a random block (bench/RESULTS.md, "the
-static solutions as the Lanczos start block"). Each block is one multi-right-hand-side solve with the Cholesky
-factor, 1.8–5x cheaper per vector than a single solve at 1e6 DOFs.
+static solutions as the Lanczos start block"). Each block is one multi-right-hand-side solve
+with the Cholesky factor, 1.8–5x cheaper per vector than a single solve at 1e6 DOFs.
 
 A Ritz pair (θ, x = V y) is converged when ‖S x − θ x‖_M / θ = ‖B_m y_m‖ / θ ≤ tol (y_m: the
 last block of y), SLEPc's relative criterion on the same operator, so the pairs are those its
