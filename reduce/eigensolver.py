@@ -27,6 +27,7 @@ from slepc4py import SLEPc
 from contracts.errors import InputError
 from contracts.parallel import gather_rows, row_range, scatter_rows_csr
 
+from .blas_threads import blas_threads
 from .block_lanczos import BlockLanczos
 from .cholesky import ZERO_PIVOT, Cholesky, release_free_heap
 from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_note
@@ -138,24 +139,28 @@ class BlockShiftInvert:
     def _solve(self, B: np.ndarray) -> np.ndarray:
         if self.factor is None:
             t0 = time.perf_counter()
-            self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
+            with blas_threads(None):               # the factorisation on every core
+                self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
             self.A = None
             self.stats["factor_s"] = time.perf_counter() - t0
             self.stats["factor_entries"] = self.factor.entries
         t0 = time.perf_counter()
-        X = self.factor.solve(B)
+        with blas_threads(1):                      # bound by memory traffic (reduce/blas_threads.py)
+            X = self.factor.solve(B)
         self.stats["solve_s"] += time.perf_counter() - t0
         self.stats["solves"] += 1
         self.stats["vectors"] += B.shape[1]
         return X
 
-    def solve(self, nev: int, deflation: np.ndarray | None = None):
+    def solve(self, nev: int, deflation: np.ndarray | None = None, start: np.ndarray | None = None):
         """(λ ascending, X (n x nev) M-orthonormal, the largest relative residual); `deflation`:
-        M-orthonormal vectors kept out (known eigenvectors)."""
+        M-orthonormal vectors kept out (known eigenvectors); `start`: the Krylov space's first
+        block (reduce/block_lanczos.py)."""
         lanczos = BlockLanczos(self._solve, self.M, self.sigma, self.tol)
+        with blas_threads(1):                      # its products are bound by memory traffic
+            values, X, err, following = lanczos.eigenpairs(nev, deflation, start)
         if self.progress is not None:
-            self.progress.say(f"  eigensolve: block Lanczos, blocks of {lanczos.block}")
-        values, X, err, following = lanczos.eigenpairs(nev, deflation)
+            self.progress.say(f"  eigensolve: block Lanczos, {lanczos.n_blocks} blocks of {lanczos.block}")
         self.stats["blocks"] = self.stats.get("blocks", 0) + lanczos.n_blocks
         _warn_split_pair(self.progress, values, following, self.sigma)
         return values, X, err
@@ -163,6 +168,13 @@ class BlockShiftInvert:
     def solve_shifted(self, B: np.ndarray) -> np.ndarray:
         """(K − σM)⁻¹ B, one block solve."""
         return self._solve(B)
+
+    def solve_with_static(self, nev: int, B: np.ndarray):
+        """(λ, X, the largest relative residual) of `solve` and U = (K − σM)⁻¹ B: U first, one block
+        solve, and the Krylov space started from it (11 blocks of 12 instead of 14 of 8 and a
+        separate static block: bench/RESULTS.md, "the static solutions as the Lanczos start block")."""
+        U = self.solve_shifted(B) if B.shape[1] else B
+        return (*self.solve(nev, start=U), U)
 
     def destroy(self):
         if self.factor is not None:
@@ -262,6 +274,11 @@ class KrylovSchur:
         if nconv > nev:
             _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
         return values, X, float(max(errors))
+
+    def solve_with_static(self, nev: int, B: np.ndarray | None):
+        """`solve` and then `solve_shifted` of B (SLEPc's own start vector: it takes one, not a
+        block)."""
+        return (*self.solve(nev), self.solve_shifted(B))
 
     def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
         """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;
