@@ -75,7 +75,7 @@ def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bui
     of `siblings` (reduction tables) not in the cache that share its factorisation; without
     them where they cannot be built (more modes than the mesh has: each companion then says so)."""
     name = b["name"]
-    _, want = built_inputs(scene, b)
+    fe_hash, want = built_inputs(scene, b)
     beam = b["model"] == "beam"
     path = cache_path(build_dir, name, want, "rom")
     rom = cached(path, want, read_rom, progress)
@@ -90,13 +90,12 @@ def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bui
     else:
         from reduce import reduce_body
         from reduce.run import shares_factorisation
-        fe_hash = body_input_hash(scene, b)
         todo = [s for s in siblings if shares_factorisation(b["reduction"], s)
                 and not cache_path(build_dir, name, rom_input_hash(fe_hash, s), "rom").is_file()]
         try:
             reduce_body(scene, name, path, build_dir, progress=progress, siblings=todo)
-        except InputError:
-            if not todo:
+        except InputError as e:                    # the siblings' modes, not the body's own
+            if not todo or not e.field.endswith("reduction.modes"):
                 raise
             reduce_body(scene, name, path, build_dir, progress=progress)
     rom = read_rom(path)
