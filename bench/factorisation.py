@@ -81,9 +81,9 @@ def pardiso_package(A, lib_path):
     two-level parallel factorisation, zero-based indices)."""
     import numpy as np
 
-    from reduce.eigensolver import upper_triangle
+    from preprocess.csr import upper_principal
     lib = ctypes.CDLL(lib_path)
-    U = upper_triangle(A)
+    U = upper_principal(A)
     n = U.shape[0]
     ia, ja, a = U.indptr.astype(np.int32), U.indices.astype(np.int32), U.data
     pt = np.zeros(64, dtype=np.int64)

@@ -20,6 +20,7 @@ from contracts.hashing import FE_FORMAT_VERSION
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .body_model import FEBody
+from .csr import asymmetry, canonical
 from .fe_assembly import lame
 from .interfaces import Interface
 
@@ -173,27 +174,12 @@ MASS_RTOL = 1e-9                  # 1ᵀ M_s 1 against the stored mass (another 
 MATERIAL_RTOL = 1e-6              # K and M_s against one material's (λ + 2μ) V and ρ V (quadrature)
 
 
-CHUNK = 1 << 21             # entries per pass of the entrywise comparison (16 MiB of temporaries)
-
-
 def sparse_asymmetry(A: sp.spmatrix) -> float:
-    """max |A − Aᵀ| relative to max |A|, sparse: entrywise against Aᵀ in CSR when A's pattern is
-    symmetric (assembled matrices: 6x faster than forming A − Aᵀ), else through A − Aᵀ. The
-    entrywise pass goes in chunks: whole-array temporaries (|A|, A − Aᵀ: 1.3 GB at 1e6 P2 DOFs)
-    cost more in first-touch page faults than the arithmetic (5 of 6.5 s there)."""
-    A = A.tocsr()
+    """max |A − Aᵀ| relative to max |A|, entrywise on the stored entries without forming Aᵀ
+    (preprocess/csr.py)."""
+    A = canonical(A)
     top = max(A.data.max(initial=0.0), -A.data.min(initial=0.0))
-    if top == 0:
-        return 0.0
-    B = A.T.tocsr()                                     # sorted indices
-    if A.has_sorted_indices and np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices):
-        d = np.empty(min(CHUNK, A.nnz))
-        worst = 0.0
-        for i in range(0, A.nnz, CHUNK):
-            c = np.subtract(A.data[i:i + CHUNK], B.data[i:i + CHUNK], out=d[:min(CHUNK, A.nnz - i)])
-            worst = max(worst, c.max(), -c.min())
-        return float(worst / top)
-    return float(abs(A - B).max() / top)
+    return float(asymmetry(A) / top) if top else 0.0
 
 
 def rigid_motions(X: np.ndarray) -> np.ndarray:
@@ -254,7 +240,7 @@ def physics_problem(body: FEBody, stored_mass: float) -> str | None:
     if not abs(mass - stored_mass) <= MASS_RTOL * abs(mass) or mass <= 0:
         return f"total mass 1ᵀ M_s 1 = {mass:.9g} kg, allowed: the stored mass {stored_mass:.9g} kg, > 0"
     R = rigid_motions(body.nodes)
-    top = np.abs(K.data).max(initial=0.0)
+    top = max(K.data.max(initial=0.0), -K.data.min(initial=0.0))      # no |K| temporary: 1.3 s at 1e6
     rows = _rows_off_the_held(body)
     if rows is not None and K[(3 * body.held_nodes[:, None] + np.arange(3)).ravel()].count_nonzero():
         return "K has entries in the rows of its held nodes, allowed: none (an export without them)"

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .csr import canonical, nodal_product
+
 
 def nodal_masses(M_s: sp.spmatrix) -> np.ndarray:
     """1ᵀ M_s: the consistent-mass weight of each node (sums to the body's mass)."""
@@ -32,3 +34,41 @@ def S_kl(M_s: sp.spmatrix, k: int, l: int) -> sp.csr_matrix:
 def vector_mass(M_s: sp.spmatrix) -> sp.csr_matrix:
     """M = S_ff = M_s ⊗ I3."""
     return sp.kron(M_s, sp.identity(3), format="csr")
+
+
+class VectorMass:
+    """M = M_s ⊗ I3 as an operator on blocks of vectors, never formed: (M X)[3i + r] =
+    Σ_j (M_s)_ij X[3j + r] (preprocess/csr.py nodal_product), a ninth of M's entries to read and
+    none of its memory (0.31 GiB at 1e6 P2 DOFs), the same terms summed in the same order as with
+    M. `explicit()` forms M where a sparse matrix is needed (a factorisation, PETSc)."""
+
+    def __init__(self, M_s: sp.spmatrix):
+        self.M_s = canonical(M_s)
+        n = self.M_s.shape[0]
+        self.shape, self.dtype = (3 * n, 3 * n), self.M_s.dtype
+
+    def __matmul__(self, X):
+        if sp.issparse(X):
+            return self.explicit() @ X
+        return nodal_product(self.M_s, np.asarray(X, dtype=float))
+
+    def diagonal(self) -> np.ndarray:
+        return np.repeat(self.M_s.diagonal(), 3)
+
+    def explicit(self) -> sp.csr_matrix:
+        return vector_mass(self.M_s)
+
+    def restricted(self, dofs: np.ndarray):
+        """Its principal submatrix on `dofs` (ascending): a VectorMass when they are whole nodes
+        (3a, 3a + 1, 3a + 2), else None."""
+        dofs = np.asarray(dofs)
+        triples = dofs.reshape(-1, 3) if len(dofs) % 3 == 0 else None
+        if triples is None or not np.array_equal(triples, 3 * (triples[:, :1] // 3) + np.arange(3)):
+            return None
+        nodes = triples[:, 0] // 3
+        return VectorMass(self.M_s[nodes][:, nodes])
+
+
+def explicit(M):
+    """M as a sparse matrix: a VectorMass formed, anything else as it is."""
+    return M.explicit() if isinstance(M, VectorMass) else M

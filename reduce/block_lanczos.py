@@ -38,7 +38,7 @@ class BlockLanczos:
     for a block B (n x p), M a scipy matrix. `locked` (n x r, M-orthonormal) are kept out of the
     basis: known eigenvectors (a free body's rigid modes)."""
 
-    def __init__(self, solve, M, sigma: float, tol: float = 1e-10, block: int = BLOCK, seed: int = 0):
+    def __init__(self, solve, M, sigma: float, tol: float, block: int = BLOCK, seed: int = 0):
         self.solve, self.M, self.sigma, self.tol, self.block, self.seed = solve, M, sigma, tol, block, seed
         self.n_blocks = 0           # block solves, for the benchmarks
 

@@ -49,6 +49,17 @@ def interface_dofs(nodes: np.ndarray) -> np.ndarray:
     return (3 * np.asarray(nodes)[:, None] + np.arange(3)).ravel()
 
 
+def injected_rows(T: sp.spmatrix) -> np.ndarray | None:
+    """The rows of T's columns when T only picks DOFs (each column one entry 1, the rows
+    ascending: kept DOFs with no interface condensed into them), else None. Then Tᵀ A T is A's
+    principal submatrix on those rows, picked without sparse products."""
+    T = sp.csc_matrix(T)
+    if T.nnz != T.shape[1] or not np.all(np.diff(T.indptr) == 1) or not np.all(T.data == 1.0):
+        return None
+    rows = T.indices
+    return rows if np.all(np.diff(rows) > 0) else None
+
+
 @dataclass
 class Transform:
     """u = T ũ. The columns of T are the kept original dofs (in order), then the kept master

@@ -21,6 +21,10 @@ import numpy as np
 from contracts.errors import InputError
 from contracts.parallel import share
 
+from preprocess.csr import upper_principal
+from preprocess.shape_integrals import VectorMass, explicit
+
+from .coupling import injected_rows
 from .eigensolver import shift_invert_solver
 from .modal_basis import rayleigh_ritz
 
@@ -42,11 +46,16 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
         interior = np.setdiff1d(np.arange(T.shape[1]), boundary)
         T = T.tocsc()
         T_i, T_b = T[:, interior], T[:, boundary]       # the condensed blocks directly: no slicing of Tᵀ K T
-        K_ii = (T_i.T @ (K @ T_i)).tocsr()
         KT_b = K @ T_b
-        K_ib = (T_i.T @ KT_b).toarray()
         K_bb = (T_b.T @ KT_b).toarray()
-        M_ii = (T_i.T @ (M @ T_i)).tocsr()
+        rows = injected_rows(T_i)
+        if rows is not None:                           # interior DOFs picked, none condensed: submatrices
+            K_ii, K_ib = upper_principal(K, rows), KT_b[rows].toarray()   # the solver reads K_ii's upper triangle
+            M_ii = M.restricted(rows) if isinstance(M, VectorMass) else None
+            M_ii = M_ii if M_ii is not None else explicit(M)[rows][:, rows]
+        else:
+            K_ii, K_ib = (T_i.T @ (K @ T_i)).tocsr(), (T_i.T @ KT_b).toarray()
+            M_ii = (T_i.T @ (explicit(M) @ T_i)).tocsr()
         del T_i, T_b, KT_b, K, M
     n_i = share(comm, len(interior) if root else None)
     n_b = share(comm, len(boundary) if root else None)

@@ -26,6 +26,8 @@ from slepc4py import SLEPc
 
 from contracts.errors import InputError
 from contracts.parallel import gather_rows, row_range, scatter_rows_csr
+from preprocess.csr import upper_principal
+from preprocess.shape_integrals import explicit
 
 from .blas_threads import blas_threads
 from .block_lanczos import BlockLanczos
@@ -33,24 +35,11 @@ from .cholesky import ZERO_PIVOT, Cholesky, release_free_heap
 from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_note
 
 
-def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix:
-    """The entries of A on and above the diagonal, by a mask on the CSR arrays (no round trip
-    through COO as scipy.sparse.triu makes; bench/RESULTS.md)."""
-    A = sp.csr_matrix(A)
-    A = A if A.has_sorted_indices else A.sorted_indices()       # PETSc's SBAIJ wants sorted rows
-    n = A.shape[0]
-    rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
-    keep = A.indices >= rows
-    indptr = np.zeros(n + 1, dtype=A.indptr.dtype)
-    np.cumsum(np.bincount(rows[keep], minlength=n), out=indptr[1:])
-    return sp.csr_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
-
-
 def petsc_matrix(comm, A: sp.csr_matrix | None, n: int) -> PETSc.Mat:
-    """Root's CSR matrix (n x n, symmetric) as a row-distributed PETSc SBAIJ matrix: the upper
-    triangle only, half the memory of AIJ for K, M and the shifted K − σM SLEPc builds, and the
+    """Root's symmetric matrix (n x n: CSR, its upper triangle alone, or a VectorMass) as a
+    row-distributed PETSc SBAIJ matrix: the upper triangle only, half the memory of AIJ for K, M and the shifted K − σM SLEPc builds, and the
     input CHOLMOD and MUMPS factorise without a copy of their own."""
-    indptr, indices, data = scatter_rows_csr(comm, upper_triangle(A) if comm.rank == 0 else None, n)
+    indptr, indices, data = scatter_rows_csr(comm, upper_principal(explicit(A)) if comm.rank == 0 else None, n)
     r0, r1 = row_range(n, comm.size, comm.rank)
     P = PETSc.Mat().createSBAIJ(size=((r1 - r0, n), (r1 - r0, n)), bsize=1, csr=(indptr, indices, data), comm=comm)
     P.assemble()
@@ -79,12 +68,17 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
 
 SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-packages cholmod mumps compares the two
 BLOCK_MIN_DOFS = 5000        # below: Krylov–Schur (the block basis would be a large part of the space)
-TOL = 1e-10                  # relative residual of each pair in the shift-inverted operator
+# Relative residual of each pair in the shift-inverted operator: SLEPc's default. The eigenvalues
+# converge as its square, the shapes as it over the relative gap: against 1e-10, at 1.4e5 DOFs
+# (20 Craig–Bampton modes), the ROM's frequencies agree to 1.2e-11 and the modes' span to 1.1e-9,
+# for one block solve fewer (bench/RESULTS.md, "the 1e6 reduce beside its factorisation").
+TOL = 1e-8
 
 
-def shift_invert_solver(comm, K: sp.csr_matrix | None, M: sp.csr_matrix | None, n: int, sigma: float,
+def shift_invert_solver(comm, K: sp.csr_matrix | None, M, n: int, sigma: float,
                         progress=None, singular: tuple | None = None):
-    """The eigensolver of (K, M) nearest σ (n DOFs; K, M on root only): block Lanczos in one
+    """The eigensolver of (K, M) nearest σ (n DOFs; K, M on root only; K symmetric or its upper
+    triangle alone, all that is read; M a sparse matrix or a VectorMass): block Lanczos in one
     process, Krylov–Schur under mpirun or below BLOCK_MIN_DOFS; out of core (MUMPS, its factor
     on disk) when the analysis' estimate of an in-core factorisation (CHOLMOD's in one process,
     MUMPS's under mpirun) exceeds the free memory (reduce/factor_memory.py). K − σM must be
@@ -131,7 +125,7 @@ class BlockShiftInvert:
     product), not K: the caller may drop its K before the factorisation."""
 
     def __init__(self, K, M, sigma, progress, tol, singular):
-        self.A = petsc_matrix(MPI.COMM_SELF, K - sigma * M if sigma else K, K.shape[0])
+        self.A = petsc_matrix(MPI.COMM_SELF, K - sigma * explicit(M) if sigma else K, K.shape[0])
         self.M, self.sigma, self.progress, self.tol, self.singular = M, sigma, progress, tol, singular
         self.factor = None
         self.stats = {"factor_s": 0.0, "solve_s": 0.0, "solves": 0, "vectors": 0}

@@ -21,6 +21,7 @@ from contracts.progress import Progress
 from contracts.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
 from contracts.scene import Scene
 from preprocess import preprocess_body, read_fe_body, read_fe_stiffness, stored_checksum
+from preprocess.shape_integrals import VectorMass
 
 from .coupling import COMPONENTS, build_transform, interface_dofs, rigid_fit
 from .craig_bampton import craig_bampton
@@ -56,9 +57,9 @@ def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress)
 class Matrices:
     """K and M of root's FE model for the modes stage, held only while asked for: the first K()
     hands over the model's own K (the model then holds none), a later one reads it again from the
-    FE file (~0.3 s at 1e6 DOFs) and gives it back to the model; M() builds M = M_s ⊗ I3. So rank
-    0 need not keep K and M through the factorisation of K − σM (bench/RESULTS.md, "Reduce
-    memory under mpirun")."""
+    FE file (~0.3 s at 1e6 DOFs) and gives it back to the model; M() is M = M_s ⊗ I3 as an
+    operator, never formed (preprocess/shape_integrals.py VectorMass). So rank 0 need not keep K
+    and M through the factorisation of K − σM (bench/RESULTS.md, "Reduce memory under mpirun")."""
 
     def __init__(self, fe, path: Path):
         self.fe, self.path, self.checksum = fe, path, stored_checksum(path)
@@ -71,8 +72,8 @@ class Matrices:
         K, fe.K = fe.K, None
         return K
 
-    def M(self):
-        return self.fe.M
+    def M(self) -> VectorMass:
+        return VectorMass(self.fe.M_s)
 
 
 @dataclass
@@ -257,7 +258,7 @@ def _interface_distribution(fe, plan: Plan, name: str) -> np.ndarray:
 
 def _nodal_loads(fe, plan: Plan, cases: list) -> np.ndarray:
     """The 12 inertial loads about the body-frame origin, then 6 per interface (3n x k)."""
-    F = [solid_inertial_loads(fe.M, fe.nodes - plan.origin)]
+    F = [solid_inertial_loads(VectorMass(fe.M_s), fe.nodes - plan.origin)]
     return np.hstack(F + [_interface_distribution(fe, plan, k) for k in cases])
 
 
@@ -266,7 +267,7 @@ def _condensed_loads(fe, plan: Plan, tr, cases: list) -> np.ndarray:
     unit load on the master of a condensed interface (through its rigid or average coupling),
     none on a held master component; Tᵀ Gᵀ of an interface that is not condensed."""
     Tt = tr.T.T.tocsr()
-    out = [Tt @ solid_inertial_loads(fe.M, fe.nodes - plan.origin)]
+    out = [Tt @ solid_inertial_loads(VectorMass(fe.M_s), fe.nodes - plan.origin)]
     for k in cases:
         if k in plan.condensed:
             F = np.zeros((tr.T.shape[1], len(INTERFACE_LOADS)))

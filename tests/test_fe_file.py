@@ -61,18 +61,3 @@ def test_failed_write_leaves_old_file_and_no_temp(body, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["bar.fe.h5"]
 
 
-@pytest.mark.parametrize("where", [0, -1])
-def test_asymmetry_over_chunks_is_the_dense_max(monkeypatch, where):
-    """sparse_asymmetry compares in chunks of CHUNK entries: the worst entry is found in the
-    first chunk and in the last (shorter) one, as max |A − Aᵀ| / max |A| of the dense matrix."""
-    import scipy.sparse as sp
-
-    import preprocess.fe_file as ff
-    monkeypatch.setattr(ff, "CHUNK", 7)
-    rng = np.random.default_rng(3)
-    A = sp.random(40, 40, density=0.2, random_state=4, format="csr")
-    A = (A + A.T).tocsr()
-    k = np.flatnonzero(A.indices != np.repeat(np.arange(40), np.diff(A.indptr)))[where]
-    A.data[k] += 1e-6 * rng.uniform(1, 2)
-    D = A.toarray()
-    assert A.nnz % 7 and ff.sparse_asymmetry(A) == np.abs(D - D.T).max() / np.abs(D).max() > 0

@@ -48,7 +48,7 @@ def test_reduce_mpirun_2_matches_serial(tmp_path):
     serial = run_json("reduce", SCENE, "--body", "rod", "--build-dir", tmp_path / "serial")
     par = run_json("reduce", SCENE, "--body", "rod", "--build-dir", tmp_path / "mpi", mpi=2)
     assert par["mpi_ranks"] == 2 and par["modes"] == serial["modes"]
-    # The same mesh and the same converged eigenpairs (SLEPc tolerance 1e-10), partitioned differently.
+    # The same mesh and the same converged eigenpairs (residual es.TOL), partitioned differently.
     f_s, f_p = np.array(serial["frequencies_hz"]), np.array(par["frequencies_hz"])
     assert np.abs(f_p / f_s - 1).max() < 1e-8
     assert _schema(par["rom"]) == _schema(serial["rom"])
@@ -78,7 +78,7 @@ def test_reduce_mpirun_2_out_of_core_matches_in_core(tmp_path):
     """Under mpirun, with less memory said to be free (FFRF_REDUCE_MEMORY) than MUMPS's in-core
     estimate, reduce factorises out of core (the 1:10 box of test_reduce_eigensolver.py, 1.4e4
     DOFs), says so once, removes its factor files, and gives the in-core frequencies of the same
-    FE file to the eigensolver's tolerance (1e-10 residual)."""
+    FE file to 1e-10 (the same pairs, each converged to es.TOL)."""
     import os
     import subprocess
     import sys

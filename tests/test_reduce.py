@@ -222,21 +222,3 @@ def test_keeping_one_of_a_pair_of_equal_frequencies_is_warned(tmp_path):
     assert warned == {1: True, 2: False, 3: True}
 
 
-def test_upper_triangle_is_scipys_triu():
-    # the mask on the CSR arrays must keep exactly the entries on and above the diagonal, also
-    # from rows whose column indices are unsorted (scipy's fancy indexing can leave them so)
-    import scipy.sparse as sp
-
-    from reduce.eigensolver import upper_triangle
-    A = sp.random(300, 300, density=0.05, random_state=1, format="csr")
-    A = (A + A.T + sp.eye(300)).tocsr()
-    shuffled = A.copy()
-    for i in range(0, 300, 7):                         # reverse some rows' column order
-        a, b = shuffled.indptr[i], shuffled.indptr[i + 1]
-        shuffled.indices[a:b] = shuffled.indices[a:b][::-1].copy()
-        shuffled.data[a:b] = shuffled.data[a:b][::-1].copy()
-    shuffled.has_sorted_indices = False
-    for M in (A, shuffled):
-        U = upper_triangle(M)
-        assert U.has_sorted_indices
-        assert abs(U - sp.triu(A)).max() == 0 and U.nnz == sp.triu(A).nnz

@@ -90,7 +90,7 @@ def test_block_lanczos_pairs_are_converged_m_orthonormal_and_deflated(tmp_path):
     solver = es.shift_invert_solver(MPI.COMM_SELF, K, M, K.shape[0], sigma)
     assert isinstance(solver, es.BlockShiftInvert)
     lam, X, err = solver.solve(20, deflation=R)
-    assert err <= 1e-10 and np.all(np.diff(lam) >= 0) and lam[0] > 1.0
+    assert err <= es.TOL and np.all(np.diff(lam) >= 0) and lam[0] > 1.0
     assert np.abs(X.T @ (M @ X) - np.eye(20)).max() < 1e-12
     assert np.abs(R.T @ (M @ X)).max() < 1e-12
     res = np.linalg.norm(K @ X - (M @ X) * lam, axis=0) / np.linalg.norm(K @ X, axis=0)

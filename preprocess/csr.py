@@ -1,0 +1,133 @@
+"""Single-pass kernels on CSR arrays (sorted column indices, no duplicates) for 1e6-DOF FE
+matrices, where scipy's route (a transpose, a product with a selection matrix, masks over all
+entries) costs 5-10x the one pass over the entries and as many again in first-touch page faults
+of its temporaries (bench/RESULTS.md, "the 1e6 reduce beside its factorisation").
+Compiled by numba on first use and cached beside this file.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import scipy.sparse as sp
+
+# numba colours its error messages through colorama, whose reset at exit writes an escape code to
+# stdout when that is a terminal, as under mpirun: it would follow a command's JSON output
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
+from numba import njit, prange  # noqa: E402
+
+
+def canonical(A: sp.spmatrix) -> sp.csr_matrix:
+    """A as CSR with sorted column indices and no duplicate entries (what the kernels read)."""
+    A = sp.csr_matrix(A)
+    if not A.has_canonical_format:
+        A = A.copy()
+        A.sum_duplicates()
+    return A
+
+
+@njit(cache=True, nogil=True)
+def _find(indices, start, end, j):
+    """Position of column j in indices[start:end] (ascending), or -1."""
+    lo, hi = start, end
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if indices[mid] < j:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < end and indices[lo] == j else -1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _asymmetry(indptr, indices, data):
+    """max |a_ij − a_ji| over the stored entries, a missing a_ji counting as 0: each strictly
+    upper entry against its partner, then the strictly lower entries that are no one's partner."""
+    n = len(indptr) - 1
+    worst = np.zeros(n)
+    unmatched = np.zeros(n, dtype=np.int64)      # per row: lower entries less the upper ones' partners found
+    for i in prange(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            if j < i:
+                unmatched[i] += 1
+            elif j > i:
+                q = _find(indices, indptr[j], indptr[j + 1], i)
+                if q >= 0:
+                    unmatched[i] -= 1
+                worst[i] = max(worst[i], abs(data[p] - data[q]) if q >= 0 else abs(data[p]))
+    if unmatched.sum() > 0:
+        for i in prange(n):
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                if j < i and _find(indices, indptr[j], indptr[j + 1], i) < 0:
+                    worst[i] = max(worst[i], abs(data[p]))
+    return worst.max() if n else 0.0
+
+
+def asymmetry(A: sp.spmatrix) -> float:
+    """max |A − Aᵀ| (entrywise), without forming Aᵀ."""
+    A = canonical(A)
+    return float(_asymmetry(A.indptr, A.indices, A.data)) if A.nnz else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _upper_principal(indptr, indices, data, new, rows):
+    counts = np.zeros(len(rows) + 1, dtype=indptr.dtype)
+    for k in range(len(rows)):
+        i = rows[k]
+        for p in range(indptr[i], indptr[i + 1]):
+            if new[indices[p]] >= k:
+                counts[k + 1] += 1
+    out_ptr = np.cumsum(counts).astype(indptr.dtype)
+    out_idx = np.empty(out_ptr[-1], dtype=indices.dtype)
+    out_val = np.empty(out_ptr[-1], dtype=data.dtype)
+    for k in range(len(rows)):
+        i = rows[k]
+        w = out_ptr[k]
+        for p in range(indptr[i], indptr[i + 1]):
+            c = new[indices[p]]
+            if c >= k:
+                out_idx[w] = c
+                out_val[w] = data[p]
+                w += 1
+    return out_ptr, out_idx, out_val
+
+
+def upper_principal(A: sp.spmatrix, rows: np.ndarray | None = None) -> sp.csr_matrix:
+    """The upper triangle (diagonal included) of A[rows][:, rows], `rows` ascending (None: all
+    of A): the part of a symmetric matrix that a Cholesky factorisation reads."""
+    A = canonical(A)
+    n = A.shape[0]
+    rows = np.arange(n, dtype=A.indices.dtype) if rows is None else np.asarray(rows, dtype=A.indices.dtype)
+    new = np.full(A.shape[1], -1, dtype=A.indices.dtype)
+    new[rows] = np.arange(len(rows), dtype=A.indices.dtype)
+    ptr, idx, val = _upper_principal(A.indptr, A.indices, A.data, new, rows)
+    return sp.csr_matrix((val, idx, ptr), shape=(len(rows), len(rows)))
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _nodal_product(indptr, indices, data, X, Y):
+    """Y = (A ⊗ I3) X for X, Y (3n, k) in any memory order: Y[3i + r] = Σ_j a_ij X[3j + r],
+    summed in the order of row i's entries."""
+    n = len(indptr) - 1
+    k = X.shape[1]
+    for i in prange(n):
+        acc = np.zeros((k, 3))
+        for p in range(indptr[i], indptr[i + 1]):
+            a, j = data[p], indices[p]
+            for c in range(k):
+                for r in range(3):
+                    acc[c, r] += a * X[3 * j + r, c]
+        for c in range(k):
+            for r in range(3):
+                Y[3 * i + r, c] = acc[c, r]
+
+
+def nodal_product(A: sp.csr_matrix, X: np.ndarray) -> np.ndarray:
+    """(A ⊗ I3) X for A (n x n) canonical CSR and X (3n, k) or (3n,), in X's memory order, without
+    forming A ⊗ I3 or reordering X: a ninth of the entries of the product with A ⊗ I3."""
+    X2 = X.reshape(X.shape[0], -1) if X.ndim == 1 else X
+    Y = np.empty_like(X2, dtype=np.result_type(A.dtype, X2.dtype))
+    _nodal_product(A.indptr, A.indices, A.data, X2, Y)
+    return Y.reshape(X.shape)
