@@ -46,6 +46,7 @@ def _averaged(nodes, groups: list, Phi, block: int) -> np.ndarray:
     out, count = np.zeros((n, 6 * m)), np.zeros(n)
     for cells, lam, mu in groups:
         cells = np.asarray(cells)
+        cell_stress_operators(X, cells, lam, mu, 1)                  # checks its arguments, computes nothing
         lam, mu = (np.broadcast_to(np.asarray(v, dtype=float), (len(cells),)) for v in (lam, mu))
         parts = np.array_split(np.arange(len(cells)), WORKERS)       # contiguous ranges of cells
         with ThreadPoolExecutor(WORKERS) as pool:                   # numpy's loops release the GIL
