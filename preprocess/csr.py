@@ -94,11 +94,22 @@ def _upper_principal(indptr, indices, data, new, rows):
     return out_ptr, out_idx, out_val
 
 
+@njit(cache=True, nogil=True)
+def _is_upper(indptr, indices):
+    for i in range(len(indptr) - 1):
+        if indptr[i] < indptr[i + 1] and indices[indptr[i]] < i:
+            return False
+    return True
+
+
 def upper_principal(A: sp.spmatrix, rows: np.ndarray | None = None) -> sp.csr_matrix:
     """The upper triangle (diagonal included) of A[rows][:, rows], `rows` ascending (None: all
-    of A): the part of a symmetric matrix that a Cholesky factorisation reads."""
+    of A, which is returned as it is when it holds no entry below the diagonal): the part of a
+    symmetric matrix that a Cholesky factorisation reads."""
     A = canonical(A)
     n = A.shape[0]
+    if rows is None and _is_upper(A.indptr, A.indices):
+        return A
     rows = np.arange(n, dtype=A.indices.dtype) if rows is None else np.asarray(rows, dtype=A.indices.dtype)
     new = np.full(A.shape[1], -1, dtype=A.indices.dtype)
     new[rows] = np.arange(len(rows), dtype=A.indices.dtype)

@@ -3,8 +3,12 @@
 The operator S = (K − σM)⁻¹ M is self-adjoint in the M inner product, with eigenvalues
 θ = 1/(λ − σ); the wanted λ nearest σ are its largest θ. The Krylov basis grows a block of p
 vectors at a time, V_{j+1} B_j = S V_j − Σ_i V_i H_ij (block Lanczos, Golub & Underwood 1977),
-M-orthonormal by full reorthogonalisation (the three-term recurrence against the last two blocks,
-one block classical Gram–Schmidt pass against all, then Cholesky QR twice), never restarted.
+M-orthonormal (the three-term recurrence against the last two blocks, then Cholesky QR twice),
+never restarted. Orthogonality to the older blocks is measured at every block (their inner
+products with it) and restored by one classical Gram–Schmidt pass against all of them where it
+is lost beyond LOST, far below the √ε that keeps the Ritz values exact (Simon, Math. Comp. 42
+(1984) 115–142): at 1e5–1e6 DOFs the recurrence alone kept it to ~5e-12 over the whole run, and
+the pass and the M product after it cost 10–15 % of the Lanczos work.
 
 The first block is the span of `start` when the caller has one: static solutions (K − σM)⁻¹ F
 it needs anyway (Craig–Bampton's load cases) are smooth, mostly the lowest modes, and converge
@@ -31,6 +35,7 @@ from contracts.errors import InputError
 BLOCK = 8                   # vectors per block solve from a random start (bench/RESULTS.md, 2026-12-24)
 MAX_START = 16              # a start block of more independent vectors keeps its 16 leading directions
 MAX_BASIS = (160, 12)       # the basis at most 160 + 12·nev vectors (20 modes take 112–132 at 1e5–1e6 DOFs)
+LOST = 1e-10                # orthogonality to the basis lost beyond this (relative) is restored
 
 
 class BlockLanczos:
@@ -100,7 +105,7 @@ class BlockLanczos:
         """W less its M-projection on the locked vectors and the basis' blocks V, then M-orthonormal
         by Cholesky QR: (C (Σ p_i x p), W_new, M W_new, R) with W = Σ V_i C_i + W_new R (+ locked
         part). The recurrence's terms first, with (i, M V_i) of the last blocks, then one pass
-        against everything for what round-off left (complete reorthogonalisation)."""
+        against everything where round-off left more than LOST of it."""
         p = W.shape[1]
         W = np.asfortranarray(W)                   # updated in place by BLAS: no n x p temporaries
         C = np.zeros((sum(Vi.shape[1] for Vi in V), p))
@@ -114,10 +119,12 @@ class BlockLanczos:
         MW = self.M @ W
         if V:
             Cs = [Vi.T @ MW for Vi in V]
-            for i, (Vi, Ci) in enumerate(zip(V, Cs)):
-                W = _subtract_product(W, Vi, Ci)
-                C[rows[i]:rows[i + 1]] += Ci
-            MW = self.M @ W
+            size = np.sqrt(np.maximum(np.einsum("ij,ij->j", W, MW), 0.0))     # ‖w‖_M per column
+            if max(np.abs(Ci).max() for Ci in Cs) > LOST * size.max():
+                for i, (Vi, Ci) in enumerate(zip(V, Cs)):
+                    W = _subtract_product(W, Vi, Ci)
+                    C[rows[i]:rows[i + 1]] += Ci
+                MW = self.M @ W
         R = np.eye(p)
         for _ in range(2):                         # a second pass restores orthonormality to round-off
             G = W.T @ MW

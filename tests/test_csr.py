@@ -96,3 +96,10 @@ def test_injected_rows_of_a_condensation(coupling):
         assert np.array_equal(rows, np.arange(18, 90))
     else:
         assert rows is None
+
+
+def test_upper_principal_of_an_upper_triangle_is_itself():
+    U = sp.triu(_symmetric(50)).tocsr()
+    assert upper_principal(U) is U or (upper_principal(U) != U).nnz == 0
+    L = sp.tril(_symmetric(50), k=-1).tocsr() + sp.eye(50, format="csr")
+    assert (upper_principal(L) != sp.eye(50)).nnz == 0
