@@ -80,6 +80,7 @@ class BlockLanczos:
                 nxt = order[nev] if len(order) > nev else None
                 following = self.sigma + 1.0 / theta[nxt] if nxt is not None and res[nxt] <= 1e-3 * theta[nxt] \
                     else np.inf
+                del recurrence, W, MW                        # the basis' memory goes as X is formed
                 return (*self._vectors(theta[top], Y[:, top], V, H[:m + p, :m],
                                        res[top] / np.abs(theta[top])), following)
 
@@ -136,19 +137,20 @@ class BlockLanczos:
     def _vectors(self, theta, Y, V, H_ext, rel):
         """λ ascending and the purified Ritz vectors S V y = V_ext (H_ext y) (V_ext: the blocks V,
         the last one after the last solved), M-orthonormal and M-orthogonal to the locked vectors
-        (S amplifies what round-off left of them by their θ)."""
+        (S amplifies what round-off left of them by their θ). Empties V."""
         order = np.argsort(1.0 / theta)                     # λ − σ = 1/θ ascending
         theta, Y = theta[order], Y[:, order]
         Z = H_ext @ Y
-        rows = np.cumsum([0] + [Vi.shape[1] for Vi in V])
         X = np.zeros((V[0].shape[0], Y.shape[1]), order="F")
-        for i, Vi in enumerate(V):
-            X = _subtract_product(X, Vi, -Z[rows[i]:rows[i + 1]])
+        row = 0
+        while V:                                            # each block let go once used: the basis
+            Vi = V.pop(0)                                   # is not kept beside X and M X
+            X = _subtract_product(X, Vi, -Z[row:row + Vi.shape[1]])
+            row += Vi.shape[1]
+            del Vi
         X -= self.locked @ (self.M_locked.T @ X)
-        MX = self.M @ X
-        L = la.cholesky(X.T @ MX, lower=True)
-        X = la.solve_triangular(L, X.T, lower=True).T
-        return self.sigma + 1.0 / theta, X, float(rel.max())
+        L = la.cholesky(X.T @ (self.M @ X), lower=True)
+        return self.sigma + 1.0 / theta, _right_solve_lt(X, L), float(rel.max())
 
 
 def _subtract_product(W, A, B):

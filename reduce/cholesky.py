@@ -4,7 +4,9 @@ with many right-hand sides at once (one pass over the factor for a whole block).
 The matrix goes in as a PETSc SBAIJ matrix (its upper triangle, no copy inside CHOLMOD) and is
 destroyed once factorised: only the factor stays. Before factorising, the C heap's free pages go
 back to the system: the factor is one large mapping that cannot reuse them, and reading a 1e6-DOF
-FE file alone leaves 2.1 GiB of them resident (bench/RESULTS.md, 2026-12-24).
+FE file alone leaves 2.1 GiB of them resident (bench/RESULTS.md, 2026-12-24). So do the
+factor's own once it is destroyed: the stages after it (and a simulation in the same process)
+allocate their large arrays as new mappings, beside 12 GiB of free heap at 1e6 DOFs.
 """
 from __future__ import annotations
 
@@ -115,6 +117,7 @@ class Cholesky:
             self.F.destroy()
             self.F = None
         PETSc.garbage_cleanup(PETSc.COMM_SELF)      # objects petsc4py deferred, now, not at exit
+        release_free_heap()                         # the factor's pages, else resident to the end
         if self.out_of_core is not None:
             self.out_of_core.close()
             self.out_of_core = None
