@@ -7,8 +7,8 @@ M-orthonormal (the three-term recurrence against the last two blocks, then Chole
 never restarted. Orthogonality to the older blocks is measured at every block (their inner
 products with it) and restored by one classical Gram–Schmidt pass against all of them where it
 is lost beyond LOST, far below the √ε that keeps the Ritz values exact (Simon, Math. Comp. 42
-(1984) 115–142): at 1e5–1e6 DOFs the recurrence alone kept it to ~5e-12 over the whole run, and
-the pass and the M product after it cost 10–15 % of the Lanczos work.
+(1984) 115–142): at 1e5 DOFs the recurrence alone kept it to 3–7e-12 in every block, at 1e6 half
+the blocks needed the pass (the Lanczos work 5.5 → 4.6 s there).
 
 The first block is the span of `start` when the caller has one: static solutions (K − σM)⁻¹ F
 it needs anyway (Craig–Bampton's load cases) are smooth, mostly the lowest modes, and converge

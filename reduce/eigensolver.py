@@ -37,8 +37,9 @@ from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_n
 
 def petsc_matrix(comm, A: sp.csr_matrix | None, n: int) -> PETSc.Mat:
     """Root's symmetric matrix (n x n: CSR, its upper triangle alone, or a VectorMass) as a
-    row-distributed PETSc SBAIJ matrix: the upper triangle only, half the memory of AIJ for K, M and the shifted K − σM SLEPc builds, and the
-    input CHOLMOD and MUMPS factorise without a copy of their own."""
+    row-distributed PETSc SBAIJ matrix: the upper triangle only, half the memory of AIJ for K, M
+    and the shifted K − σM SLEPc builds, and the input CHOLMOD and MUMPS factorise without a copy
+    of their own."""
     indptr, indices, data = scatter_rows_csr(comm, upper_principal(explicit(A)) if comm.rank == 0 else None, n)
     r0, r1 = row_range(n, comm.size, comm.rank)
     P = PETSc.Mat().createSBAIJ(size=((r1 - r0, n), (r1 - r0, n)), bsize=1, csr=(indptr, indices, data), comm=comm)
