@@ -1,8 +1,9 @@
 """Run gmsh's part of preprocessing in a child process (mesh_worker.py) and take its mesh back.
 
 gmsh can abort the interpreter (SIGABRT from a C++ assertion, after minutes); in a child that
-is one line naming the body and the mesh size. The child is a fresh `python -m` (~0.5 s of
-imports), not a fork: mpi4py has initialised MPI in this process by now, Open MPI supports
+is one line naming the body and the mesh size. The child is a fresh `python -m` (~0.17 s of
+imports, gmsh's half of it), kept for the process's later meshes (an accuracy target meshes
+each body at three sizes), not a fork: mpi4py has initialised MPI in this process by now, Open MPI supports
 fork() after MPI_Init only on some transports (Open MPI FAQ, "fork()"), and this process has
 threads; the child imports no MPI. Results come back as files, no pickle: the mesh as gmsh
 binary .msh, the rest as JSON. Its progress lines arrive through a pipe and are printed here as
@@ -10,6 +11,7 @@ they come; gmsh's and OpenCASCADE's own prints go to a log file, shown only for 
 """
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import signal
@@ -21,29 +23,65 @@ from contracts.errors import InputError
 from contracts.progress import Progress
 
 
+DONE = "\x00done"        # the line that ends a request's progress lines (mesh_worker.py)
+
 # the folder this `preprocess` package was imported from: the child imports the same code
 SOURCE_ROOT = str(Path(__file__).resolve().parent.parent)
 
 
-def worker_command(request: Path, progress_fd: int) -> list[str]:
+def worker_command(progress_fd: int) -> list[str]:
     # -P: no current folder on sys.path (a `preprocess` folder there would shadow this one)
-    return [sys.executable, "-P", "-m", "preprocess.mesh_worker", str(request), str(progress_fd)]
+    return [sys.executable, "-P", "-m", "preprocess.mesh_worker", str(progress_fd)]
 
 
-def run_child(cmd: list[str], progress_fd: int, read_fd: int, stream, log: Path) -> int:
-    """Start `cmd` with `progress_fd` open in it, copy what it writes there to `stream` line by
-    line until it exits; its return code (negative: killed by that signal)."""
-    with open(log, "wb") as out:
+class Worker:
+    """A meshing child started by `command(progress_fd)` (its stdout and stderr first to `log`),
+    which serves one request after another (mesh_worker.py)."""
+
+    def __init__(self, command, log: Path):
+        read_fd, write_fd = os.pipe()
         env = os.environ | {"PYTHONPATH": os.pathsep.join(filter(None, [SOURCE_ROOT, os.environ.get("PYTHONPATH")]))}
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out, stderr=out, pass_fds=(progress_fd,), env=env)
-    os.close(progress_fd)
-    with os.fdopen(read_fd, "r", errors="replace") as lines:
-        for line in lines:
+        with open(log, "wb") as out:
+            self.proc = subprocess.Popen(command(write_fd), stdin=subprocess.PIPE, stdout=out, stderr=out,
+                                         pass_fds=(write_fd,), env=env)
+        os.close(write_fd)
+        self.lines = os.fdopen(read_fd, "r", errors="replace")
+
+    def mesh(self, request: Path, stream) -> int | None:
+        """Send `request`, copy its progress lines to `stream` as they come; None once it is
+        done, else the child's exit code (negative: killed by that signal): it ended."""
+        try:
+            self.proc.stdin.write(f"{request}\n".encode())
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            return self.close()
+        for line in self.lines:
+            if line.rstrip("\n") == DONE:
+                return None
             stream.write(line)
             stream.flush()
-    code = proc.wait()
-    proc.stdin.close()
-    return code
+        return self.close()
+
+    def close(self) -> int:
+        """End the child (its stdin closed) and its return code."""
+        try:
+            self.proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        code = self.proc.wait()
+        self.lines.close()
+        return code
+
+
+_shared: dict = {}          # the worker kept for the next mesh of this process
+
+
+def _close_shared():
+    if "worker" in _shared:
+        _shared.pop("worker").close()
+
+
+atexit.register(_close_shared)
 
 
 def died(code: int, body: dict, where: str) -> InputError:
@@ -55,22 +93,38 @@ def died(code: int, body: dict, where: str) -> InputError:
 
 
 def mesh_in_child(body: dict, base_dir: Path, where: str, progress: Progress, workdir: Path,
-                  command=worker_command) -> dict:
-    """Mesh `body` in a child process; returns the child's result (geometry, quality, times)
-    with the path of the .msh file it wrote in `workdir`. The child's InputError is raised here."""
+                  command=None) -> dict:
+    """Mesh `body` in the meshing child, this process's one (started at its first mesh: ~0.17 s
+    of imports saved on every mesh after) or, with `command`, one of its own; returns the child's
+    result (geometry, quality, times) with the path of the .msh file it wrote in `workdir`. The
+    child's InputError is raised here; a child that ended is not used again."""
     request, result, msh, log = (workdir / n for n in ("request.json", "result.json", "mesh.msh", "gmsh.log"))
     request.write_text(json.dumps({
         "body": body, "base_dir": str(base_dir), "where": where, "msh": str(msh), "result": str(result),
-        "progress": {"enabled": progress.enabled, "warnings": progress.warnings, "context": progress.context}}))
-    read_fd, write_fd = os.pipe()
-    code = run_child(command(request, write_fd), write_fd, read_fd, progress.stream, log)
+        "log": str(log), "progress": {"enabled": progress.enabled, "warnings": progress.warnings,
+                                      "context": progress.context}}))
+    own = command is not None
+    if not own and "worker" in _shared and _shared["worker"].proc.poll() is not None:
+        _shared.pop("worker").close()           # ended since its last mesh (killed from outside)
+    if own or "worker" not in _shared:
+        worker = Worker(command or worker_command, log)
+        if not own:
+            _shared["worker"] = worker
+    else:
+        worker = _shared["worker"]
+    code = worker.mesh(request, progress.stream)
+    if own and code is None:
+        worker.close()
+    if code is not None and not own:
+        _shared.pop("worker", None)
     if code == -signal.SIGINT:                  # Ctrl-C reached the child first: the CLI's exit 130
         raise KeyboardInterrupt
-    if code < 0:
+    if code is not None and code < 0:
         raise died(code, body, where)
-    if code != 0 or not result.is_file():
-        tail = log.read_text(errors="replace").strip().splitlines()[-1:] or ["no output"]
-        raise RuntimeError(f"the meshing process of body {body['name']} failed (exit {code}): {tail[0]}")
+    if code is not None or not result.is_file():
+        tail = log.read_text(errors="replace").strip().splitlines()[-1:] if log.is_file() else []
+        raise RuntimeError(f"the meshing process of body {body['name']} failed (exit {code}): "
+                           f"{(tail or ['no output'])[0]}")
     out = json.loads(result.read_text())
     if "error" in out:
         raise InputError(*out["error"])

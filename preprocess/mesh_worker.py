@@ -1,22 +1,24 @@
 """The gmsh side of preprocessing, run as a child process (`python -m preprocess.mesh_worker
-REQUEST PROGRESS_FD`, started by mesh_process.py): geometry, memory check, meshing, curved-cell
-check, quality. gmsh can abort the process (a C++ assertion, SIGABRT); here that ends only
-this child.
+PROGRESS_FD`, started by mesh_process.py and kept for the meshes after): geometry, memory check,
+meshing, curved-cell check, quality. gmsh can abort the process (a C++ assertion, SIGABRT); here
+that ends only this child.
 
-REQUEST is a JSON file: {"body", "base_dir", "where", "progress": {enabled, warnings, context},
-"msh", "result"}. The mesh goes to "msh" (gmsh binary .msh 4.1: exact doubles, physical
-groups); "result" (JSON) gets {"geometry", "quality", "times"} or {"error": [field, value,
-allowed]} for bad input. Progress lines go to PROGRESS_FD; gmsh's and OpenCASCADE's own prints
-(stdout, stderr) are not ffrf's output and the parent does not show them.
+Each line on stdin is the path of a REQUEST, a JSON file: {"body", "base_dir", "where",
+"progress": {enabled, warnings, context}, "msh", "result", "log"}. The mesh goes to "msh" (gmsh
+binary .msh 4.1: exact doubles, physical groups); "result" (JSON) gets {"geometry", "quality",
+"times"} or {"error": [field, value, allowed]} for bad input. Progress lines go to PROGRESS_FD,
+then the line DONE; gmsh's and OpenCASCADE's own prints (stdout, stderr) go to "log": they are
+not ffrf's output and the parent shows them only for a defect.
 
 The child ends itself when its stdin reaches end of file: the parent is gone (Ctrl-C or a
-failure there), and the mesh is nobody's.
+failure there, or its exit), and a mesh in hand is nobody's.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
 import os
+import queue
 import shutil
 import sys
 import threading
@@ -29,6 +31,7 @@ from contracts.progress import Progress
 from contracts.scene import Scene
 
 from . import curved_cells, geometry, meshing
+from .mesh_process import DONE
 from .gmsh_api import gmsh
 
 
@@ -105,24 +108,37 @@ def mesh_body(body: dict, resolve, where: str, progress: Progress) -> dict:
     return {"geometry": dataclasses.asdict(info_geo), "quality": quality}
 
 
-def _end_with_parent(workdir: Path):
-    """Exit when stdin closes (the parent has exited): remove the half-written mesh first."""
+def _requests(current: dict) -> queue.Queue:
+    """Request paths as they arrive on stdin, one per line. At stdin's end of file (the parent has
+    exited) the process ends at once, the half-written mesh of the request in hand removed first."""
+    paths: queue.Queue = queue.Queue()
+
     def watch():                        # the raw fd: a buffered read would hold sys.stdin's lock at exit
-        while os.read(0, 4096):
-            pass
-        shutil.rmtree(workdir, ignore_errors=True)
+        pending = b""
+        while chunk := os.read(0, 4096):
+            pending += chunk
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                paths.put(line.decode())
+        if current.get("workdir") is not None:
+            shutil.rmtree(current["workdir"], ignore_errors=True)
         os._exit(1)
     threading.Thread(target=watch, name="ffrf-parent-watch", daemon=True).start()
+    return paths
 
 
-def main(request_path: str, progress_fd: int) -> int:
+def mesh_request(request_path: str, stream) -> None:
+    """One request: the mesh and the result files it names, gmsh's and OpenCASCADE's prints to
+    its log."""
     request = json.loads(Path(request_path).read_text())
-    _end_with_parent(Path(request_path).parent)
-    stream = os.fdopen(progress_fd, "w", buffering=1)
+    log = os.open(request["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+    for fd in (1, 2):
+        os.dup2(log, fd)
+    os.close(log)
     progress = Progress(stream=stream, **request["progress"])
     body, where = request["body"], request["where"]
     resolve = Scene({"bodies": []}, Path(request["base_dir"])).resolve
-    gmsh.initialize(readConfigFiles=False)
+    gmsh.initialize(readConfigFiles=False)          # each mesh from gmsh's defaults
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.model.add(body["name"])
     try:
@@ -137,9 +153,20 @@ def main(request_path: str, progress_fd: int) -> int:
     finally:
         gmsh.finalize()
     Path(request["result"]).write_text(json.dumps(result))
-    stream.close()
-    return 0
+
+
+def main(progress_fd: int) -> int:
+    """Serve requests until the parent goes: each one's progress lines, then DONE."""
+    stream = os.fdopen(progress_fd, "w", buffering=1)
+    current: dict = {}
+    paths = _requests(current)
+    while True:
+        path = paths.get()
+        current["workdir"] = Path(path).parent
+        mesh_request(path, stream)
+        current["workdir"] = None
+        stream.write(DONE + "\n")
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], int(sys.argv[2])))
+    sys.exit(main(int(sys.argv[1])))

@@ -84,7 +84,7 @@ def test_child_abort_is_one_input_error(tmp_path):
     body = bar(size=0.05) | {"mesh": {"size": 0.05, "order": 2, "algorithm": "auto"}}
     with pytest.raises(InputError) as e:
         mesh_process.mesh_in_child(body, tmp_path, "bodies.bar", Progress(stream=stream), tmp_path,
-                                   command=lambda request, fd: [sys.executable, "-c", script, str(fd)])
+                                   command=lambda fd: [sys.executable, "-c", script, str(fd)])
     assert e.value.field == "bodies.bar.mesh.size" and e.value.value == 0.05
     assert "SIGABRT" in e.value.allowed and "body bar" in e.value.allowed and "\n" not in str(e.value)
     assert stream.getvalue() == "ffrf: meshing bar ...\n"
@@ -95,7 +95,34 @@ def test_child_defect_is_no_input_error(tmp_path):
     body = bar(size=0.05) | {"mesh": {"size": 0.05, "order": 2, "algorithm": "auto"}}
     with pytest.raises(RuntimeError, match="ZeroDivisionError"):
         mesh_process.mesh_in_child(body, tmp_path, "bodies.bar", Progress(enabled=False), tmp_path,
-                                   command=lambda request, fd: [sys.executable, "-c", "1 / 0"])
+                                   command=lambda fd: [sys.executable, "-c", "1 / 0"])
+
+
+def test_one_child_meshes_one_body_after_another(tmp_path):
+    # the process's meshing child serves the meshes after its first (no start-up of its own), gives
+    # the mesh a child of its own gives, and one that ended since is replaced, not blamed on gmsh
+    import os
+    import signal
+
+    body = bar(size=0.05) | {"mesh": {"size": 0.05, "order": 1, "algorithm": "auto"}}
+    folders = [tmp_path / name for name in "abcd"]
+    for folder in folders:
+        folder.mkdir()
+
+    def mesh(folder, **kw):
+        return mesh_process.mesh_in_child(body, tmp_path, "bodies.bar", Progress(enabled=False), folder, **kw)
+    mesh(folders[0])
+    pid = mesh_process._shared["worker"].proc.pid
+    mesh(folders[1])
+    assert mesh_process._shared["worker"].proc.pid == pid
+    mesh(folders[2], command=mesh_process.worker_command)
+    assert mesh_process._shared["worker"].proc.pid == pid
+    meshes = [(f / "mesh.msh").read_bytes() for f in folders[:3]]
+    assert meshes[0] == meshes[1] == meshes[2]
+    os.kill(pid, signal.SIGKILL)
+    mesh_process._shared["worker"].proc.wait()
+    mesh(folders[3])
+    assert mesh_process._shared["worker"].proc.pid != pid and (folders[3] / "mesh.msh").read_bytes() == meshes[0]
 
 
 def test_meshing_fault_under_mpirun(tmp_path):
