@@ -9,16 +9,11 @@ averaged at the nodes they share in the same way.
 """
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 import scipy.sparse as sp
 
 from contracts.errors import InputError
 from preprocess import cell_stress_operators
-
-WORKERS = min(4, len(os.sched_getaffinity(0)))     # threads over ranges of cells, each its own sum
 
 
 def nodal_stress_modes(nodes, cells, lam_cell, mu_cell, Phi, block: int = 4_000_000) -> np.ndarray:
@@ -46,12 +41,7 @@ def _averaged(nodes, groups: list, Phi, block: int) -> np.ndarray:
     out, count = np.zeros((n, 6 * m)), np.zeros(n)
     for cells, lam, mu in groups:
         cells = np.asarray(cells)
-        cell_stress_operators(X, cells, lam, mu, 1)                  # checks its arguments, computes nothing
-        lam, mu = (np.broadcast_to(np.asarray(v, dtype=float), (len(cells),)) for v in (lam, mu))
-        parts = np.array_split(np.arange(len(cells)), WORKERS)       # contiguous ranges of cells
-        with ThreadPoolExecutor(WORKERS) as pool:                   # numpy's loops release the GIL
-            for part in pool.map(lambda r: _summed(X, cells[r], lam[r], mu[r], Phi, block), parts):
-                out += part
+        out += _summed(X, cells, lam, mu, Phi, block)
         count += np.bincount(cells.ravel(), minlength=n) if cells.size else 0.0
     out /= np.maximum(count, 1.0)[:, None]
     return np.ascontiguousarray(out.reshape(n, 6, m).transpose(2, 0, 1))
