@@ -6,14 +6,12 @@ Compiled by numba on first use and cached beside this file.
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import scipy.sparse as sp
 
-# numba colours its error messages through colorama, whose reset at exit writes an escape code to
-# stdout when that is a terminal, as under mpirun: it would follow a command's JSON output
-os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
+from contracts.process import quiet_numba
+
+quiet_numba()
 from numba import njit, prange  # noqa: E402
 
 

@@ -15,8 +15,6 @@ failure there, or its exit), and a mesh in hand is nobody's.
 """
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import dataclasses
 import json
 import os
@@ -29,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from contracts.errors import InputError
+from contracts.process import release_free_heap
 from contracts.progress import Progress
 from contracts.scene import Scene
 
@@ -157,14 +156,6 @@ def mesh_request(request_path: str, stream) -> None:
     Path(request["result"]).write_text(json.dumps(result))
 
 
-def _release_free_heap():
-    """glibc's malloc_trim(0): what gmsh freed back to the system (a no-op elsewhere)."""
-    try:
-        ctypes.CDLL(ctypes.util.find_library("c")).malloc_trim(0)
-    except (OSError, AttributeError, TypeError):
-        pass
-
-
 def main(progress_fd: int) -> int:
     """Serve requests until the parent goes: each one's progress lines, then DONE."""
     stream = os.fdopen(progress_fd, "w", buffering=1)
@@ -174,7 +165,7 @@ def main(progress_fd: int) -> int:
         path = paths.get()
         current["workdir"] = Path(path).parent
         mesh_request(path, stream)
-        _release_free_heap()                        # kept between meshes: not at a large mesh's size
+        release_free_heap()                         # kept between meshes: not at a large mesh's size
         current["workdir"] = None
         stream.write(DONE + "\n")
 

@@ -10,27 +10,17 @@ allocate their large arrays as new mappings, beside 12 GiB of free heap at 1e6 D
 """
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
 from contracts.errors import InputError
+from contracts.process import release_free_heap
 
 from .factor_memory import Factorisation, OutOfCore, free_memory, mumps_count, out_of_core_note
 
 ZERO_PIVOT = (71, 81)        # PETSc's error codes for a zero pivot in LU / Cholesky
 LIBRARY_ERROR = 76           # PETSc's error code for an error inside an external package
-
-
-def release_free_heap():
-    """glibc's malloc_trim(0): free heap pages back to the system (a no-op elsewhere)."""
-    try:
-        ctypes.CDLL(ctypes.util.find_library("c")).malloc_trim(0)
-    except (OSError, AttributeError, TypeError):
-        pass
 
 
 class Cholesky:

@@ -26,12 +26,13 @@ from slepc4py import SLEPc
 
 from contracts.errors import InputError
 from contracts.parallel import gather_rows, row_range, scatter_rows_csr
+from contracts.process import release_free_heap
 from preprocess.csr import upper_principal
 from preprocess.shape_integrals import explicit
 
 from .blas_threads import blas_threads
 from .block_lanczos import BlockLanczos
-from .cholesky import ZERO_PIVOT, Cholesky, release_free_heap
+from .cholesky import ZERO_PIVOT, Cholesky
 from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_note
 
 

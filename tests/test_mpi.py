@@ -129,3 +129,23 @@ def test_a_study_on_mpi_workers_gives_the_local_rows(tmp_path):
     assert len(rows["mpi"]) == 4 and all(r["status"] == "ok" for r in rows["mpi"])
     assert rows["mpi"] == [{**r, "sensors_csv": r["sensors_csv"].replace("/local/", "/mpi/")} if "sensors_csv" in r
                            else r for r in rows["local"]]
+
+
+
+def test_a_numba_kernel_under_mpirun_leaves_stdout_to_the_caller(tmp_path):
+    # under mpirun stdout is a terminal: numba's coloured error messages (colorama) wrote an
+    # escape code there at exit, after a command's JSON, once a kernel had run
+    import os
+    import subprocess
+    import sys
+
+    script = ("import json, numpy as np\n"
+              "from multibody.kernels import rotation_matrix\n"
+              "print(json.dumps({'a00': float(rotation_matrix(np.array([1.0, 0.0, 0.0, 0.0]))[0, 0])}))\n")
+    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "PYTHONPATH": str(ROOT)}
+    env.pop("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", None)    # as a user's shell has it: unset
+    p = subprocess.run(["mpirun", "-n", "1", "--oversubscribe", sys.executable, "-c", script], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout == '{"a00": 1.0}\n', repr(p.stdout)

@@ -19,6 +19,10 @@ import hashlib
 import shutil
 from pathlib import Path
 
+from contracts.process import quiet_numba
+
+quiet_numba()                              # before numba's first import, below
+
 _HERE = Path(__file__).resolve().parent
 CACHE_KEY = hashlib.sha256(b"".join(p.name.encode() + p.read_bytes() for p in sorted(_HERE.glob("*.py")))).hexdigest()[:16]
 
