@@ -178,8 +178,14 @@ def sparse_asymmetry(A: sp.spmatrix) -> float:
     """max |A − Aᵀ| relative to max |A|, entrywise on the stored entries without forming Aᵀ
     (preprocess/csr.py)."""
     A = canonical(A)
-    top = max(A.data.max(initial=0.0), -A.data.min(initial=0.0))
+    top = largest_entry(A)
     return float(asymmetry(A) / top) if top else 0.0
+
+
+def largest_entry(A: sp.spmatrix) -> float:
+    """max |A| over the stored entries, without a |A| temporary (1.3 s of page faults for K at
+    1e6 DOFs)."""
+    return float(max(A.data.max(initial=0.0), -A.data.min(initial=0.0)))
 
 
 def rigid_motions(X: np.ndarray) -> np.ndarray:
@@ -240,7 +246,7 @@ def physics_problem(body: FEBody, stored_mass: float) -> str | None:
     if not abs(mass - stored_mass) <= MASS_RTOL * abs(mass) or mass <= 0:
         return f"total mass 1ᵀ M_s 1 = {mass:.9g} kg, allowed: the stored mass {stored_mass:.9g} kg, > 0"
     R = rigid_motions(body.nodes)
-    top = max(K.data.max(initial=0.0), -K.data.min(initial=0.0))      # no |K| temporary: 1.3 s at 1e6
+    top = largest_entry(K)
     rows = _rows_off_the_held(body)
     if rows is not None and K[(3 * body.held_nodes[:, None] + np.arange(3)).ravel()].count_nonzero():
         return "K has entries in the rows of its held nodes, allowed: none (an export without them)"

@@ -76,6 +76,18 @@ class Worker:
 _shared: dict = {}          # the worker kept for the next mesh of this process
 
 
+def _shared_worker(log: Path) -> Worker:
+    """This process's meshing child, started (its first output to `log`) when there is none or
+    the one there ended since its last mesh (killed from outside)."""
+    worker = _shared.get("worker")
+    if worker is not None and worker.proc.poll() is not None:
+        worker.close()
+        worker = None
+    if worker is None:
+        worker = _shared["worker"] = Worker(worker_command, log)
+    return worker
+
+
 def _close_shared():
     if "worker" in _shared:
         _shared.pop("worker").close()
@@ -103,20 +115,13 @@ def mesh_in_child(body: dict, base_dir: Path, where: str, progress: Progress, wo
         "body": body, "base_dir": str(base_dir), "where": where, "msh": str(msh), "result": str(result),
         "log": str(log), "progress": {"enabled": progress.enabled, "warnings": progress.warnings,
                                       "context": progress.context}}))
-    own = command is not None
-    if not own and "worker" in _shared and _shared["worker"].proc.poll() is not None:
-        _shared.pop("worker").close()           # ended since its last mesh (killed from outside)
-    if own or "worker" not in _shared:
-        worker = Worker(command or worker_command, log)
-        if not own:
-            _shared["worker"] = worker
-    else:
-        worker = _shared["worker"]
+    worker = Worker(command, log) if command is not None else _shared_worker(log)
     code = worker.mesh(request, progress.stream)
-    if own and code is None:
-        worker.close()
-    if code is not None and not own:
-        _shared.pop("worker", None)
+    if code is not None or command is not None:        # ended, or not kept: not used again
+        if _shared.get("worker") is worker:
+            del _shared["worker"]
+        if code is None:
+            worker.close()
     if code == -signal.SIGINT:                  # Ctrl-C reached the child first: the CLI's exit 130
         raise KeyboardInterrupt
     if code is not None and code < 0:

@@ -22,7 +22,6 @@ from contracts.errors import InputError
 from contracts.parallel import share
 
 from preprocess.csr import upper_principal
-from preprocess.shape_integrals import VectorMass, explicit
 
 from .coupling import injected_rows
 from .eigensolver import shift_invert_solver
@@ -34,7 +33,7 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
     """On root: ([(ω², Φ (3n x m)) per count of normal modes in `counts`, m = count + len(boundary)],
     U), all from one factorisation and eigensolve; (None, None) elsewhere.
     `matrices`, `T`, `boundary` (columns of T that are boundary masters) are needed on root only:
-    `matrices.K()`, `matrices.M()` give K and M, asked for the condensation and again after the
+    `matrices.K()`, `matrices.M()` give K and M (a VectorMass), asked for the condensation and again after the
     eigensolve, so that root holds neither while K_ii is factorised (reduce.run.Matrices).
     `loads` (root: condensed loads (T.shape[1], k), or None): U = T ũ (3n x k) are their static
     displacements with the frame held (None without loads). `held` = (field, value): the scene
@@ -51,11 +50,11 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
         rows = injected_rows(T_i)
         if rows is not None:                           # interior DOFs picked, none condensed: submatrices
             K_ii, K_ib = upper_principal(K, rows), KT_b[rows].toarray()   # the solver reads K_ii's upper triangle
-            M_ii = M.restricted(rows) if isinstance(M, VectorMass) else None
-            M_ii = M_ii if M_ii is not None else explicit(M)[rows][:, rows]
+            M_ii = M.restricted(rows)
+            M_ii = M_ii if M_ii is not None else M.explicit()[rows][:, rows]     # not whole nodes
         else:
             K_ii, K_ib = (T_i.T @ (K @ T_i)).tocsr(), (T_i.T @ KT_b).toarray()
-            M_ii = (T_i.T @ (explicit(M) @ T_i)).tocsr()
+            M_ii = (T_i.T @ (M.explicit() @ T_i)).tocsr()
         del T_i, T_b, KT_b, K, M
     n_i = share(comm, len(interior) if root else None)
     n_b = share(comm, len(boundary) if root else None)

@@ -100,6 +100,7 @@ def test_injected_rows_of_a_condensation(coupling):
 
 def test_upper_principal_of_an_upper_triangle_is_itself():
     U = sp.triu(_symmetric(50)).tocsr()
-    assert upper_principal(U) is U or (upper_principal(U) != U).nnz == 0
+    V = upper_principal(U)
+    assert (V != U).nnz == 0 and np.shares_memory(V.data, U.data)          # no copy
     L = sp.tril(_symmetric(50), k=-1).tocsr() + sp.eye(50, format="csr")
     assert (upper_principal(L) != sp.eye(50)).nnz == 0
