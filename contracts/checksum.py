@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,9 +28,33 @@ BLOCK_BYTES = 1 << 26               # datasets are hashed in slabs of about this
 
 def content_checksum(f: h5py.Group) -> str:
     """The hex SHA-256 of the content of an open file (or group)."""
-    h = hashlib.sha256()
-    _group(h, f)
-    return h.hexdigest()
+    with _Pipelined() as h:
+        _group(h, f)
+        return h.hexdigest()
+
+
+class _Pipelined:
+    """SHA-256 whose updates run in order on a second thread (hashlib lets go of the GIL for
+    large buffers), so that the next slab is read from the file while the last is hashed."""
+
+    def __init__(self):
+        self._h, self._pool, self._last = hashlib.sha256(), ThreadPoolExecutor(1), None
+
+    def update(self, data):
+        if self._last is not None:
+            self._last.result()                          # at most one slab in flight: bounded memory
+        self._last = self._pool.submit(self._h.update, data)
+
+    def hexdigest(self) -> str:
+        if self._last is not None:
+            self._last.result()
+        return self._h.hexdigest()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._pool.shutdown(wait=True)
 
 
 def stamp(f: h5py.File):

@@ -142,9 +142,10 @@ def rigid_rom(name: str, mass: float, center_of_mass, inertia, input_hash: str =
 # ---------------------------------------------------------------- checks (writer and reader)
 
 def _array(value, what: str, shape: tuple, dtype=float) -> np.ndarray:
-    """`value` as a finite array of `shape` (None entries match any size)."""
+    """`value` as a finite array of `shape` (None entries match any size); itself, not a copy,
+    where it already is one of `dtype` (a 1e6-DOF ROM's arrays are 0.5 GB)."""
     try:
-        a = np.array(value, dtype=dtype)
+        a = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError):
         raise InputError(f"ROM {what}", _one_line(value), f"allowed: a numeric array of shape {_fmt(shape)}") \
             from None
@@ -197,7 +198,7 @@ def _dict(value, what: str) -> dict:
 
 
 def check_rom(rom: ROM) -> ROM:
-    """A copy of `rom` with every array coerced to its dtype, after checking types, shapes
+    """A new ROM of `rom`'s fields, every array as its dtype, after checking types, shapes
     (n nodes, m modes) and finiteness. Raises a one-line InputError naming the field."""
     if not isinstance(rom, ROM):
         raise InputError("ROM", type(rom).__name__, "allowed: an contracts.rom.ROM")

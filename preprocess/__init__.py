@@ -7,8 +7,8 @@
 `build_body_model` returns the in-memory `FEBody` (M_s, K, nodes, cells, interfaces, per-cell
 Lamé parameters `cell_lame`); the shape integrals and mass properties follow from it
 (`shape_integrals`, `FEBody.mass_properties`). The FE operators beyond M and K, for the reduce
-stage: `GeometricStiffness` (K_G of a stress state, dolfinx) and `cell_stress_operators`
-(nodal displacements -> nodal stresses per cell, numpy, Voigt order `VOIGT`); for imported
+stage: `GeometricStiffness` (K_G of a stress state, dolfinx) and `nodal_stress_sums`
+(nodal displacements -> nodal stresses summed over the cells, numba, Voigt order `VOIGT`); for imported
 bodies `elements` (the solid elements, one module each) and `element_integrals` (their K, K_G).
 """
 import importlib
@@ -18,7 +18,7 @@ _API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body"
         "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "stored_input_hash": "fe_file",
         "stored_checksum": "fe_file", "read_fe_stiffness": "fe_file",
         "preprocess_body": "run", "GeometricStiffness": "fe_operators",
-        "cell_stress_operators": "stress_operator", "VOIGT": "stress_operator"}
+        "nodal_stress_sums": "stress_operator", "VOIGT": "stress_operator"}
 __all__ = list(_API)
 
 

@@ -70,22 +70,26 @@ def asymmetry(A: sp.spmatrix) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _upper_principal(indptr, indices, data, new, rows):
+def _principal(indptr, indices, data, new, rows, upper):
+    """A[rows][:, rows] (its upper triangle alone with `upper`): new[j] is column j's place in
+    rows, −1 where it is not one of them."""
     counts = np.zeros(len(rows) + 1, dtype=indptr.dtype)
     for k in range(len(rows)):
         i = rows[k]
+        lowest = k if upper else 0
         for p in range(indptr[i], indptr[i + 1]):
-            if new[indices[p]] >= k:
+            if new[indices[p]] >= lowest:
                 counts[k + 1] += 1
     out_ptr = np.cumsum(counts).astype(indptr.dtype)
     out_idx = np.empty(out_ptr[-1], dtype=indices.dtype)
     out_val = np.empty(out_ptr[-1], dtype=data.dtype)
     for k in range(len(rows)):
         i = rows[k]
+        lowest = k if upper else 0
         w = out_ptr[k]
         for p in range(indptr[i], indptr[i + 1]):
             c = new[indices[p]]
-            if c >= k:
+            if c >= lowest:
                 out_idx[w] = c
                 out_val[w] = data[p]
                 w += 1
@@ -105,13 +109,21 @@ def upper_principal(A: sp.spmatrix, rows: np.ndarray | None = None) -> sp.csr_ma
     of A, which is returned as it is when it holds no entry below the diagonal): the part of a
     symmetric matrix that a Cholesky factorisation reads."""
     A = canonical(A)
-    n = A.shape[0]
     if rows is None and _is_upper(A.indptr, A.indices):
         return A
-    rows = np.arange(n, dtype=A.indices.dtype) if rows is None else np.asarray(rows, dtype=A.indices.dtype)
+    return _picked(A, np.arange(A.shape[0]) if rows is None else rows, True)
+
+
+def principal(A: sp.spmatrix, rows: np.ndarray) -> sp.csr_matrix:
+    """A[rows][:, rows], `rows` ascending, in one pass (scipy's two fancy indexings take 10x as long)."""
+    return _picked(canonical(A), rows, False)
+
+
+def _picked(A: sp.csr_matrix, rows, upper: bool) -> sp.csr_matrix:
+    rows = np.asarray(rows, dtype=A.indices.dtype)
     new = np.full(A.shape[1], -1, dtype=A.indices.dtype)
     new[rows] = np.arange(len(rows), dtype=A.indices.dtype)
-    ptr, idx, val = _upper_principal(A.indptr, A.indices, A.data, new, rows)
+    ptr, idx, val = _principal(A.indptr, A.indices, A.data, new, rows, upper)
     return sp.csr_matrix((val, idx, ptr), shape=(len(rows), len(rows)))
 
 
@@ -140,3 +152,4 @@ def nodal_product(A: sp.csr_matrix, X: np.ndarray) -> np.ndarray:
     Y = np.empty_like(X2, dtype=np.result_type(A.dtype, X2.dtype))
     _nodal_product(A.indptr, A.indices, A.data, X2, Y)
     return Y.reshape(X.shape)
+

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .csr import canonical, nodal_product
+from .csr import canonical, nodal_product, principal
 
 
 def nodal_masses(M_s: sp.spmatrix) -> np.ndarray:
@@ -66,7 +66,7 @@ class VectorMass:
         if triples is None or not np.array_equal(triples, 3 * (triples[:, :1] // 3) + np.arange(3)):
             return None
         nodes = triples[:, 0] // 3
-        return VectorMass(self.M_s[nodes][:, nodes])
+        return VectorMass(principal(self.M_s, nodes))
 
 
 def explicit(M):

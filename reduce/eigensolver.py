@@ -70,11 +70,13 @@ def gather_vector(comm, v: PETSc.Vec) -> np.ndarray | None:
 
 SERIAL_PACKAGE = "cholmod"   # bench/reduce_scaling.py --serial-packages cholmod mumps compares the two
 BLOCK_MIN_DOFS = 5000        # below: Krylov–Schur (the block basis would be a large part of the space)
-# Relative residual of each pair in the shift-inverted operator: SLEPc's default. The eigenvalues
-# converge as its square, the shapes as it over the relative gap: against 1e-10, at 1.4e5 DOFs
-# (20 Craig–Bampton modes), the ROM's frequencies agree to 1.2e-11 and the modes' span to 1.1e-9,
-# for one block solve fewer (bench/RESULTS.md, "the 1e6 reduce beside its factorisation").
-TOL = 1e-8
+# Relative residual of each pair in the shift-inverted operator, set by what a ROM needs of its
+# modes: the eigenvalues converge as its square, the shapes as it over the relative gap. At 1.4e5
+# DOFs (20 Craig–Bampton modes), against a 1e-13 solve: the ROM's frequencies agree to 9e-12 and
+# the modes' span to 4e-8, far below a mesh's own error in them (≥ 1e-4), in one block solve
+# fewer than SLEPc's default 1e-8 (two fewer than 1e-10) at 1.4e5 and 1e6 DOFs (bench/RESULTS.md,
+# "the 1e6 reduce beside its factorisation", sixth session).
+TOL = 1e-7
 
 
 def shift_invert_solver(comm, K: sp.csr_matrix | None, M, n: int, sigma: float,

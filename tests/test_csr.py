@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from preprocess.csr import asymmetry, upper_principal
+from preprocess.csr import asymmetry, principal, upper_principal
 from preprocess.interfaces import Interface
 from preprocess.shape_integrals import VectorMass, vector_mass
 from reduce.coupling import build_transform, injected_rows
@@ -96,6 +96,16 @@ def test_injected_rows_of_a_condensation(coupling):
         assert np.array_equal(rows, np.arange(18, 90))
     else:
         assert rows is None
+
+
+def test_principal_is_scipys_submatrix():
+    A = _symmetric(300, 0.05)
+    rows = np.flatnonzero(np.random.default_rng(3).random(300) < 0.6)
+    for M in (A, _shuffled(A)):
+        P = principal(M, rows)
+        ref = A[rows][:, rows]
+        assert P.shape == (len(rows), len(rows)) and P.has_sorted_indices
+        assert (P != ref).nnz == 0 and P.nnz == ref.nnz
 
 
 def test_upper_principal_of_an_upper_triangle_is_itself():

@@ -94,7 +94,7 @@ def test_block_lanczos_pairs_are_converged_m_orthonormal_and_deflated(tmp_path):
     assert np.abs(X.T @ (M @ X) - np.eye(20)).max() < 1e-12
     assert np.abs(R.T @ (M @ X)).max() < 1e-12
     res = np.linalg.norm(K @ X - (M @ X) * lam, axis=0) / np.linalg.norm(K @ X, axis=0)
-    assert res.max() < 1e-8
+    assert res.max() < es.TOL               # purified (x ← S x): K's residual within the tolerance of S's
     B = np.random.default_rng(1).standard_normal((K.shape[0], 5))
     U = solver.solve_shifted(B)
     assert np.linalg.norm((K - sigma * M) @ U - B) < 1e-10 * np.linalg.norm(B)

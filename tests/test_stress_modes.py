@@ -109,16 +109,17 @@ def test_curved_p2_cells_patch(cylinder):
     bow = np.linalg.norm(X[cells[:, 4:]] - mid, axis=2).max()
     assert bow > 1e-5                                                    # some cells really are curved
     A = np.random.default_rng(7).standard_normal((3, 3))
-    s = nodal_stress_modes(X, cells, lam, mu, field(X, lambda x: A @ x)[:, None], block=50_000)[0]
+    s = nodal_stress_modes(X, cells, lam, mu, field(X, lambda x: A @ x)[:, None])[0]
     assert rel(s, np.broadcast_to(voigt(hooke(0.5 * (A + A.T))), s.shape)) < 1e-10
 
 
-def test_blocks_do_not_change_the_result(bar):
+def test_each_mode_as_if_alone(bar):
+    """The modes are shared out over threads: a mode's stresses do not depend on the others."""
     body, lam, mu = bar
-    Phi = np.random.default_rng(8).standard_normal((3 * len(body.nodes), 3))
-    a = nodal_stress_modes(body.nodes, body.cells, lam, mu, Phi)
-    b = nodal_stress_modes(body.nodes, body.cells, lam, mu, Phi, block=1)
-    assert rel(a, b) < 1e-14
+    Phi = np.random.default_rng(8).standard_normal((3 * len(body.nodes), 5))
+    together = nodal_stress_modes(body.nodes, body.cells, lam, mu, Phi)
+    for k in range(Phi.shape[1]):
+        assert rel(together[k], nodal_stress_modes(body.nodes, body.cells, lam, mu, Phi[:, [k]])[0]) < 1e-14
 
 
 def test_bad_input_is_refused(bar):
