@@ -24,6 +24,7 @@ from .errors import InputError, UnusableFile
 
 CHECKSUM_ATTR = "content_sha256"
 BLOCK_BYTES = 1 << 26               # datasets are hashed in slabs of about this size: bounded memory
+PIPELINED_BYTES = 1 << 20           # updates from this size on are hashed beside the next read
 
 
 def content_checksum(f: h5py.Group) -> str:
@@ -34,15 +35,22 @@ def content_checksum(f: h5py.Group) -> str:
 
 
 class _Pipelined:
-    """SHA-256 whose updates run in order on a second thread (hashlib lets go of the GIL for
-    large buffers), so that the next slab is read from the file while the last is hashed."""
+    """SHA-256 whose large updates run in order on a second thread (hashlib lets go of the GIL for
+    them), so that the next slab is read from the file while the last is hashed; small ones run
+    here, after any in flight (a thread's hand-over costs more than hashing them)."""
 
     def __init__(self):
-        self._h, self._pool, self._last = hashlib.sha256(), ThreadPoolExecutor(1), None
+        self._h, self._pool, self._last = hashlib.sha256(), None, None
 
     def update(self, data):
         if self._last is not None:
             self._last.result()                          # at most one slab in flight: bounded memory
+            self._last = None
+        if memoryview(data).nbytes < PIPELINED_BYTES:
+            self._h.update(data)
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1)
         self._last = self._pool.submit(self._h.update, data)
 
     def hexdigest(self) -> str:
@@ -54,7 +62,8 @@ class _Pipelined:
         return self
 
     def __exit__(self, *exc):
-        self._pool.shutdown(wait=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
 
 def stamp(f: h5py.File):

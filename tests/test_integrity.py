@@ -344,3 +344,41 @@ def test_a_damaged_rom_named_in_a_scene_is_refused_in_one_line(tmp_path, beam_ro
     assert str(path) in lines[0] and "does not match its checksum" in lines[0] and \
         f"rebuild it with `ffrf reduce <scene> --body rod -o {path}`" in lines[0], lines[0]
     assert not (tmp_path / "out" / "sensors.csv").exists()
+
+
+def test_the_checksum_hashed_beside_the_reads_is_the_sequential_one(tmp_path, monkeypatch):
+    """Slabs from PIPELINED_BYTES on are hashed on a second thread while the next is read; the
+    digest must be the one of every field hashed in the reader's order on one thread."""
+    import hashlib
+
+    import contracts.checksum as checksum
+
+    monkeypatch.setattr(checksum, "BLOCK_BYTES", 3 << 20)            # several slabs of one dataset
+    rng = np.random.default_rng(SEED)
+    path = tmp_path / "f.h5"
+    with h5py.File(path, "w") as f:
+        f["a"] = rng.standard_normal((4 << 20) // 8 * 3)              # 12 MiB: four pipelined slabs
+        f["b"] = np.arange(5)                                        # small fields between them
+        f.create_group("g")["c"] = rng.standard_normal((700, 1000))   # 5.3 MiB, two slabs
+        f.attrs["x"] = "y"
+
+    class Sequential:
+        def __init__(self):
+            self.h = hashlib.sha256()
+
+        def update(self, data):
+            self.h.update(data)
+
+        def hexdigest(self):
+            return self.h.hexdigest()
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            pass
+
+    with h5py.File(path, "r") as f:
+        pipelined = checksum.content_checksum(f)
+        monkeypatch.setattr(checksum, "_Pipelined", Sequential)
+        assert checksum.content_checksum(f) == pipelined
