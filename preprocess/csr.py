@@ -152,4 +152,3 @@ def nodal_product(A: sp.csr_matrix, X: np.ndarray) -> np.ndarray:
     Y = np.empty_like(X2, dtype=np.result_type(A.dtype, X2.dtype))
     _nodal_product(A.indptr, A.indices, A.data, X2, Y)
     return Y.reshape(X.shape)
-
