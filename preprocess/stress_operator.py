@@ -113,11 +113,13 @@ def _stress_sums(X, cells, G, lam, mu, U, out, first_bad):
                     if first_bad[t] < 0:
                         first_bad[t] = e
                     continue
+                for r in range(3):                     # J⁻¹ = A / det, in place
+                    for b in range(3):
+                        A[r, b] /= det
                 for a in range(3):                     # ∇u = H J⁻¹
                     for b in range(3):
-                        c0, c1, c2 = A[0, b] / det, A[1, b] / det, A[2, b] / det
                         for k in range(w):
-                            D[a, b, k] = H[a, 0, k] * c0 + H[a, 1, k] * c1 + H[a, 2, k] * c2
+                            D[a, b, k] = H[a, 0, k] * A[0, b] + H[a, 1, k] * A[1, b] + H[a, 2, k] * A[2, b]
                 q, lm, mu2 = cells[e, p], lam[e], mu[e]
                 for k in range(w):                     # σ = 2μ ε + λ tr(ε) I, Voigt order
                     tr = lm * (D[0, 0, k] + D[1, 1, k] + D[2, 2, k])
