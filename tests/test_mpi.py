@@ -131,7 +131,6 @@ def test_a_study_on_mpi_workers_gives_the_local_rows(tmp_path):
                            else r for r in rows["local"]]
 
 
-
 def test_a_numba_kernel_under_mpirun_leaves_stdout_to_the_caller(tmp_path):
     # under mpirun stdout is a terminal: numba's coloured error messages (colorama) wrote an
     # escape code there at exit, after a command's JSON, once a kernel had run
