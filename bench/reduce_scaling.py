@@ -18,10 +18,11 @@ finds an up-to-date model and does not rebuild it. Per-stage wall times of rank 
 - `read`: `read_fe_body` (once on a cache hit: format, content checksum, shape and physics checks, then the model)
 - `distribute`: root's scipy matrices (and deflation / right-hand-side vectors) to PETSc; in one
   process the upper triangle of K − σM
-- `eigensolve`: the solver's `solve` + `solve_shifted` (reduce/eigensolver.py), the factorisation
-  included (at the first solve; the factor's size is MUMPS's INFOG(29) or CHOLMOD's entries as
-  PETSc reports them, the flops MUMPS's RINFOG(3); CHOLMOD reports none); in one process the
-  block Lanczos solver also records its factorisation and block solve times (`solver` in --json)
+- `eigensolve`: the solver's `factorise`, `solve`, `solve_shifted` and `solve_with_static`
+  (reduce/eigensolver.py), the factorisation included (the factor's size is MUMPS's INFOG(29)
+  or CHOLMOD's entries as PETSc reports them, the flops MUMPS's RINFOG(3); CHOLMOD reports
+  none); in one process the block Lanczos solver also records its factorisation and block solve
+  times (`solver` in --json)
 
 Serial runs are repeated with each package of --serial-packages (CHOLMOD, reduce's choice in one
 process, and MUMPS, its choice under mpirun), so their ratio comes from one invocation.
@@ -124,16 +125,39 @@ def worker_reduce(args):
     es.petsc_vectors = timed("distribute", es.petsc_vectors)
     es.BlockShiftInvert.__init__ = timed("distribute", es.BlockShiftInvert.__init__)   # the upper triangle
 
+    depth = [0]
+
     def eigensolve(fn):
-        """fn's time less the distribution inside it (Krylov–Schur's vectors to PETSc)."""
+        """fn's time less the distribution inside it (Krylov–Schur's vectors to PETSc); the
+        outermost of the solver's calls only (solve_with_static calls the others)."""
         def wrapper(*a, **kw):
             t0, d0 = time.perf_counter(), times.get("distribute", 0.0)
+            depth[0] += 1
             try:
                 return fn(*a, **kw)
             finally:
-                times["eigensolve"] = times.get("eigensolve", 0.0) + time.perf_counter() - t0 \
-                    - (times.get("distribute", 0.0) - d0)
+                depth[0] -= 1
+                if not depth[0]:
+                    times["eigensolve"] = times.get("eigensolve", 0.0) + time.perf_counter() - t0 \
+                        - (times.get("distribute", 0.0) - d0)
         return wrapper
+
+    def factor_info(F) -> dict:
+        if F.getType() == "mumps":
+            return {"factor_package": "mumps", "factor_entries": F.getMumpsInfog(29),
+                    "factor_flops": F.getMumpsRinfog(3), "mumps_mem_mb_max": F.getMumpsInfog(21),
+                    "mumps_mem_mb_sum": F.getMumpsInfog(22), "ordering": F.getMumpsInfog(7)}
+        return {"factor_package": F.getType(), "factor_entries": int(F.getInfo()["nz_used"])}   # CHOLMOD: no flops
+
+    factors = []                                    # Krylov–Schur's, recorded before it frees its factor
+
+    def release_and_record(release):
+        def wrapper(self):
+            if self.factor is not None:
+                factors.append(factor_info(self.factor.F))
+            return release(self)
+        return wrapper
+    es.KrylovSchur.release_factor = release_and_record(es.KrylovSchur.release_factor)
 
     def recorder(destroy):
         def destroy_and_record(self):
@@ -145,18 +169,11 @@ def worker_reduce(args):
                     if self.factor is not None and es.SERIAL_PACKAGE == "cholmod":
                         info.update(cholmod_memory(self.factor.F))
                 else:
-                    info["solver"] = "krylov-schur"
-                    info["ncv"] = self.eps.getDimensions()[1]
-                    info["restarts"] = self.eps.getIterationNumber()
-                    F = self.ksp.getPC().getFactorMatrix()
-                    info.update({"factor_package": F.getType(), "n": self.K.getSize()[0]})
-                    if F.getType() == "mumps":
-                        info.update({"factor_entries": F.getMumpsInfog(29), "factor_flops": F.getMumpsRinfog(3),
-                                     "mumps_mem_mb_max": F.getMumpsInfog(21), "mumps_mem_mb_sum": F.getMumpsInfog(22),
-                                     "ordering": F.getMumpsInfog(7)})
-                    else:                           # CHOLMOD: PETSc reports the factor's entries, not its flops
-                        info["factor_entries"] = int(F.getInfo()["nz_used"])
-                    del F                           # no reference of ours may keep the factor past destroy
+                    info.update(solver="krylov-schur", ncv=self.eps.getDimensions()[1],
+                                restarts=self.eps.getIterationNumber(), n=self.K.getSize()[0])
+                    if self.factor is not None:
+                        factors.append(factor_info(self.factor.F))
+                    info.update(factors.pop() if factors else {})
             except Exception as e:  # noqa: BLE001 - record what is there
                 info["info_error"] = str(e)
             extra["solver"].append(info)
@@ -164,8 +181,8 @@ def worker_reduce(args):
         return destroy_and_record
 
     for cls in (es.BlockShiftInvert, es.KrylovSchur):
-        cls.solve = eigensolve(cls.solve)
-        cls.solve_shifted = eigensolve(cls.solve_shifted)
+        for name in ("factorise", "solve", "solve_shifted", "solve_with_static"):
+            setattr(cls, name, eigensolve(getattr(cls, name)))
         cls.destroy = recorder(cls.destroy)
 
     build = Path(args.build_dir)

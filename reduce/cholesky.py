@@ -1,12 +1,14 @@
-"""A = L Lᵀ in one process with CHOLMOD (supernodal, METIS ordering) through PETSc, and solves
-with many right-hand sides at once (one pass over the factor for a whole block).
+"""A = L Lᵀ with CHOLMOD (supernodal, METIS ordering; one process) or MUMPS (one process or
+distributed over A's ranks) through PETSc, and solves with many right-hand sides at once (one pass
+over the factor for a whole block).
 
-The matrix goes in as a PETSc SBAIJ matrix (its upper triangle, no copy inside CHOLMOD) and is
-destroyed once factorised: only the factor stays. Before factorising, the C heap's free pages go
-back to the system: the factor is one large mapping that cannot reuse them, and reading a 1e6-DOF
-FE file alone leaves 2.1 GiB of them resident (bench/RESULTS.md, 2026-12-24). So do the
-factor's own once it is destroyed: the stages after it (and a simulation in the same process)
-allocate their large arrays as new mappings, beside 12 GiB of free heap at 1e6 DOFs.
+The matrix goes in as a PETSc SBAIJ matrix (its upper triangle, no copy inside CHOLMOD). The
+C heap's free pages go back to the system before the analysis and again between the analysis and
+the numbers: the factor is allocated as one block that cannot reuse them, and reading a 1e6-DOF FE
+file leaves 2.1 GiB of them resident, the analysis 0.4–0.8 GiB more per rank under mpirun
+(bench/RESULTS.md, 2026-12-24). So do the factor's own once it is destroyed: the stages after it
+(and a simulation in the same process) allocate their large arrays as new mappings, beside 12 GiB
+of free heap at 1e6 DOFs.
 """
 from __future__ import annotations
 
@@ -24,37 +26,39 @@ LIBRARY_ERROR = 76           # PETSc's error code for an error inside an externa
 
 
 class Cholesky:
-    """The factor of the symmetric positive definite A, a serial SBAIJ matrix
-    (reduce.eigensolver.petsc_matrix) destroyed here; `singular` is the InputError (field, value,
-    allowed) raised at a zero pivot. CHOLMOD, or MUMPS (its null pivots counted, INFOG(28),
-    rather than divided by) when CHOLMOD's analysis says its factorisation would not fit in the
-    free memory or cannot hold the factor: in core if MUMPS's analysis says that fits, else out
-    of core (its factor on disk, reduce/factor_memory.py), said on stderr in one line
-    (`progress.warn`)."""
+    """The factor of the symmetric positive definite A, an SBAIJ matrix
+    (reduce.eigensolver.petsc_matrix) on one rank or several, which the caller keeps and destroys;
+    `singular` is the InputError (field, value, allowed) raised at a zero pivot. CHOLMOD (one
+    rank), or MUMPS (its null pivots counted, INFOG(28), rather than divided by) when asked for or
+    when CHOLMOD's analysis says its factorisation would not fit in the free memory or cannot hold
+    the factor: in core if MUMPS's analysis says that fits, else out of core (its factor on disk,
+    reduce/factor_memory.py), said on stderr in one line (`progress.warn`, root's). `comm`: A's
+    ranks, as the caller made it (A's own communicator goes with A)."""
 
-    def __init__(self, A: PETSc.Mat, singular: tuple, package: str = "cholmod", progress=None):
+    def __init__(self, A: PETSc.Mat, singular: tuple, package: str = "cholmod", progress=None, comm=MPI.COMM_SELF):
+        self.comm = comm
         self.out_of_core, self.F, f = None, None, None
         release_free_heap()
         try:
-            free = free_memory()
+            free = self.comm.bcast(free_memory() if self.comm.rank == 0 else None, root=0)   # one machine's
             f = self._analysed(A, package, tolerate_too_large=package != "mumps")
-            if f is None or (f.estimate()["in_core_bytes"] > free and package != "mumps"):
+            if f is None or (f.package != "mumps" and f.estimate()["in_core_bytes"] > free):
                 if f is not None:
                     f.destroy()
                 f = self._analysed(A, "mumps")
-                if f.estimate()["in_core_bytes"] > free:
-                    f.F.setMumpsIcntl(22, 1)
-                    self.out_of_core = OutOfCore(MPI.COMM_SELF)
-                    if progress is not None:
-                        progress.warn(out_of_core_note(f.estimate(), free, "MUMPS"))
+            if f.package == "mumps" and f.estimate()["in_core_bytes"] > free:
+                f.F.setMumpsIcntl(22, 1)
+                self.out_of_core = OutOfCore(self.comm)
+                if progress is not None and self.comm.rank == 0:
+                    progress.warn(out_of_core_note(f.estimate(), free, "MUMPS"))
             self.F = f.F
+            release_free_heap()                      # the analysis' workspace
             f.factorise()
         except PETSc.Error as e:
             if f is not None:
                 f.destroy()
             self.F = None
             self.destroy()
-            A.destroy()
             if e.ierr not in ZERO_PIVOT:
                 raise
             raise InputError(*singular) from None
@@ -62,7 +66,6 @@ class Cholesky:
         mumps = f.package == "mumps"
         self.package = f.package
         self.entries = mumps_count(self.F.getMumpsInfog(29)) if mumps else int(self.F.getInfo()["nz_used"])
-        A.destroy()
         if mumps and self.F.getMumpsInfog(28) > 0:
             self.destroy()
             raise InputError(*singular)
@@ -88,7 +91,7 @@ class Cholesky:
         return f
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        """A⁻¹ B for B (n x k): one block solve."""
+        """A⁻¹ B for B (n x k), one rank: one block solve."""
         B = np.asfortranarray(B, dtype=float)
         k = B.shape[1]
         X = np.zeros_like(B, order="F")
@@ -106,7 +109,7 @@ class Cholesky:
         if self.F is not None:
             self.F.destroy()
             self.F = None
-        PETSc.garbage_cleanup(PETSc.COMM_SELF)      # objects petsc4py deferred, now, not at exit
+        PETSc.garbage_cleanup(self.comm)            # objects petsc4py deferred, now, not at exit
         release_free_heap()                         # the factor's pages, else resident to the end
         if self.out_of_core is not None:
             self.out_of_core.close()

@@ -73,7 +73,14 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
     n_loads = share(comm, 0 if not root or loads is None else int(loads.shape[1]))
     if progress is not None and n_b + n_loads:
         progress.say(f"  {n_b} static constraint modes, {n_loads} static load cases")
-    rhs = np.hstack([-K_ib, loads[interior] if n_loads else np.zeros((n_i, 0))]) if root else None
+    if n_modes or n_b + n_loads:
+        solver.factorise()                         # before the right-hand sides: not beside its peak
+    rhs = None
+    if root:
+        rhs = np.empty((n_i, n_b + n_loads), order="F")
+        rhs[:, :n_b] = -K_ib
+        for j in range(n_loads):                   # column by column: no n_i x n_loads temporary
+            rhs[:, n_b + j] = loads[interior, j]
     if n_modes:                                   # the static solutions start the block Lanczos space
         _, Phi_n, _, static = solver.solve_with_static(n_modes, rhs)
     else:

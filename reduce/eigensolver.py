@@ -6,9 +6,10 @@ ordering; reduce/cholesky.py), whose multi-right-hand-side solves cost a fractio
 solve per vector. Under mpirun, or for small problems: SLEPc's Krylov–Schur, with CHOLMOD in one
 process and MUMPS distributed (CHOLMOD is sequential in PETSc). Both converge each pair to the
 relative residual `tol` of the shift-inverted operator, so they return the same pairs
-(bench/RESULTS.md "Reduce at 1e6 P2 DOFs"). When MUMPS's estimate of an in-core factorisation
-exceeds the free memory, the factor goes out of core (MUMPS, ICNTL(22); reduce/factor_memory.py):
-in one process still block Lanczos, each block solve one pass over the factor on disk.
+(bench/RESULTS.md "Reduce at 1e6 P2 DOFs"). Both factorise with reduce/cholesky.py, so when its
+analysis' estimate of an in-core factorisation exceeds the free memory, the factor goes out of
+core (MUMPS, ICNTL(22); reduce/factor_memory.py): in one process still block Lanczos, each block
+solve one pass over the factor on disk.
 
 Free–free problems need σ < 0: K is singular, and K − 0·M cannot be factorised. The shift's
 factorisation is kept so that static solves with K − σM (Craig–Bampton constraint modes, σ = 0)
@@ -32,8 +33,7 @@ from preprocess.shape_integrals import explicit
 
 from .blas_threads import blas_threads
 from .block_lanczos import BlockLanczos
-from .cholesky import ZERO_PIVOT, Cholesky
-from .factor_memory import OutOfCore, free_memory, mumps_estimate, out_of_core_note
+from .cholesky import Cholesky
 
 
 def petsc_matrix(comm, A: sp.csr_matrix | None, n: int) -> PETSc.Mat:
@@ -92,23 +92,7 @@ def shift_invert_solver(comm, K: sp.csr_matrix | None, M, n: int, sigma: float,
                             "without reference conditions?)")
     if comm.size == 1 and n >= BLOCK_MIN_DOFS:
         return BlockShiftInvert(K, M, sigma, progress, TOL, singular)
-    solver = KrylovSchur(comm, K, M, n, sigma, progress, TOL, singular)
-    if n >= BLOCK_MIN_DOFS and not _fits_in_core(comm, solver.K, progress):  # K's pattern is K − σM's
-        solver.go_out_of_core()
-    return solver
-
-
-def _fits_in_core(comm, A: PETSc.Mat, progress) -> bool:
-    """MUMPS's estimate of an in-core factorisation of A's pattern against the free memory (root's
-    reading: the ranks share one machine); says so on stderr when it does not fit. SLEPc factorises
-    inside its set-up, analysis included: this analysis is one more (10–15 s at 1e6 DOFs)."""
-    estimate = mumps_estimate(A)
-    free = comm.bcast(free_memory() if comm.rank == 0 else None, root=0)
-    if estimate["in_core_bytes"] <= free:
-        return True
-    if progress is not None and comm.rank == 0:
-        progress.warn(out_of_core_note(estimate, free, "MUMPS"))
-    return False
+    return KrylovSchur(comm, K, M, n, sigma, progress, TOL, singular)
 
 
 def _warn_split_pair(progress, values, following: float, sigma: float):
@@ -134,14 +118,20 @@ class BlockShiftInvert:
         self.factor = None
         self.stats = {"factor_s": 0.0, "solve_s": 0.0, "solves": 0, "vectors": 0}
 
+    def factorise(self):
+        """K − σM = L Lᵀ now (else at the first solve); its matrix is let go."""
+        if self.factor is not None:
+            return
+        t0 = time.perf_counter()
+        with blas_threads(None):                   # the factorisation on every core
+            self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
+        self.A.destroy()
+        self.A = None
+        self.stats["factor_s"] = time.perf_counter() - t0
+        self.stats["factor_entries"] = self.factor.entries
+
     def _solve(self, B: np.ndarray) -> np.ndarray:
-        if self.factor is None:
-            t0 = time.perf_counter()
-            with blas_threads(None):               # the factorisation on every core
-                self.factor = Cholesky(self.A, self.singular, SERIAL_PACKAGE, self.progress)
-            self.A = None
-            self.stats["factor_s"] = time.perf_counter() - t0
-            self.stats["factor_entries"] = self.factor.entries
+        self.factorise()
         t0 = time.perf_counter()
         with blas_threads(1):                      # bound by memory traffic (reduce/blas_threads.py)
             X = self.factor.solve(B)
@@ -183,14 +173,18 @@ class BlockShiftInvert:
 
 class KrylovSchur:
     """SLEPc's Krylov–Schur, shift-and-invert, on row-distributed SBAIJ copies of root's K and M;
-    M-normalised eigenvectors gathered on root."""
+    M-normalised eigenvectors gathered on root. K − σM is factorised here (reduce/cholesky.py,
+    MUMPS under mpirun), not inside SLEPc's set-up: the heap is trimmed between its analysis and
+    its numbers (0.2 GiB less per rank at 1e6 DOFs), its analysis decides out of core without a
+    second one, and the factor can go before the vectors are gathered on root. SLEPc sees
+    (K − σM)⁻¹ as a preconditioner that applies the factor (ST matrix mode "shell": no copy of
+    K − σM of its own)."""
 
     def __init__(self, comm, K, M, n, sigma, progress, tol, singular):
         self.comm, self.n = comm, n
         self.K, self.M = petsc_matrix(comm, K, n), petsc_matrix(comm, M, n)
         self.sigma, self.progress, self.tol, self.singular = sigma, progress, tol, singular
         eps = SLEPc.EPS().create(comm=self.K.getComm())
-        eps.setOptionsPrefix(f"ffrf{id(self)}_")   # its own: the MUMPS option below is this solver's only
         eps.setOperators(self.K, self.M)
         eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
         eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
@@ -199,42 +193,40 @@ class KrylovSchur:
         st = eps.getST()
         st.setType(SLEPc.ST.Type.SINVERT)
         st.setShift(sigma)
+        st.setMatMode(SLEPc.ST.MatMode.SHELL)
         ksp = st.getKSP()
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
-        pc.setType(PETSc.PC.Type.CHOLESKY)
+        pc.setType(PETSc.PC.Type.PYTHON)
+        self._inverse = _FactorInverse()
+        pc.setPythonContext(self._inverse)
+        self.eps, self.factor = eps, None
+
+    def factorise(self):
+        """K − σM = L Lᵀ now (else at the first solve)."""
+        if self.factor is not None:
+            return
+        A = self.K
+        if self.sigma:
+            A = self.K.duplicate(copy=True)
+            A.axpy(-self.sigma, self.M, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
         package = SERIAL_PACKAGE if self.comm.size == 1 else "mumps"
-        pc.setFactorSolverType(package)            # CHOLMOD stops at a zero pivot; MUMPS counts null
-        if package == "mumps":                     # pivots (INFOG(28)) instead of dividing by them
-            PETSc.Options().setValue(f"{ksp.getOptionsPrefix()}mat_mumps_icntl_24", 1)
-        self.eps, self.ksp = eps, ksp
-        self._ready, self.out_of_core = False, None
-
-    def go_out_of_core(self):
-        """Factorise with MUMPS out of core (before the first solve)."""
-        prefix = self.ksp.getOptionsPrefix()
-        self.ksp.getPC().setFactorSolverType("mumps")
-        for icntl in (22, 24):
-            PETSc.Options().setValue(f"{prefix}mat_mumps_icntl_{icntl}", 1)
-        self.out_of_core = OutOfCore(self.comm)
-
-    def _factorise(self):
-        """K − σM = L Lᵀ, inside EPSSetUp (the C heap's free pages returned first, as for CHOLMOD)."""
-        release_free_heap()
         try:
-            self.eps.setUp()
-        except PETSc.Error as e:
-            if e.ierr not in ZERO_PIVOT:
-                raise
-            raise InputError(*self.singular) from None
-        F = self.ksp.getPC().getFactorMatrix()
-        if F.getType() == "mumps" and F.getMumpsInfog(28) > 0:
-            raise InputError(*self.singular)
-        self._ready = True
+            self.factor = self._inverse.factor = Cholesky(A, self.singular, package, self.progress,
+                                                               self.comm)
+        finally:
+            if A is not self.K:
+                A.destroy()
 
-    def solve(self, nev: int, deflation: np.ndarray | None = None):
-        """(λ ascending, X (n x nev) on root, the largest relative error); `deflation`: root's
-        M-orthonormal vectors kept out."""
+    def release_factor(self):
+        """The factor freed and its pages returned now; no solve after."""
+        if self.factor is not None:
+            self.factor.destroy()
+        self.factor = self._inverse.factor = None
+
+    def _eigensolve(self, nev: int, deflation: np.ndarray | None):
+        """SLEPc's solve: (λ ascending, SLEPc's indices of them, the largest relative error); the
+        eigenvectors computed (purified with the factor) but not gathered."""
         eps = self.eps
         ncv = min(self.n, max(2 * nev + 10, 30))
         eps.setDimensions(nev=nev, ncv=ncv)
@@ -251,7 +243,7 @@ class KrylovSchur:
                     last[0] = nconv
                     self.progress.say(f"  eigensolve: iteration {it}, {min(nconv, nev)}/{nev} converged")
             eps.setMonitor(monitor)
-        self._factorise()
+        self.factorise()
         eps.solve()
         nconv = eps.getConverged()
         if nconv < nev:
@@ -260,51 +252,78 @@ class KrylovSchur:
         values = np.array([eps.getEigenvalue(i).real for i in range(nev)])
         order = np.argsort(values)
         values = values[order]
+        eps.getEigenvector(0, self.K.createVecRight())   # SLEPc forms (and purifies) all of them here
+        errors = [eps.computeError(int(i), SLEPc.EPS.ErrorType.RELATIVE) for i in order]
+        if nconv > nev:
+            _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
+        return values, order, float(max(errors))
+
+    def _eigenvectors(self, order) -> np.ndarray | None:
+        """The eigenvectors of SLEPc's indices `order`, gathered on root's columns in place (no list
+        of copies beside them)."""
         vr = self.K.createVecRight()
-        X = np.empty((self.n, nev)) if self.comm.rank == 0 else None     # root's columns filled in place:
-        errors = []                                                        # no list of copies beside them
+        X = np.empty((self.n, len(order))) if self.comm.rank == 0 else None
         for j, i in enumerate(order):
-            eps.getEigenpair(int(i), vr)
-            errors.append(eps.computeError(int(i), SLEPc.EPS.ErrorType.RELATIVE))
+            self.eps.getEigenvector(int(i), vr)
             x = gather_vector(self.comm, vr)
             if X is not None:
                 X[:, j] = x
-        if nconv > nev:
-            _warn_split_pair(self.progress, values, eps.getEigenpair(nev).real, self.sigma)
-        return values, X, float(max(errors))
+        return X
+
+    def _solved(self, B: np.ndarray | None) -> list:
+        """(K − σM)⁻¹ b_j for root's columns B (n x k), distributed."""
+        self.factorise()
+        k = self.comm.bcast(None if B is None else B.shape[1], root=0)
+        xs = []
+        for b in petsc_vectors(self.comm, B, self.n, k):
+            xs.append(self.K.createVecRight())
+            self.factor.F.solve(b, xs[-1])
+            b.destroy()
+        return xs
+
+    def _gathered(self, xs: list) -> np.ndarray | None:
+        X = np.empty((self.n, len(xs))) if self.comm.rank == 0 else None
+        for j, x in enumerate(xs):
+            xj = gather_vector(self.comm, x)
+            if X is not None:
+                X[:, j] = xj
+        return X if xs else None
+
+    def solve(self, nev: int, deflation: np.ndarray | None = None):
+        """(λ ascending, X (n x nev) on root, the largest relative error); `deflation`: root's
+        M-orthonormal vectors kept out."""
+        values, order, error = self._eigensolve(nev, deflation)
+        return values, self._eigenvectors(order), error
 
     def solve_with_static(self, nev: int, B: np.ndarray | None):
         """`solve` and then `solve_shifted` of B (SLEPc's own start vector: it takes one, not a
-        block)."""
-        return (*self.solve(nev), self.solve_shifted(B))
+        block); the factor freed before root gathers the vectors."""
+        values, order, error = self._eigensolve(nev, None)
+        xs = self._solved(B)
+        self.release_factor()
+        return values, self._eigenvectors(order), error, self._gathered(xs)
 
     def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
         """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;
         gathered on root."""
-        if not self._ready:          # factorise K − σM without an eigensolve (no normal modes asked)
-            self.eps.setDimensions(nev=1)
-            self._factorise()
-        k = self.comm.bcast(None if B is None else B.shape[1], root=0)
-        x = self.K.createVecRight()
-        X = np.empty((self.n, k)) if self.comm.rank == 0 else None
-        for j, b in enumerate(petsc_vectors(self.comm, B, self.n, k)):
-            self.ksp.solve(b, x)
-            xj = gather_vector(self.comm, x)
-            if X is not None:
-                X[:, j] = xj
-        return X if k else None
+        return self._gathered(self._solved(B))
 
     def destroy(self):
         """Frees the factor and the matrices now (petsc4py defers destroying objects whose
         Python wrappers were dropped to a garbage collection, done here) and returns the heap's
         free pages: root's steps after the eigensolve reuse the memory."""
-        for icntl in (22, 24):
-            PETSc.Options().delValue(f"{self.ksp.getOptionsPrefix()}mat_mumps_icntl_{icntl}")
+        self.release_factor()
         self.eps.destroy()
-        self.ksp.destroy()
         for A in (self.K, self.M):
             A.destroy()
         PETSc.garbage_cleanup(self.comm)
-        if self.out_of_core is not None:
-            self.out_of_core.close()
         release_free_heap()
+
+
+class _FactorInverse:
+    """PETSc's Python preconditioner context that applies (K − σM)⁻¹ by the factor."""
+
+    factor = None
+
+    def apply(self, pc, x, y):
+        self.factor.F.solve(x, y)

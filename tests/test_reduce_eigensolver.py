@@ -39,14 +39,23 @@ def box(tmp_path, reduction):
 
 
 def recorded(monkeypatch):
-    """What each solver's solve returned, by class name."""
+    """What each solver's eigensolve returned, (λ, X, error), by class name: its `solve` or the
+    eigenpairs of its `solve_with_static`."""
     got = {}
     for cls in (es.BlockShiftInvert, es.KrylovSchur):
-        def wrapped(self, *a, _solve=cls.solve, _name=cls.__name__, **kw):
+        def solve(self, *a, _solve=cls.solve, _name=cls.__name__, **kw):
             out = _solve(self, *a, **kw)
             got.setdefault(_name, []).append(out)
             return out
-        monkeypatch.setattr(cls, "solve", wrapped)
+
+        def solve_with_static(self, *a, _solve=cls.solve_with_static, _name=cls.__name__, **kw):
+            n = len(got.get(_name, []))
+            out = _solve(self, *a, **kw)
+            if len(got.get(_name, [])) == n:          # the eigenpairs not recorded by its `solve`
+                got.setdefault(_name, []).append(out[:3])
+            return out
+        monkeypatch.setattr(cls, "solve", solve)
+        monkeypatch.setattr(cls, "solve_with_static", solve_with_static)
     return got
 
 
