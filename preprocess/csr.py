@@ -16,8 +16,9 @@ from numba import njit, prange  # noqa: E402
 
 
 def canonical(A: sp.spmatrix) -> sp.csr_matrix:
-    """A as CSR with sorted column indices and no duplicate entries (what the kernels read)."""
-    A = sp.csr_matrix(A)
+    """A as CSR with sorted column indices and no duplicate entries (what the kernels read); a
+    CSR A itself when it is so, which then keeps scipy's verdict for the next call."""
+    A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
     if not A.has_canonical_format:
         A = A.copy()
         A.sum_duplicates()

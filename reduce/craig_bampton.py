@@ -35,8 +35,9 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
     `matrices`, `T`, `boundary` (columns of T that are boundary masters) are needed on root only:
     `matrices.K()`, `matrices.M()` give K and M (a VectorMass), asked for the condensation and again after the
     eigensolve, so that root holds neither while K_ii is factorised (reduce.run.Matrices).
-    `loads` (root: condensed loads (T.shape[1], k), or None): U = T ũ (3n x k) are their static
-    displacements with the frame held (None without loads). `held` = (field, value): the scene
+    `loads` (root: a function giving the condensed loads (T.shape[1], k), called once K_ii is
+    factorised, so that root does not hold them through the factorisation; or None): U = T ũ
+    (3n x k) are their static displacements with the frame held (None without loads). `held` = (field, value): the scene
     field that holds the body, named when it does not hold every piece (K_ii singular)."""
     root = comm.rank == 0
     n_modes = max(counts)
@@ -49,11 +50,11 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
         K_bb = (T_b.T @ KT_b).toarray()
         rows = injected_rows(T_i)
         if rows is not None:                           # interior DOFs picked, none condensed: submatrices
-            K_ii, K_ib = upper_principal(K, rows), KT_b[rows].toarray()   # the solver reads K_ii's upper triangle
+            K_ii, K_ib = upper_principal(K, rows), KT_b[rows]   # the solver reads K_ii's upper triangle
             M_ii = M.restricted(rows)
             M_ii = M_ii if M_ii is not None else M.explicit()[rows][:, rows]     # not whole nodes
         else:
-            K_ii, K_ib = (T_i.T @ (K @ T_i)).tocsr(), (T_i.T @ KT_b).toarray()
+            K_ii, K_ib = (T_i.T @ (K @ T_i)).tocsr(), (T_i.T @ KT_b).tocsr()     # K_ib sparse: the interface's rows
             M_ii = (T_i.T @ (M.explicit() @ T_i)).tocsr()
         del T_i, T_b, KT_b, K, M
     n_i = share(comm, len(interior) if root else None)
@@ -70,15 +71,16 @@ def craig_bampton(matrices, T, boundary: np.ndarray, counts: list, comm, progres
                                            "piece, or method = 'free-free'"))
     if root:
         del K_ii, M_ii                             # the solver holds what it needs (its factor, or copies)
+    if n_modes or n_b or share(comm, root and loads is not None):
+        solver.factorise()                         # before the loads and right-hand sides: not beside its peak
+    loads = loads() if root and loads is not None else None
     n_loads = share(comm, 0 if not root or loads is None else int(loads.shape[1]))
     if progress is not None and n_b + n_loads:
         progress.say(f"  {n_b} static constraint modes, {n_loads} static load cases")
-    if n_modes or n_b + n_loads:
-        solver.factorise()                         # before the right-hand sides: not beside its peak
     rhs = None
     if root:
         rhs = np.empty((n_i, n_b + n_loads), order="F")
-        rhs[:, :n_b] = -K_ib
+        rhs[:, :n_b] = -K_ib.toarray()
         for j in range(n_loads):                   # column by column: no n_i x n_loads temporary
             rhs[:, n_b + j] = loads[interior, j]
     if n_modes:                                   # the static solutions start the block Lanczos space

@@ -106,16 +106,6 @@ class Factorisation:
         PETSc.garbage_cleanup(self.A.getComm())     # objects petsc4py deferred, now, not at exit
 
 
-def mumps_estimate(A: PETSc.Mat) -> dict:
-    """MUMPS's analysis alone of the SBAIJ matrix A (collective): Factorisation.estimate."""
-    f = Factorisation(A, "mumps", f"ffrf_estimate{id(A)}_")
-    try:
-        f.analyse()
-        return f.estimate()
-    finally:
-        f.destroy()
-
-
 def out_of_core_note(estimate: dict, free: int, package: str) -> str:
     """The one line that says why the factor goes to disk."""
     ooc = estimate["out_of_core_bytes"]

@@ -180,7 +180,7 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             tr = on_root(comm, lambda: build_transform(fe.nodes, plan.condensed, fe.nodal_masses, plan.fixed))
             boundary = np.concatenate([tr.master_cols[k] for k in plan.boundary] or [np.zeros(0, np.int64)]) \
                 if root else None
-            loads = _condensed_loads(fe, plan, tr, cases) if root else None
+            loads = (lambda: _condensed_loads(fe, plan, tr, cases)) if root else None
             held = "frame" if red["method"] == "craig-bampton" else "fix"     # what holds the body
             bases, U = craig_bampton(matrices, tr.T if root else None, boundary, counts, comm, progress,
                                      where + ".reduction", loads, (f"{where}.reduction.{held}", red.get(held)))
