@@ -74,20 +74,16 @@ class Cholesky:
         """The analysed factorisation; with `tolerate_too_large`, None where the package's analysis
         fails in its library: CHOLMOD's "problem too large" (its 32-bit indices hold no factor of
         2**31 entries or more, e.g. a 2e6-DOF P2 body's 3.5e9)."""
-        prefix = f"ffrf_cholesky{id(self)}_"
-        option = f"{prefix}mat_mumps_icntl_24"
+        f = Factorisation(A, package)
         if package == "mumps":
-            PETSc.Options().setValue(option, 1)
-        f = Factorisation(A, package, prefix)
+            f.F.setMumpsIcntl(24, 1)             # null pivots counted: the factor's own matrix, not an option
         try:
-            f.analyse()                          # MUMPS reads its options here
+            f.analyse()
         except PETSc.Error as e:
             f.destroy()
             if not (tolerate_too_large and e.ierr == LIBRARY_ERROR):
                 raise
             return None
-        finally:
-            PETSc.Options().delValue(option)
         return f
 
     def solve(self, B: np.ndarray) -> np.ndarray:

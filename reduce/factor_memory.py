@@ -59,13 +59,13 @@ def mumps_count(v: int) -> int:
 
 class Factorisation:
     """A = L Lᵀ of the SBAIJ matrix A in two steps, its analysis (`analyse`, then `estimate`) and
-    its numbers (`factorise`), on a factor matrix of `package` made by a Cholesky PC (options
-    under `prefix`, e.g. MUMPS's ICNTL(24)); collective over A's ranks. `F` is the factor: the
-    PC and KSP that made it are destroyed."""
+    its numbers (`factorise`), on a factor matrix of `package` made by a Cholesky PC; collective
+    over A's ranks. `F` is the factor, set up through its own calls (e.g. `F.setMumpsIcntl`
+    before `analyse`: the factor reads no options database); the PC and KSP that made it are
+    destroyed."""
 
-    def __init__(self, A: PETSc.Mat, package: str, prefix: str):
+    def __init__(self, A: PETSc.Mat, package: str):
         ksp = PETSc.KSP().create(A.getComm())
-        ksp.setOptionsPrefix(prefix)
         ksp.setOperators(A)
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()

@@ -130,12 +130,15 @@ def test_a_start_block_with_dependent_columns_gives_the_random_starts_pairs(tmp_
     same_modes(X_s, X_r, M, np.sqrt(lam_r), 1e-7)
 
 
-@pytest.mark.parametrize("path", ["block Lanczos", "Krylov–Schur"])
+@pytest.mark.parametrize("path", ["block Lanczos", "Krylov–Schur", "Krylov–Schur, MUMPS"])
 def test_a_body_not_held_is_refused(tmp_path, monkeypatch, path):
-    """K of a free body with σ = 0: the factorisation meets a zero pivot (CHOLMOD) and says so."""
+    """K of a free body with σ = 0: the factorisation meets a zero pivot (CHOLMOD) or counts null
+    pivots (MUMPS, its ICNTL(24) set on the factor) and says so."""
     fe = box(tmp_path, {"method": "free-free", "modes": 2})[1]
-    if path == "Krylov–Schur":
+    if path != "block Lanczos":
         monkeypatch.setattr(es, "BLOCK_MIN_DOFS", 10**9)
+    if path.endswith("MUMPS"):
+        monkeypatch.setattr(es, "SERIAL_PACKAGE", "mumps")
     solver = es.shift_invert_solver(MPI.COMM_SELF, fe.K, fe.M, fe.K.shape[0], 0.0)
     with pytest.raises(InputError, match="singular"):
         solver.solve(4)
