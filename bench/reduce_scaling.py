@@ -149,7 +149,7 @@ def worker_reduce(args):
                     "mumps_mem_mb_sum": F.getMumpsInfog(22), "ordering": F.getMumpsInfog(7)}
         return {"factor_package": F.getType(), "factor_entries": int(F.getInfo()["nz_used"])}   # CHOLMOD: no flops
 
-    factors = []                                    # Krylov–Schur's, recorded before it frees its factor
+    factors = []                                    # Krylov–Schur's, recorded as it frees its factor
 
     def release_and_record(release):
         def wrapper(self):
@@ -171,13 +171,13 @@ def worker_reduce(args):
                 else:
                     info.update(solver="krylov-schur", ncv=self.eps.getDimensions()[1],
                                 restarts=self.eps.getIterationNumber(), n=self.K.getSize()[0])
-                    if self.factor is not None:
-                        factors.append(factor_info(self.factor.F))
-                    info.update(factors.pop() if factors else {})
             except Exception as e:  # noqa: BLE001 - record what is there
                 info["info_error"] = str(e)
+            out = destroy(self)                     # Krylov–Schur's factor recorded as it is freed
+            if isinstance(self, es.KrylovSchur) and factors:
+                info.update(factors.pop())
             extra["solver"].append(info)
-            return destroy(self)
+            return out
         return destroy_and_record
 
     for cls in (es.BlockShiftInvert, es.KrylovSchur):
