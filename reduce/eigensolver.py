@@ -259,16 +259,14 @@ class KrylovSchur:
         return values, order, float(max(errors))
 
     def _eigenvectors(self, order) -> np.ndarray | None:
-        """The eigenvectors of SLEPc's indices `order`, gathered on root's columns in place (no list
-        of copies beside them)."""
+        """The eigenvectors of SLEPc's indices `order` as root's columns, one vector at a time."""
         vr = self.K.createVecRight()
-        X = np.empty((self.n, len(order))) if self.comm.rank == 0 else None
-        for j, i in enumerate(order):
-            self.eps.getEigenvector(int(i), vr)
-            x = gather_vector(self.comm, vr)
-            if X is not None:
-                X[:, j] = x
-        return X
+
+        def each():
+            for i in order:
+                self.eps.getEigenvector(int(i), vr)
+                yield vr
+        return self._gathered(each(), len(order))
 
     def _solved(self, B: np.ndarray | None) -> list:
         """(K − σM)⁻¹ b_j for root's columns B (n x k), distributed."""
@@ -281,13 +279,15 @@ class KrylovSchur:
             b.destroy()
         return xs
 
-    def _gathered(self, xs: list) -> np.ndarray | None:
-        X = np.empty((self.n, len(xs))) if self.comm.rank == 0 else None
-        for j, x in enumerate(xs):
-            xj = gather_vector(self.comm, x)
+    def _gathered(self, vectors, k: int) -> np.ndarray | None:
+        """k distributed vectors as root's columns (n x k), filled in place (no list of copies
+        beside them); None without any."""
+        X = np.empty((self.n, k)) if self.comm.rank == 0 else None
+        for j, v in enumerate(vectors):
+            x = gather_vector(self.comm, v)
             if X is not None:
-                X[:, j] = xj
-        return X if xs else None
+                X[:, j] = x
+        return X if k else None
 
     def solve(self, nev: int, deflation: np.ndarray | None = None):
         """(λ ascending, X (n x nev) on root, the largest relative error); `deflation`: root's
@@ -301,12 +301,13 @@ class KrylovSchur:
         values, order, error = self._eigensolve(nev, None)
         xs = self._solved(B)
         self.release_factor()
-        return values, self._eigenvectors(order), error, self._gathered(xs)
+        return values, self._eigenvectors(order), error, self._gathered(xs, len(xs))
 
     def solve_shifted(self, B: np.ndarray | None) -> np.ndarray | None:
         """x_j = (K − σM)⁻¹ b_j for root's columns B (n x k), with the eigensolver's factorisation;
         gathered on root."""
-        return self._gathered(self._solved(B))
+        xs = self._solved(B)
+        return self._gathered(xs, len(xs))
 
     def destroy(self):
         """Frees the factor and the matrices now (petsc4py defers destroying objects whose

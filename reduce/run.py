@@ -195,10 +195,10 @@ def reduce_body(scene: Scene, name: str, out=None, build_dir="build", comm=MPI.C
             with progress.stage("stiffening", f"geometric stiffness of {name}: {U.shape[1] if root else ''} load cases"):
                 K_G = reduced_geometric_stiffness(fe, U, Phi, comm, progress)
         # on root, a refusal by the ROM's checks raised on every rank: none is left waiting
-        rom = on_root(comm, lambda: _write_reduced(fe, body, s, plan, lam, Phi, U, cases, K_G,
-                                                   out if k == 0 else None, build_dir, progress))
+        rom_and_path = on_root(comm, lambda: _write_reduced(fe, body, s, plan, lam, Phi, U, cases, K_G,
+                                                            out if k == 0 else None, build_dir, progress))
         if root:
-            written.append(rom)
+            written.append(rom_and_path)
     summary = None
     if root:
         rom, path = written[0]
