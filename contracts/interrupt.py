@@ -25,6 +25,11 @@ def launch_rank() -> int:
     return int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", 0)))
 
 
+def launch_size() -> int:
+    """The number of ranks mpirun started (1 when not launched by MPI), as launch_rank."""
+    return int(os.environ.get("OMPI_COMM_WORLD_SIZE", os.environ.get("PMI_SIZE", 1)))
+
+
 def report():
     if launch_rank() == 0:
         print(MESSAGE, file=sys.stderr, flush=True)

@@ -1,8 +1,11 @@
-"""MPI helpers: gather distributed rows to rank 0 (buffer-based, no pickling), and run a
-serial step on rank 0 while the other ranks learn whether it failed."""
+"""MPI helpers: gather distributed rows to rank 0 (buffer-based, no pickling), run a serial
+step on rank 0 while the other ranks learn whether it failed, and end a command on all ranks
+together."""
 from __future__ import annotations
 
 import json
+import sys
+import time
 
 import numpy as np
 from mpi4py import MPI
@@ -116,10 +119,37 @@ def on_root(comm, fn, root: int = 0):
     return result
 
 
+class LeaveTogether:
+    """The ranks of one command under mpirun end together, or the job ends.
+
+    Made by every rank at the command's start (it duplicates `comm`: its reduction matches no
+    collective operation of the command's). `leave(code)` waits, asleep, until every rank has
+    called it and returns the largest of their exit codes, which every rank then exits with; a
+    rank that ends with an error waits at most `wait_s` and then aborts the job with its code
+    (MPI_Abort: mpirun ends every rank and exits with that code). An error raised on every rank
+    (on_root's) thus ends the job as in one process, and one raised on a rank alone no longer
+    leaves the others waiting for ever in a collective operation it skipped (MPI_Finalize, at
+    the erring rank's exit, waits for them too)."""
+
+    def __init__(self, comm, wait_s: float = 10.0):
+        self.comm, self.wait_s = comm.Dup(), wait_s
+
+    def leave(self, code: int, poll: float = 0.01) -> int:
+        mine, codes = np.array([code], dtype=np.int32), np.zeros(1, dtype=np.int32)
+        req, t0 = self.comm.Iallreduce(mine, codes, op=MPI.MAX), time.monotonic()
+        while not req.Test():
+            if code != 0 and time.monotonic() - t0 > self.wait_s:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                self.comm.Abort(code)
+            time.sleep(poll)
+        self.comm.Free()
+        return int(codes[0])
+
+
 def _idle_barrier(comm, root: int = 0, poll: float = 0.002):
     """A barrier the non-root ranks wait in asleep: MPI's blocking calls busy-poll a core, which
     the root's serial step (gmsh's threads) could use."""
-    import time
     req = comm.Ibarrier()
     if comm.rank == root:
         req.Wait()

@@ -170,7 +170,8 @@ def _reduce(scene_path, body, out, build_dir, progress):
     scene = load_scene(scene_path)
     if scene.body(body)["model"] == "beam":          # the seed's route: numpy only, serial
         from reduce.beam import reduce_beam
-        summary, rank = reduce_beam(scene, body, out, build_dir, progress), 0
+        rank = interrupt.launch_rank()               # under mpirun rank 0 alone builds it
+        summary = reduce_beam(scene, body, out, build_dir, progress) if rank == 0 else None
     else:
         from mpi4py import MPI
 
@@ -361,6 +362,9 @@ def _keep_traceback() -> str:
     return path
 
 
+SPMD = ("preprocess", "reduce")                      # the commands every rank of mpirun runs
+
+
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -370,6 +374,17 @@ def main(argv=None) -> int:
     logging.getLogger().setLevel(logging.WARNING)   # FFCx logs each form compilation at INFO
     # numpy's overflow and invalid-value warnings: bad numbers are refused by name, not by these
     warnings.filterwarnings("ignore", category=RuntimeWarning)
+    if args.command in SPMD and interrupt.launch_size() > 1:
+        from mpi4py import MPI
+
+        from contracts.parallel import LeaveTogether
+        together = LeaveTogether(MPI.COMM_WORLD)
+        return together.leave(_run(args))
+    return _run(args)
+
+
+def _run(args) -> int:
+    """The command; its exit code."""
     progress = Progress(enabled=not args.quiet)
     try:
         _check_outputs(args)

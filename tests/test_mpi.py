@@ -148,3 +148,63 @@ def test_a_numba_kernel_under_mpirun_leaves_stdout_to_the_caller(tmp_path):
                        env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert p.stdout == '{"a00": 1.0}\n', repr(p.stdout)
+
+
+def _mpirun(cmd, cwd, timeout=300):
+    import os
+    import subprocess
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", PYTHONPATH=str(ROOT))
+    return subprocess.run(["mpirun", "-n", "2", "--oversubscribe", *map(str, cmd)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+LEFT_WAITING = """
+import sys
+from mpi4py import MPI
+from contracts.parallel import LeaveTogether
+together = LeaveTogether(MPI.COMM_WORLD, wait_s={wait})
+if MPI.COMM_WORLD.rank == 0:
+    print("ffrf: error: rank 0 alone", file=sys.stderr, flush=True)
+    sys.exit(together.leave(2))
+{rank_1}
+"""
+
+
+def test_a_rank_that_fails_alone_ends_the_job_instead_of_leaving_the_others_waiting(tmp_path):
+    """Rank 1 waits in a broadcast that rank 0, ending with an error, never makes: without
+    LeaveTogether mpirun would wait for ever; with it the job ends with rank 0's code once
+    its wait (1 s here) is over. Where rank 1 reaches the end too, the job ends without the
+    wait, every rank with the larger code."""
+    import sys
+    import time
+    script = tmp_path / "alone.py"
+    script.write_text(LEFT_WAITING.format(wait=1.0, rank_1="MPI.COMM_WORLD.Bcast(bytearray(8), root=0)"))
+    t0 = time.monotonic()
+    p = _mpirun([sys.executable, script], tmp_path, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "rank 0 alone" in p.stderr and "MPI_ABORT" in p.stderr
+    assert time.monotonic() - t0 < 60
+    script.write_text(LEFT_WAITING.format(wait=1e6, rank_1="sys.exit(together.leave(0))"))
+    p = _mpirun([sys.executable, script], tmp_path, timeout=120)
+    assert p.returncode == 2 and "MPI_ABORT" not in p.stderr, p.stderr
+
+
+def test_reduce_a_beam_under_mpirun_builds_once_and_refuses_on_every_rank(tmp_path):
+    """The beam route is serial: under mpirun rank 0 alone builds the ROM and prints; its
+    refusal of the input ends every rank with exit 2 (the others have nothing to wait for)."""
+    import sys
+    scene = ROOT / "scenes" / "slider_crank_beam.toml"
+    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", scene, "--body", "rod", "--build-dir", tmp_path / "b",
+                 "--json", "--quiet"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert len(p.stdout.splitlines()) == 1 and json.loads(p.stdout)["modes"] == 2
+    bad = tmp_path / "bad.toml"
+    text = scene.read_text()
+    assert "elements = 8" in text and "modes = 2 }" in text
+    bad.write_text(text.replace("elements = 8", "elements = 2").replace("modes = 2 }", "modes = 40 }"))
+    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", bad, "--body", "rod", "--build-dir", tmp_path / "c",
+                 "--quiet"], tmp_path)
+    assert p.returncode == 2 and p.stdout == ""
+    said = [line for line in p.stderr.splitlines() if line.startswith("ffrf:")]
+    assert len(said) == 1 and said[0].startswith("ffrf: error: bodies.rod.reduction.modes = 40: allowed:"), p.stderr
+    assert not (tmp_path / "c").exists() or not list((tmp_path / "c").glob("*.rom.h5"))
