@@ -19,12 +19,13 @@ setup: $(INSTALL_STAMP)
 
 # apt as root, through sudo otherwise; without apt, the list of Debian packages to install.
 # No recommended packages (documentation, the gmsh GUI, Sphinx); dpkg without fsync per file.
-# numba first: the demo's solver kernels (~1 min of compile, cached in multibody/kernels/__pycache__)
-# compile while apt installs the rest (multibody/compile_ahead.py; `ffrf demo`'s scene).
+# numba (and scipy) first: the demo's solver kernels (~1 min of compile, cached in
+# multibody/kernels/__pycache__) and the reduce stage's (preprocess/compile_ahead.py) compile while
+# apt installs the rest (multibody/compile_ahead.py; `ffrf demo`'s scene).
 SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
 APT_INSTALL := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
 	-o Dpkg::Options::=--force-unsafe-io
-APT_FIRST := python3-numba libopenblas0-pthread
+APT_FIRST := python3-numba python3-scipy libopenblas0-pthread
 DEMO_SCENE := scenes/flexible_pendulum.toml
 $(APT_STAMP):
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
@@ -39,7 +40,8 @@ $(APT_STAMP):
 		echo "installing Debian's FEniCSx stack (about a minute and a half)"; \
 		$(SUDO) apt-get update -q && $(APT_INSTALL) $(APT_FIRST) || exit 1; \
 		echo "compiling the demo's solver kernels in the background meanwhile"; \
-		PYTHONPATH=. nice -n 19 /usr/bin/python3 -m multibody.compile_ahead $(DEMO_SCENE) >/dev/null 2>&1 & \
+		(export PYTHONPATH=.; nice -n 19 /usr/bin/python3 -m multibody.compile_ahead $(DEMO_SCENE); \
+		 nice -n 19 /usr/bin/python3 -m preprocess.compile_ahead) >/dev/null 2>&1 & \
 		$(APT_INSTALL) $(APT_PACKAGES); status=$$?; wait; exit $$status; \
 	fi
 	@mkdir -p $(VENV) && touch $@

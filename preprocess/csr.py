@@ -149,6 +149,8 @@ def _nodal_product(indptr, indices, data, X, Y):
 def nodal_product(A: sp.csr_matrix, X: np.ndarray) -> np.ndarray:
     """(A ⊗ I3) X for A (n x n) canonical CSR and X (3n, k) or (3n,), in X's memory order, without
     forming A ⊗ I3 or reordering X: a ninth of the entries of the product with A ⊗ I3."""
+    if X.shape[0] != 3 * A.shape[0] or X.ndim > 2:                  # the kernel indexes unchecked
+        raise ValueError(f"X: {X.shape}; allowed: (3n,) or (3n, k) with n = {A.shape[0]}")
     X2 = X.reshape(X.shape[0], -1) if X.ndim == 1 else X
     Y = np.empty_like(X2, dtype=np.result_type(A.dtype, X2.dtype))
     _nodal_product(A.indptr, A.indices, A.data, X2, Y)

@@ -57,6 +57,10 @@ def nodal_stress_sums(nodes, cells, lam_cell, mu_cell, U: np.ndarray, out: np.nd
     n, c = X.shape[0], cells.shape[0]
     if c and (cells.min() < 0 or cells.max() >= n):
         raise InputError("cells", f"node index {cells.min()}..{cells.max()}", f"allowed: 0..{n - 1}")
+    m = U.shape[2] if U.ndim == 3 else -1
+    for a, name, shape in ((U, "U", (n, 3, m)), (out, "out", (m, n, 6))):   # the kernel indexes unchecked
+        if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous:
+            raise ValueError(f"{name}: {a.shape} {a.dtype}; allowed: C-ordered float64 of shape {shape}")
     lam, mu = (np.ascontiguousarray(_per_cell(v, c, name)) for v, name in ((lam_cell, "lam_cell"), (mu_cell, "mu_cell")))
     G = np.ascontiguousarray(element.gradients(element.NODES), dtype=float)    # (nn_p, nn_j, 3): ∂N_j/∂ξ at node p
     first_bad = np.full(max(1, get_num_threads()), -1, dtype=np.int64)

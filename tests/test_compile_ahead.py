@@ -129,3 +129,31 @@ def test_an_edit_to_any_kernel_source_starts_a_new_cache(tmp_path):
     with open(tmp_path / "multibody" / "kernels" / "algebra.py", "a") as f:
         f.write("# an edit\n")
     assert key() != before
+
+
+PROBE = """
+import json, sys
+from contracts.scene import load_scene
+from ffrf.pipeline import body_roms
+from preprocess import csr, stress_operator
+body_roms(load_scene(sys.argv[1]), sys.argv[2])
+kernels = [csr._asymmetry, csr._is_upper, csr._principal, csr._nodal_product, stress_operator._stress_sums]
+print(json.dumps({k.__name__: [sum(k.stats.cache_misses.values()), sum(k.stats.cache_hits.values())] for k in kernels}))
+"""
+
+
+def test_the_reduce_stages_kernels_compiled_ahead_are_those_it_calls(tmp_path):
+    """After preprocess.compile_ahead into an empty numba cache, building a solid body's FE model
+    and ROM (the FE file's checks, Craig–Bampton, stress modes) loads every csr and stress kernel
+    from that cache and compiles none."""
+    scene = tmp_path / "flex.toml"
+    scene.write_text((ROOT / "scenes" / "flexible_pendulum.toml").read_text().replace("size = 0.01", "size = 0.04")
+                     .replace("mesh_size = 0.005", "mesh_size = 0.02"))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-m", "preprocess.compile_ahead"], env=env, check=True, capture_output=True,
+                   timeout=600)
+    p = subprocess.run([sys.executable, "-c", PROBE, str(scene), str(tmp_path / "build")], env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    stats = json.loads(p.stdout.splitlines()[-1])
+    assert all(misses == 0 and hits > 0 for misses, hits in stats.values()), stats
