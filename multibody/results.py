@@ -15,7 +15,7 @@
                      swept centreline, a rigid body's bar or box) in world coordinates,
                      x = R + A (X + u), u = (modes @ q).reshape(n, 3), with point data
                      `displacement` (A u, world frame) and `von_mises` (when the ROM has stress
-                     modes); float32, lzma-compressed binary. The PVD notes the suggested warp factor.
+                     modes); float32, zlib-compressed binary. The PVD notes the suggested warp factor.
                      Frames: at most `max_frames` (default DEFAULT_FRAMES) evenly spread over the
                      steps, or one every `frame_interval` seconds; first and last step always
   manifest.json      the run that wrote the folder: its id (also results.h5's `run`), the scene,
@@ -332,15 +332,15 @@ def _import_meshio():
 
 def write_vtu(path: Path, points, kind: str, cells, point_data: dict):
     """An unstructured-grid VTU of one cell kind ("triangle" | "tetra" | "tetra10", VTK node
-    order). float32 values and int32 connectivity, lzma-compressed binary (VTK's
-    vtkLZMADataCompressor, ParaView >= 5.6): a visualisation copy, results.h5 keeps float64;
-    lzma stores float data ~1.2x smaller than zlib (the demo's 100 frames fit 20 MB), for
-    ~0.05 s more per 5000-node frame."""
+    order). float32 values and int32 connectivity, zlib-compressed binary (VTK's
+    vtkZLibDataCompressor): a visualisation copy, results.h5 keeps float64. lzma stores the
+    demo's 100 frames in 17 MB against zlib's 20 MB but took 6.0 s against ~1 s to write them,
+    half of the demo's time."""
     meshio = _import_meshio()
     if meshio is not None:
         mesh = meshio.Mesh(np.asarray(points, dtype=np.float32), [(kind, np.asarray(cells, dtype=np.int32))],
                            point_data={k: np.asarray(v, dtype=np.float32) for k, v in point_data.items()})
-        meshio.write(str(path), mesh, file_format="vtu", binary=True, compression="lzma")
+        meshio.write(str(path), mesh, file_format="vtu", binary=True, compression="zlib")
     else:
         _write_vtu_ascii(path, points, kind, cells, point_data)
 

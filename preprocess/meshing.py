@@ -189,12 +189,18 @@ def tetra_nodes():
 
 def warn_quality(q: np.ndarray, name: str, mesh_opts: dict, progress):
     """Warn when slivers (radius ratio below MIN_QUALITY) are in the mesh: their stiffness and
-    stresses are unreliable, and they make the stiffness matrix ill-conditioned."""
+    stresses are unreliable, and they make the stiffness matrix ill-conditioned. In a model made
+    for an estimate (a progress context) it is said, not warned: the scene has nothing to change."""
     bad = int(np.sum(q < MIN_QUALITY))
-    if bad:
-        progress.warn(f"body {name}: {bad} tetrahedra of quality below {MIN_QUALITY:g} (radius ratio, 1 = "
-                      f"regular; minimum {q.min():.2g}): try another bodies.{name}.mesh.size (now "
-                      f"{mesh_opts['size']:g}) or mesh.algorithm (now '{mesh_opts['algorithm']}')")
+    if not bad:
+        return
+    said = f"body {name}: {bad} tetrahedra of quality below {MIN_QUALITY:g} (radius ratio, 1 = regular; " \
+           f"minimum {q.min():.2g})"
+    if progress.context:              # a model made for something else (an estimate's): nothing to act on
+        progress.say(f"{said} in this mesh of size {mesh_opts['size']:g} m, not the scene's own")
+    else:
+        progress.warn(f"{said}: try another bodies.{name}.mesh.size (now {mesh_opts['size']:g}) or "
+                      f"mesh.algorithm (now '{mesh_opts['algorithm']}')")
 
 
 def tet_quality(v: np.ndarray) -> np.ndarray:
