@@ -592,18 +592,24 @@ def plot_reactions(path: Path, t, reactions: dict, size: float):
 
 
 MAX_NODAL_SAMPLES = 2000    # steps at which a body's largest nodal deflection is drawn
+NODAL_BLOCK = 1 << 22       # nodal values formed at once (32 MiB): a 1e6-DOF body's 2000 steps at once were 16 GB
 
 
 def largest_deflections(h: History) -> dict:
     """{flexible body: (steps, max over its nodes of |Φ q| (m))} at up to MAX_NODAL_SAMPLES
-    evenly spread steps: how much each body flexes, with or without a sensor on it."""
+    evenly spread steps: how much each body flexes, with or without a sensor on it; Φ q for a
+    block of steps at a time (NODAL_BLOCK)."""
     out = {}
     steps = frame_indices(len(h.t), MAX_NODAL_SAMPLES)
     for b in h.bodies:
         if b.rom is None or b.q.shape[1] == 0 or b.rom.n_nodes == 0:
             continue
-        u = (np.asarray(b.q)[steps] @ np.asarray(b.rom.modes, float).T).reshape(len(steps), -1, 3)
-        out[b.name] = (steps, np.linalg.norm(u, axis=2).max(axis=1))
+        modes, q = np.asarray(b.rom.modes, float), np.asarray(b.q)[steps]
+        per, dmax = max(1, NODAL_BLOCK // modes.shape[0]), np.empty(len(steps))
+        for s in range(0, len(steps), per):
+            u = (q[s:s + per] @ modes.T).reshape(len(q[s:s + per]), -1, 3)
+            dmax[s:s + per] = np.sqrt(np.einsum("snc,snc->sn", u, u).max(axis=1))
+        out[b.name] = (steps, dmax)
     return out
 
 

@@ -383,3 +383,26 @@ def test_multibody_imports_no_fe_stack():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "[]"
+
+
+def test_largest_deflections_of_a_large_body_in_blocks_of_steps():
+    """The largest nodal deflection max_n |(Φ q_k)_n| per sampled step, equal to it formed one
+    step at a time, without forming Φ q for all 2000 steps at once (60k DOFs x 2000 steps would
+    be 0.96 GB; a 1e6-DOF body's 16 GB ended a run in the out-of-memory killer)."""
+    import tracemalloc
+    rng = np.random.default_rng(3)
+    n, m, N = 20000, 4, 5000
+    rom = mesh_rom(1, m)
+    rom.nodes, rom.modes = rng.standard_normal((n, 3)), rng.standard_normal((3 * n, m))
+    q = rng.standard_normal((N, m))
+    h = synthetic_history(N=N, order=1, m=m)
+    h.bodies[0] = BodyTrack("rod", rom, h.bodies[0].R, h.bodies[0].A, q)
+    tracemalloc.start()
+    largest = results.largest_deflections(h)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    steps, dmax = largest["rod"]
+    assert len(steps) == results.MAX_NODAL_SAMPLES
+    ref = [np.linalg.norm((rom.modes @ q[k]).reshape(n, 3), axis=1).max() for k in steps]
+    assert np.allclose(dmax, ref, rtol=1e-12, atol=0)
+    assert peak < 8 * 8 * results.NODAL_BLOCK, peak          # a few blocks, not 2000 steps x 3n
