@@ -340,6 +340,17 @@ def _human(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _check_launch(args):
+    """Under mpirun with several ranks, simulate and demo are refused (each rank would run the
+    whole scene and write the same results); what mpirun serves is named."""
+    size = interrupt.launch_size()
+    if size > 1 and args.command in ("simulate", "demo"):
+        raise InputError("mpirun -n", size, f"`{args.command}` runs in one process; under mpirun: `preprocess` and "
+                         "`reduce` (distributed over the ranks) and `study --executor mpi`: reduce the scene's large "
+                         "bodies with mpirun -n N ffrf reduce SCENE --body NAME, then run ffrf simulate SCENE, "
+                         "which finds their ROMs in the build cache")
+
+
 def _check_outputs(args):
     """Output paths are refused before any scene is loaded or anything built."""
     out = getattr(args, "out", None)
@@ -387,6 +398,7 @@ def _run(args) -> int:
     """The command; its exit code."""
     progress = Progress(enabled=not args.quiet)
     try:
+        _check_launch(args)
         _check_outputs(args)
         if args.command == "preprocess":
             summary, rank = _preprocess(args.scene, args.body, args.out, progress)

@@ -208,3 +208,28 @@ def test_reduce_a_beam_under_mpirun_builds_once_and_refuses_on_every_rank(tmp_pa
     said = [line for line in p.stderr.splitlines() if line.startswith("ffrf:")]
     assert len(said) == 1 and said[0].startswith("ffrf: error: bodies.rod.reduction.modes = 40: allowed:"), p.stderr
     assert not (tmp_path / "c").exists() or not list((tmp_path / "c").glob("*.rom.h5"))
+
+
+def test_simulate_under_mpirun_is_refused_and_uses_the_roms_mpirun_reduced(tmp_path):
+    """`mpirun -n 2 ffrf simulate` is refused in one line naming what mpirun serves (each rank
+    would run the whole scene); the ROM `mpirun -n 2 ffrf reduce` put in the build cache is the
+    one a serial `ffrf simulate` then runs with."""
+    import subprocess
+    import sys
+    scene = tmp_path / "flex.toml"
+    scene.write_text(SCENE.read_text().replace("t_end = 1.0", "t_end = 0.01").replace("size = 0.01", "size = 0.04")
+                     .replace("mesh_size = 0.005", "mesh_size = 0.02") + "\n[accuracy]\nestimate = false\n")
+    build = tmp_path / "build"
+    p = _mpirun([sys.executable, "-m", "ffrf.cli", "simulate", scene, "--out", tmp_path / "out", "--build-dir", build,
+                 "--quiet"], tmp_path)
+    said = [line for line in p.stderr.splitlines() if line.startswith("ffrf:")]
+    assert p.returncode == 2 and len(said) == 1 and said[0].startswith("ffrf: error: mpirun -n = 2:"), p.stderr
+    assert not (tmp_path / "out").exists() and not build.exists()
+    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", scene, "--body", "rod", "--build-dir", build, "--json",
+                 "--quiet"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    rom = json.loads(p.stdout)["rom"]
+    p = subprocess.run([sys.executable, "-m", "ffrf.cli", "simulate", str(scene), "--out", str(tmp_path / "out"),
+                        "--build-dir", str(build)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert f"ROM {rom} is up to date" in p.stderr
