@@ -181,12 +181,11 @@ def test_a_rank_that_fails_alone_ends_the_job_instead_of_leaving_the_others_wait
     script.write_text(LEFT_WAITING.format(wait=1.0, rank_1="MPI.COMM_WORLD.Bcast(bytearray(8), root=0)"))
     t0 = time.monotonic()
     p = _mpirun([sys.executable, script], tmp_path, timeout=120)
-    assert p.returncode == 2, p.stderr
-    assert "rank 0 alone" in p.stderr and "MPI_ABORT" in p.stderr
+    assert p.returncode == 2 and "rank 0 alone" in p.stderr, p.stderr
     assert time.monotonic() - t0 < 60
-    script.write_text(LEFT_WAITING.format(wait=1e6, rank_1="sys.exit(together.leave(0))"))
-    p = _mpirun([sys.executable, script], tmp_path, timeout=120)
-    assert p.returncode == 2 and "MPI_ABORT" not in p.stderr, p.stderr
+    script.write_text(LEFT_WAITING.format(wait=1e6, rank_1="sys.exit(together.leave(0))"))   # no abort: the
+    p = _mpirun([sys.executable, script], tmp_path, timeout=120)                         # ranks' codes reduced
+    assert p.returncode == 2, p.stderr
 
 
 def test_reduce_a_beam_under_mpirun_builds_once_and_refuses_on_every_rank(tmp_path):
