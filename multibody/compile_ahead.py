@@ -2,7 +2,7 @@
 background process while its bodies are meshed and reduced: numba's one-time compile
 (COMPILE_SECONDS) then overlaps the FE work instead of following it.
 
-    python -m multibody.compile_ahead '[planar, [load codes], project]' | SCENE.toml
+    python -m multibody.compile_ahead '[planar, [load codes], project]' | SCENE.toml | all
 
 compiles the kernels for those kernels.switches arguments (or a scene's) into numba's cache,
 which writes each file atomically, and prints the seconds it took. Nothing depends on it being
@@ -35,6 +35,13 @@ def switch_args(scene: Scene) -> tuple:
     codes = tuple(sorted({LOAD_KINDS[f["type"]].code for f in data["forces"]}))
     project = solver["method"] == "generalized-alpha" and solver["rho_inf"] > UNDAMPED_RHO_INF
     return bool(data["scene"]["planar"]), codes, project
+
+
+def every_switch_set() -> list:
+    """kernels.switches of every system (frame x loads x velocity projection), the most used first:
+    3-D and planar with projection (rho_inf < 1), without it, then with loads and springs."""
+    codes = ((), (LOAD_KINDS["force"].code,), (LOAD_KINDS["spring-damper"].code,))
+    return [kernels.switches(planar, c, project) for c in codes for project in (True, False) for planar in (False, True)]
 
 
 class Ahead:
@@ -92,16 +99,18 @@ def start(scene: Scene, progress: Progress) -> Ahead | None:
 
 
 def main(argv) -> int:
-    """argv[1]: the switch arguments as JSON, or a scene file (`make` compiles the demo's kernels
-    while apt installs the FE stack)."""
+    """argv[1]: the switch arguments as JSON, a scene file (`make` compiles the demo's kernels
+    while apt installs the FE stack), or `all` (every_switch_set: the test session's)."""
     try:
-        if argv[1].endswith(".toml"):
+        if argv[1] == "all":
+            sws = every_switch_set()
+        elif argv[1].endswith(".toml"):
             from contracts.scene import load_scene
-            args = switch_args(load_scene(argv[1]))
+            sws = [kernels.switches(*switch_args(load_scene(argv[1])))]
         else:
-            args = json.loads(argv[1])
+            sws = [kernels.switches(*json.loads(argv[1]))]
         t0 = time.perf_counter()
-        kernels.warm_up([kernels.switches(*args)])
+        kernels.warm_up(sws)
         print(f"{time.perf_counter() - t0:.3f}")
         return 0
     except KeyboardInterrupt:              # Ctrl-C reaches the whole process group: the run says it

@@ -16,34 +16,21 @@ STEEL = {"E": 2.1e11, "nu": 0.3, "rho": 7850.0}
 
 # ---------------------------------------------------------------- the solver kernels, compiled ahead
 
-# Every switch set of the solver kernels (multibody/kernels/system.py switches: frame x loads x
-# velocity projection), the most used first: the demo's 3-D with projection, planar, then loads.
-KERNELS_AHEAD = """
-from multibody import kernels
-from multibody.forces import KINDS
-force, spring = KINDS["force"].code, KINDS["spring-damper"].code
-for codes in ((), (force,), (spring,)):
-    for project in (True, False):
-        for planar in (False, True):
-            kernels.warm_up([kernels.switches(planar, codes, project)])
-"""
 _AHEAD = []
 
 
 def pytest_sessionstart(session):
     """A fresh clone's numba cache is empty, and the tests compiled the solver kernels' switch sets
     one by one as they first needed them (eight in the default suite): they compile meanwhile in
-    a background process at low priority into the same cache (numba writes each entry
-    atomically; all twelve took under 2 min in a fresh clone's CI here), and a test that gets
-    there first compiles its own as before. Nothing is started when they are all cached."""
-    from multibody import kernels
-    from multibody.forces import KINDS
-    codes = ((), (KINDS["force"].code,), (KINDS["spring-damper"].code,))
-    every = [kernels.switches(planar, c, project) for c in codes for project in (True, False) for planar in (False, True)]
-    if not kernels.COMPILED or kernels.compiled(every):
+    a background process at low priority into the same cache (multibody.compile_ahead all; numba
+    writes each entry atomically; all twelve took under 2 min in a fresh clone's CI here), and a
+    test that gets there first compiles its own as before. Nothing is started when they are all
+    cached."""
+    from multibody import compile_ahead, kernels
+    if not kernels.COMPILED or kernels.compiled(compile_ahead.every_switch_set()):
         return
-    _AHEAD.append(subprocess.Popen([sys.executable, "-c", KERNELS_AHEAD], cwd=ROOT, stdin=subprocess.DEVNULL,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    _AHEAD.append(subprocess.Popen([sys.executable, "-m", "multibody.compile_ahead", "all"], cwd=ROOT,
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                    env={**os.environ, "PYTHONPATH": str(ROOT)}, preexec_fn=lambda: os.nice(10)))
 
 

@@ -157,3 +157,12 @@ def test_the_reduce_stages_kernels_compiled_ahead_are_those_it_calls(tmp_path):
     assert p.returncode == 0, p.stderr
     stats = json.loads(p.stdout.splitlines()[-1])
     assert all(misses == 0 and hits > 0 for misses, hits in stats.values()), stats
+
+
+def test_every_switch_set_holds_each_scenes_once():
+    """`compile_ahead all` (the test session's background compile) covers the switches of every
+    scene kind here, each of the 2 x 3 x 2 sets once."""
+    every = [tuple(a.ndim for a in sw) for sw in compile_ahead.every_switch_set()]
+    assert len(every) == len(set(every)) == 12
+    for make in SCENES.values():
+        assert tuple(a.ndim for a in kernels.switches(*compile_ahead.switch_args(make()))) in every
