@@ -607,7 +607,7 @@ def largest_deflections(h: History) -> dict:
         modes, q = np.asarray(b.rom.modes, float), np.asarray(b.q)[steps]
         per, dmax = max(1, NODAL_BLOCK // modes.shape[0]), np.empty(len(steps))
         for s in range(0, len(steps), per):
-            u = (q[s:s + per] @ modes.T).reshape(len(q[s:s + per]), -1, 3)
+            u = (q[s:s + per] @ modes.T).reshape(-1, modes.shape[0] // 3, 3)
             dmax[s:s + per] = np.sqrt(np.einsum("snc,snc->sn", u, u).max(axis=1))
         out[b.name] = (steps, dmax)
     return out

@@ -29,23 +29,17 @@ def pytest_sessionstart(session):
     from multibody import compile_ahead, kernels
     if not kernels.COMPILED or kernels.compiled(compile_ahead.every_switch_set()):
         return
-    _AHEAD.append(subprocess.Popen([sys.executable, "-m", "multibody.compile_ahead", "all"], cwd=ROOT,
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                   env={**os.environ, "PYTHONPATH": str(ROOT)}, preexec_fn=lambda: os.nice(10)))
+    _AHEAD.append(compile_ahead.Ahead(subprocess.Popen(
+        [sys.executable, "-m", "multibody.compile_ahead", "all"], cwd=ROOT, stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(ROOT)},
+        preexec_fn=lambda: os.nice(10))))
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Stop the background compile if it still runs: by SIGINT, so that numba removes the temporary
-    file of an entry it was writing."""
-    import signal
-    for proc in _AHEAD:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+    """Stop the background compile if it still runs (Ahead.stop: SIGINT, so that numba removes the
+    temporary file of an entry it was writing)."""
+    for ahead in _AHEAD:
+        ahead.stop()
 
 
 def solid_body(name="bar", geometry=None, size=0.02, order=2, material=None, **extra):

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_json
+from conftest import ROOT, run_ffrf, run_json
 from preprocess import read_fe_body
 from preprocess.mass_properties import mass_properties
 
@@ -150,12 +150,14 @@ def test_a_numba_kernel_under_mpirun_leaves_stdout_to_the_caller(tmp_path):
     assert p.stdout == '{"a00": 1.0}\n', repr(p.stdout)
 
 
-def _mpirun(cmd, cwd, timeout=300):
+def _mpirun_script(script, cwd):
+    """`script` run by Python under mpirun -n 2 (the CLI's own runs: conftest.run_ffrf)."""
     import os
     import subprocess
+    import sys
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", PYTHONPATH=str(ROOT))
-    return subprocess.run(["mpirun", "-n", "2", "--oversubscribe", *map(str, cmd)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(["mpirun", "-n", "2", "--oversubscribe", sys.executable, str(script)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
 
 
 LEFT_WAITING = """
@@ -175,34 +177,31 @@ def test_a_rank_that_fails_alone_ends_the_job_instead_of_leaving_the_others_wait
     LeaveTogether mpirun would wait for ever; with it the job ends with rank 0's code once
     its wait (1 s here) is over. Where rank 1 reaches the end too, the job ends without the
     wait, every rank with the larger code."""
-    import sys
     import time
     script = tmp_path / "alone.py"
     script.write_text(LEFT_WAITING.format(wait=1.0, rank_1="MPI.COMM_WORLD.Bcast(bytearray(8), root=0)"))
     t0 = time.monotonic()
-    p = _mpirun([sys.executable, script], tmp_path, timeout=120)
+    p = _mpirun_script(script, tmp_path)
     assert p.returncode == 2 and "rank 0 alone" in p.stderr, p.stderr
     assert time.monotonic() - t0 < 60
     script.write_text(LEFT_WAITING.format(wait=1e6, rank_1="sys.exit(together.leave(0))"))   # no abort: the
-    p = _mpirun([sys.executable, script], tmp_path, timeout=120)                         # ranks' codes reduced
+    p = _mpirun_script(script, tmp_path)                                                 # ranks' codes reduced
     assert p.returncode == 2, p.stderr
 
 
 def test_reduce_a_beam_under_mpirun_builds_once_and_refuses_on_every_rank(tmp_path):
     """The beam route is serial: under mpirun rank 0 alone builds the ROM and prints; its
     refusal of the input ends every rank with exit 2 (the others have nothing to wait for)."""
-    import sys
     scene = ROOT / "scenes" / "slider_crank_beam.toml"
-    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", scene, "--body", "rod", "--build-dir", tmp_path / "b",
-                 "--json", "--quiet"], tmp_path)
+    p = run_ffrf("reduce", scene, "--body", "rod", "--build-dir", tmp_path / "b", "--json", "--quiet", cwd=tmp_path,
+                 mpi=2)
     assert p.returncode == 0, p.stderr
     assert len(p.stdout.splitlines()) == 1 and json.loads(p.stdout)["modes"] == 2
     bad = tmp_path / "bad.toml"
     text = scene.read_text()
     assert "elements = 8" in text and "modes = 2 }" in text
     bad.write_text(text.replace("elements = 8", "elements = 2").replace("modes = 2 }", "modes = 40 }"))
-    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", bad, "--body", "rod", "--build-dir", tmp_path / "c",
-                 "--quiet"], tmp_path)
+    p = run_ffrf("reduce", bad, "--body", "rod", "--build-dir", tmp_path / "c", "--quiet", cwd=tmp_path, mpi=2)
     assert p.returncode == 2 and p.stdout == ""
     said = [line for line in p.stderr.splitlines() if line.startswith("ffrf:")]
     assert len(said) == 1 and said[0].startswith("ffrf: error: bodies.rod.reduction.modes = 40: allowed:"), p.stderr
@@ -213,22 +212,15 @@ def test_simulate_under_mpirun_is_refused_and_uses_the_roms_mpirun_reduced(tmp_p
     """`mpirun -n 2 ffrf simulate` is refused in one line naming what mpirun serves (each rank
     would run the whole scene); the ROM `mpirun -n 2 ffrf reduce` put in the build cache is the
     one a serial `ffrf simulate` then runs with."""
-    import subprocess
-    import sys
     scene = tmp_path / "flex.toml"
     scene.write_text(SCENE.read_text().replace("t_end = 1.0", "t_end = 0.01").replace("size = 0.01", "size = 0.04")
                      .replace("mesh_size = 0.005", "mesh_size = 0.02") + "\n[accuracy]\nestimate = false\n")
     build = tmp_path / "build"
-    p = _mpirun([sys.executable, "-m", "ffrf.cli", "simulate", scene, "--out", tmp_path / "out", "--build-dir", build,
-                 "--quiet"], tmp_path)
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, "--quiet", cwd=tmp_path, mpi=2)
     said = [line for line in p.stderr.splitlines() if line.startswith("ffrf:")]
     assert p.returncode == 2 and len(said) == 1 and said[0].startswith("ffrf: error: mpirun -n = 2:"), p.stderr
     assert not (tmp_path / "out").exists() and not build.exists()
-    p = _mpirun([sys.executable, "-m", "ffrf.cli", "reduce", scene, "--body", "rod", "--build-dir", build, "--json",
-                 "--quiet"], tmp_path)
-    assert p.returncode == 0, p.stderr
-    rom = json.loads(p.stdout)["rom"]
-    p = subprocess.run([sys.executable, "-m", "ffrf.cli", "simulate", str(scene), "--out", str(tmp_path / "out"),
-                        "--build-dir", str(build)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    rom = run_json("reduce", scene, "--body", "rod", "--build-dir", build, cwd=tmp_path, mpi=2)["rom"]
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", build, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert f"ROM {rom} is up to date" in p.stderr
