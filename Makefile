@@ -4,7 +4,7 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-petsc4py python3-slepc4py \
-	python3-mpi4py python3-h5py python3-pytest python3-matplotlib python3-meshio \
+	python3-mpi4py python3-h5py python3-pytest python3-pytest-xdist python3-matplotlib python3-meshio \
 	python3-rich python3-numba python3-pil python3-venv libopenblas0-pthread openmpi-bin \
 	calculix-ccx
 # from PyPI, without their dependencies (Debian's numpy, scipy and matplotlib serve them): the
@@ -27,7 +27,7 @@ APT_INSTALL := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -q 
 	-o Dpkg::Options::=--force-unsafe-io
 APT_FIRST := python3-numba python3-scipy libopenblas0-pthread
 DEMO_SCENE := scenes/flexible_pendulum.toml
-$(APT_STAMP):
+$(APT_STAMP): Makefile
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
 		if ! command -v apt-get >/dev/null 2>&1; then \
 			echo "ffrf needs Debian 12's packages: $(APT_PACKAGES)" >&2; \
@@ -56,11 +56,16 @@ $(INSTALL_STAMP): $(APT_STAMP) pyproject.toml constraints.txt Makefile
 demo: $(INSTALL_STAMP)
 	$(VENV)/bin/ffrf demo
 
+# The tests run in one worker process per core (pytest-xdist, up to 4), each test file in one
+# worker (its module fixtures built once); `TEST_WORKERS=0 make test` runs them in this process.
+TEST_WORKERS ?= $(shell n=$$(nproc); echo $$(( n < 4 ? n : 4 )))
+PYTEST := $(PY) -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
+
 test: $(INSTALL_STAMP)
-	$(PY) -m pytest -q
+	$(PYTEST)
 
 test-slow: $(INSTALL_STAMP)
-	$(PY) -m pytest -q -m slow
+	$(PYTEST) -m slow
 
 bench: $(INSTALL_STAMP)
 	$(PY) bench/preprocess_scaling.py

@@ -25,9 +25,9 @@ def pytest_sessionstart(session):
     a background process at low priority into the same cache (multibody.compile_ahead all; numba
     writes each entry atomically; all twelve took under 2 min in a fresh clone's CI here), and a
     test that gets there first compiles its own as before. Nothing is started when they are all
-    cached."""
+    cached. Under pytest-xdist the controller starts it, not each worker."""
     from multibody import compile_ahead, kernels
-    if not kernels.COMPILED or kernels.compiled(compile_ahead.every_switch_set()):
+    if hasattr(session.config, "workerinput") or not kernels.COMPILED or kernels.compiled(compile_ahead.every_switch_set()):
         return
     _AHEAD.append(compile_ahead.Ahead(subprocess.Popen(
         [sys.executable, "-m", "multibody.compile_ahead", "all"], cwd=ROOT, stdin=subprocess.DEVNULL,
