@@ -20,6 +20,7 @@ import numpy as np
 from .checksum import FileKind, read_checked, stamp, unusable
 from .errors import InputError
 from .files import atomic_path
+from .tensors import second_moments
 
 FORMAT_NAME = "ffrf-rom"
 ROM_VERSION = 4                   # 2: geometric stiffening load cases; 3: residual flexibility; 4: content checksum
@@ -123,7 +124,7 @@ def rigid_rom(name: str, mass: float, center_of_mass, inertia, input_hash: str =
     invariants are m, s0 = m c, P0 = P_c + m c cᵀ with P_c = ½ tr(J) I − J."""
     c = np.asarray(center_of_mass, dtype=float)
     J = np.asarray(inertia, dtype=float)
-    P0 = 0.5 * np.trace(J) * np.eye(3) - J + mass * np.outer(c, c)
+    P0 = second_moments(J) + mass * np.outer(c, c)
     empty = np.zeros((0, 0))
     inv = {"mass": float(mass), "s0": mass * c, "I3": np.zeros((3, 0)), "P0": P0,
            "P1": np.zeros((3, 3, 0)), "P2": np.zeros((3, 3, 0, 0))}

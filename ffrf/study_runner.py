@@ -49,7 +49,7 @@ REPEATS = 3                   # simulate runs per grid point; its cost is their 
 @dataclass
 class Task:
     id: str
-    kind: str                         # one of STAGES
+    kind: str                         # one of STAGES, or "estimate" (a run's error-estimate companions)
     spec: dict                        # what the worker needs (JSON)
     deps: list
     folder: Path

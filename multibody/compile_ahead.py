@@ -39,9 +39,10 @@ def switch_args(scene: Scene) -> tuple:
 
 def every_switch_set() -> list:
     """kernels.switches of every system (frame x loads x velocity projection), the most used first:
-    3-D and planar with projection (rho_inf < 1), without it, then with loads and springs."""
+    3-D and planar without the velocity projection (rho_inf <= UNDAMPED_RHO_INF), with it, then
+    with loads and springs."""
     codes = ((), (LOAD_KINDS["force"].code,), (LOAD_KINDS["spring-damper"].code,))
-    return [kernels.switches(planar, c, project) for c in codes for project in (True, False) for planar in (False, True)]
+    return [kernels.switches(planar, c, project) for c in codes for project in (False, True) for planar in (False, True)]
 
 
 class Ahead:

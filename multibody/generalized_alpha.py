@@ -53,8 +53,8 @@ UNDAMPED_RHO_INF = 0.99
 
 
 class GeneralizedAlpha:
-    def __init__(self, system, h: float, rho_inf: float = 0.9, tol: float = 1e-10, max_iter: int = 20,
-                 hint=None):
+    def __init__(self, system, h: float, rho_inf: float, tol: float, max_iter: int, hint=None):
+        """The scene's solver.rho_inf, .tol (relative Newton tolerance) and .max_iterations."""
         self.sys, self.tol, self.max_iter = system, tol, int(max_iter)
         self.am, self.af, self.gamma, self.beta = alpha_parameters(rho_inf)
         self.hint = hint or (lambda: "")

@@ -39,7 +39,6 @@ class Shape:
     cells: np.ndarray              # (c, 4 | 10 | 3) point indices, VTK order
     modes: np.ndarray              # (3n, m)
     stress_modes: np.ndarray | None = None   # (m, n, 6) Voigt, Pa per unit q (solids)
-    drawn_as: str = "solid"        # "solid" | "beam" | "rigid bar" | "rigid box"
 
     @property
     def size(self) -> float:
@@ -74,7 +73,7 @@ def solid_shape(nodes, cells, modes, stress_modes=None, where: str = "rom") -> S
         if stress_modes.shape != (m, n, 6):
             raise InputError(f"{where}.stress_modes shape", stress_modes.shape, f"allowed: ({m}, {n}, 6)")
     kind, vtk = ("tetra10", cells[:, DOLFINX_TO_VTK_TET10]) if cells.shape[1] == 10 else ("tetra", cells)
-    return Shape(kind, nodes, np.ascontiguousarray(vtk, dtype=np.int64), modes, stress_modes, "solid")
+    return Shape(kind, nodes, np.ascontiguousarray(vtk, dtype=np.int64), modes, stress_modes)
 
 
 def section_outline(section: dict | None, length: float) -> np.ndarray:
@@ -136,7 +135,7 @@ def beam_shape(nodes, modes, section: dict | None = None) -> Shape:
     length = float(np.linalg.norm(np.diff(nodes, axis=0), axis=1).sum())
     points, cells, follows = swept_surface(nodes, section_outline(section, length))
     rows = (3 * follows[:, None] + np.arange(3)).ravel()
-    return Shape("triangle", points, cells, modes[rows], None, "beam")
+    return Shape("triangle", points, cells, modes[rows], None)
 
 
 def bar_shape(points) -> Shape:
@@ -144,7 +143,7 @@ def bar_shape(points) -> Shape:
     points = np.asarray(points, dtype=float)
     length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
     x, cells, _ = swept_surface(points, section_outline(None, length))
-    return Shape("triangle", x, cells, np.zeros((3 * len(x), 0)), None, "rigid bar")
+    return Shape("triangle", x, cells, np.zeros((3 * len(x), 0)), None)
 
 
 def equivalent_box(mass: float, inertia) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +163,7 @@ def box_shape(mass: float, center_of_mass, inertia) -> Shape:
     points = np.asarray(center_of_mass, dtype=float) + (corners * sides) @ axes.T
     faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
              [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
-    return Shape("triangle", points, np.array(faces, dtype=np.int64), np.zeros((24, 0)), None, "rigid box")
+    return Shape("triangle", points, np.array(faces, dtype=np.int64), np.zeros((24, 0)), None)
 
 
 # ---------------------------------------------------------------- per body of a run

@@ -205,7 +205,7 @@ class System:
     def history(self, t, X, V):
         """Energies (N, 3: kinetic, potential, elastic) and max |Φ| (N,) of N states (rows)."""
         drives = self.drive_history(t)
-        N, n, nc = len(t), self.n, self.n_constraints
+        N, nc = len(t), self.n_constraints
         E, res = np.empty((N, 3)), np.zeros(N)
         kernels.history(self.switches, *self.model, _v(X), _v(V), drives, np.empty(nc), E, res)
         return E, res

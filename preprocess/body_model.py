@@ -24,7 +24,7 @@ from contracts.progress import Progress
 from contracts.scene import Scene
 
 from . import fe_assembly, geometry, mesh_process
-from .interfaces import Interface, select_interfaces
+from .interfaces import select_interfaces
 from .mass_properties import mass_properties
 from .shape_integrals import nodal_masses, vector_mass
 

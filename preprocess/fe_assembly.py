@@ -13,6 +13,8 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from contracts.isotropic import lame
+
 
 def function_spaces(mesh, order: int):
     """Scalar space V_s and vector space V (block size 3, dof 3*i+k is component k of node i)
@@ -22,11 +24,6 @@ def function_spaces(mesh, order: int):
     if not np.array_equal(V.dofmap.list.array, V_s.dofmap.list.array):
         raise RuntimeError("scalar and vector Lagrange spaces number their nodes differently")
     return V_s, V
-
-
-def lame(E: float, nu: float):
-    """Lamé parameters (lambda, mu) of an isotropic material."""
-    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
 
 
 def cell_lame(cell_regions: np.ndarray, regions: dict, materials: dict) -> np.ndarray:

@@ -14,14 +14,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from contracts.checksum import FileKind, checksum_of, read_checked, stamp, unusable
-from contracts.errors import InputError
 from contracts.files import atomic_path
 from contracts.hashing import FE_FORMAT_VERSION
+from contracts.isotropic import lame
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 
 from .body_model import FEBody
 from .csr import asymmetry, canonical
-from .fe_assembly import lame
 from .interfaces import Interface
 
 FORMAT_NAME = "ffrf-fe-body"
@@ -41,6 +40,14 @@ def _read_csr(group) -> sp.csr_matrix:
     return sp.csr_matrix((group["data"][...], group["indices"][...], group["indptr"][...]), shape=shape)
 
 
+def _element_statement(body: FEBody) -> str:
+    """The `element` attribute: a meshed body's Lagrange tetrahedra, or an import's own elements."""
+    if body.elements:
+        return (f"imported {', '.join(sorted(body.elements))} (in /elements; /cells: P{body.order} tetrahedra "
+                "that draw them and locate points)")
+    return f"Lagrange P{body.order} tetrahedron (isoparametric)"
+
+
 def write_fe_body(path, body: FEBody) -> Path:
     """Write `body` to `path` atomically; returns the path."""
     path = Path(path)
@@ -49,7 +56,7 @@ def write_fe_body(path, body: FEBody) -> Path:
         with h5py.File(tmp, "w") as f:
             f.attrs.update({"format": FORMAT_NAME, "version": FE_FORMAT_VERSION, "body": body.name,
                             "input_hash": body.input_hash, "units": "SI (m, kg, s, N, Pa)",
-                            "element": f"Lagrange P{body.order} tetrahedron (isoparametric)",
+                            "element": _element_statement(body),
                             "dof_layout": "dof 3*i+k is displacement component k (x, y, z) of node i"})
             f.create_dataset("nodes", data=body.nodes)
             cells = f.create_dataset("cells", data=body.cells)

@@ -10,6 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .shape_integrals import nodal_masses
+from contracts.tensors import inertia
 
 
 def mass_properties(M_s: sp.spmatrix, X: np.ndarray) -> dict:
@@ -21,5 +22,5 @@ def mass_properties(M_s: sp.spmatrix, X: np.ndarray) -> dict:
     Xc = X - c                                        # shift first: no cancellation in P - m c cᵀ
     P = Xc.T @ (M_s @ Xc)
     P = 0.5 * (P + P.T)
-    J = np.trace(P) * np.eye(3) - P                   # J = tr(P) I − P
+    J = inertia(P)
     return {"mass": m, "center_of_mass": c, "inertia": J, "second_moments": P}

@@ -16,16 +16,9 @@ import scipy.linalg as la
 import scipy.sparse as sp
 
 from contracts.errors import InputError
+from contracts.tensors import skew
 
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
-
-
-def skew(r: np.ndarray) -> np.ndarray:
-    """[r]× for each row of r (k,3) -> (k,3,3): [r]× v = r × v."""
-    S = np.zeros((len(r), 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
-    return S
 
 
 def rigid_map(X: np.ndarray, center) -> np.ndarray:
@@ -82,7 +75,6 @@ def build_transform(X: np.ndarray, interfaces: dict, nodal_masses: np.ndarray, f
                                  f"shares nodes with interface '{seen[i]}'; allowed: disjoint node sets")
             seen[int(i)] = name
     eliminated = np.zeros(ndof, dtype=bool)
-    blocks = []                                   # (rows, cols-in-original-dofs or master, values)
     pivots = {}
     for name in names:
         itf = interfaces[name]

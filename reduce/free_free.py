@@ -54,7 +54,7 @@ def free_free_modes(matrices, X: np.ndarray | None, center, counts: list, comm, 
             progress.say(f"  {n_zero} more zero-frequency modes (disjoint pieces): dropped")
         lam, Phi, _ = solver.solve(n_modes + n_zero, deflation=R)
     K = matrices.K() if root else None
-    U = _relieved_static(K, M, R, loads, solver, comm, n, progress)
+    U = _relieved_static(K, M, R, loads, solver, comm, progress)
     solver.destroy()
     if not root:
         return None, None
@@ -63,7 +63,7 @@ def free_free_modes(matrices, X: np.ndarray | None, center, counts: list, comm, 
     return [rayleigh_ritz(K, M, Phi[:, :m]) for m in counts], U
 
 
-def _relieved_static(K, M, R, loads, solver, comm, n, progress):
+def _relieved_static(K, M, R, loads, solver, comm, progress):
     """Preconditioned conjugate gradients on K u = f_eq (one column per case), preconditioner
     z = P (K − σM)⁻¹ r, P = I − R Rᵀ M: on the elastic subspace it is Σ φ_i φ_iᵀ / (λ_i − σ),
     symmetric positive definite, so CG applies; PK's spectrum λ/(λ − σ) clusters at 1 above |σ|."""

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from contracts.errors import InputError
+from contracts.tensors import inertia
 
 
 def invariants(M_s: sp.spmatrix, X: np.ndarray, Phi: np.ndarray) -> dict:
@@ -60,4 +61,4 @@ def mass_properties(inv: dict) -> dict:
     m = inv["mass"]
     c = inv["s0"] / m
     Pc = inv["P0"] - m * np.outer(c, c)
-    return {"mass": m, "center_of_mass": c, "inertia": np.trace(Pc) * np.eye(3) - Pc}
+    return {"mass": m, "center_of_mass": c, "inertia": inertia(Pc)}

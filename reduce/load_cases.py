@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from contracts.rom import INERTIAL_CASES
+from contracts.tensors import skew
 
-from .coupling import skew
 
 
 def acceleration_matrices() -> np.ndarray:

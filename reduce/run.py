@@ -248,7 +248,7 @@ def _residual_flexibility(fe, plan: Plan, lam: np.ndarray, Phi: np.ndarray, U: n
     return {"cases": cases, "U": Rc, "interfaces": rows}
 
 
-def _interface_distribution(fe, plan: Plan, name: str) -> np.ndarray:
+def _interface_distribution(fe, name: str) -> np.ndarray:
     """Nodal loads (3n x 6) of a unit force / moment at the interface center, distributed as
     RBE3 does (Gᵀ, G the weighted rigid fit of coupling.py)."""
     itf = fe.interfaces[name]
@@ -261,7 +261,7 @@ def _interface_distribution(fe, plan: Plan, name: str) -> np.ndarray:
 def _nodal_loads(fe, plan: Plan, cases: list) -> np.ndarray:
     """The 12 inertial loads about the body-frame origin, then 6 per interface (3n x k)."""
     F = [solid_inertial_loads(VectorMass(fe.M_s), fe.nodes - plan.origin)]
-    return np.hstack(F + [_interface_distribution(fe, plan, k) for k in cases])
+    return np.hstack(F + [_interface_distribution(fe, k) for k in cases])
 
 
 def _condensed_loads(fe, plan: Plan, tr, cases: list) -> np.ndarray:
@@ -276,7 +276,7 @@ def _condensed_loads(fe, plan: Plan, tr, cases: list) -> np.ndarray:
             cols = tr.master_cols[k]
             F[cols[cols >= 0], np.flatnonzero(cols >= 0)] = 1.0
         else:
-            F = Tt @ _interface_distribution(fe, plan, k)
+            F = Tt @ _interface_distribution(fe, k)
         out.append(F)
     return np.hstack(out)
 

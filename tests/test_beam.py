@@ -14,7 +14,7 @@ from contracts.rom import read_rom
 from contracts.scene import load_scene, scene_from_dict
 from preprocess.beam.element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, body_rows, element_frame,
                                      element_shape_integrals, element_stiffness, nodal_transform, planar_shape,
-                                     planar_shape_from_polynomials, strain_rows)
+                                     planar_shape_from_polynomials)
 from preprocess.beam import build_beam_model
 from preprocess.beam.model import connectivity_matrices, undeformed_coordinates
 from preprocess.beam.section import rectangle_torsion_constant, section_properties

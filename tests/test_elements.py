@@ -6,7 +6,7 @@ import pytest
 
 from preprocess import element_integrals
 from preprocess.elements import hex8, hex20, tet4, tet10
-from preprocess.fe_assembly import lame
+from contracts.isotropic import lame
 from preprocess.fe_file import strain_states
 from preprocess.fe_import.elastic import isotropic_C
 

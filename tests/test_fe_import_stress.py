@@ -19,7 +19,7 @@ from contracts.progress import Progress
 from contracts.scene import scene_from_dict
 from preprocess import element_integrals
 from preprocess.elements import element_of, hex8, hex20
-from preprocess.fe_assembly import lame
+from contracts.isotropic import lame
 from preprocess.fe_file import rigid_motions
 from preprocess.fe_file import strain_states
 from preprocess.fe_import.elastic import isotropic_C, round_off

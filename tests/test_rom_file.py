@@ -110,7 +110,7 @@ def test_fe_body_rom_round_trip(tmp_path):
     """The parts fit: a real P2 bar, its modes, invariants and stress modes through the file."""
     from contracts.scene import scene_from_dict
     from preprocess import build_body_model
-    from preprocess.fe_assembly import lame
+    from contracts.isotropic import lame
     from reduce.invariants import invariants
     from reduce.stress_modes import nodal_stress_modes
 

@@ -173,7 +173,7 @@ def test_sid_terms_are_the_fe_models_integrals(bar):
     from ffrf.export.sid import sid_terms
 
     _, rom, fe = bar
-    n, m = rom.n_nodes, rom.n_modes
+    n = rom.n_nodes
     M = sp.kron(fe.M_s, sp.identity(3), format="csr")
     Phi, x = rom.modes, rom.nodes
     T = np.tile(np.eye(3), (n, 1))

@@ -9,7 +9,7 @@ from contracts.errors import InputError
 from contracts.p2_tetrahedron import EDGES as TET10_EDGES
 from contracts.scene import scene_from_dict
 from preprocess import VOIGT, build_body_model
-from preprocess.fe_assembly import lame
+from contracts.isotropic import lame
 from multibody.stress import von_mises
 from reduce.stress_modes import nodal_stress_modes
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
+from contracts.tensors import inertia, second_moments, skew
 
 from .modal_rom import modal_rom
 
@@ -49,10 +50,6 @@ OE_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))      # Oe's columns:
 _EPS = np.zeros((3, 3, 3))
 for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
     _EPS[_i, _j, _k], _EPS[_i, _k, _j] = 1.0, -1.0
-
-
-def _skew(v) -> np.ndarray:
-    return -np.einsum("abc,c->ab", _EPS, v)                         # ṽ w = v × w
 
 
 def _d(v: float) -> str:
@@ -97,7 +94,7 @@ def sid_terms(rom) -> dict:
     Oe0 = oe(Q0, np.einsum("aak->k", Q0))                          # (m, 6)
     Oe1 = oe(Q1, np.einsum("aakj->kj", Q1))                        # (m, 6, m)
     return {"mdCM": (np.asarray(inv["s0"], float)[:, None], I3[:, None, :], 3),
-            "J": (np.trace(P0) * eye - P0, J1, 2), "Ct": (I3.T.copy(), None, 3), "Cr": (Cr0, Cr1, 3),
+            "J": (inertia(P0), J1, 2), "Ct": (I3.T.copy(), None, 3), "Cr": (Cr0, Cr1, 3),
             "Me": (rom.M, None, 2), "Gr": (Gr0, Gr1, 3), "Ge": (Ge0, None, 3), "Oe": (Oe0, Oe1, 3),
             "ksigma": (np.zeros((m, 1)), None, 3), "Ke": (rom.K, None, 2), "De": (rom.D, None, 2)}
 
@@ -112,7 +109,7 @@ def sid_text(rom) -> str:
     nodes = [(x, Phi[i], np.zeros((3, m))) for i, x in enumerate(rom.nodes)]
     nodes += [(rom.interfaces[k]["center"], rom.interfaces[k]["Phi_t"], rom.interfaces[k]["Phi_r"]) for k in names]
     for label, (x, phi, psi) in enumerate(nodes, start=1):
-        ap1 = np.stack([_skew(psi[:, j]) for j in range(m)], axis=2) if m else np.zeros((3, 3, 0))
+        ap1 = np.moveaxis(skew(psi.T), 0, 2) if m else np.zeros((3, 3, 0))
         out += [f"new node = {label}", "   rframe = body ref"]
         out += _taylor("origin", np.asarray(x, float)[:, None], phi[:, None, :]) + _taylor("phi", phi, None)
         out += _taylor("psi", psi, None) + _taylor("AP", np.eye(3), ap1) + ["end node"]
@@ -237,7 +234,7 @@ def read_sid(path, interfaces: dict | None = None):
     for col, (a, b) in enumerate(OE_PAIRS[3:], start=3):
         P2[a, b] = P2[b, a] = Oe1[:, col, :] / 2
     P2 += -0.5 * np.einsum("cab,kcj->abkj", _EPS, Cr1)             # the skew part in (a, b)
-    P0 = 0.5 * np.trace(J0) * np.eye(3) - J0
+    P0 = second_moments(J0)
     chosen = {str(v) for v in (interfaces or {}).values()}
     ids = [nd["id"] for nd in nodes]
     for name, v in (interfaces or {}).items():

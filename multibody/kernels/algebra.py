@@ -228,17 +228,6 @@ def _a_skew_into(out, A, v, s):
 
 
 @jit
-def _a_skew(A, v):
-    """A [v]× (3 x 3); column j is A (v × e_j)."""
-    out = np.empty((3, 3))
-    for i in range(3):
-        out[i, 0] = A[i, 1] * v[2] - A[i, 2] * v[1]
-        out[i, 1] = A[i, 2] * v[0] - A[i, 0] * v[2]
-        out[i, 2] = A[i, 0] * v[1] - A[i, 1] * v[0]
-    return out
-
-
-@jit
 def _d_rotate_into(J, p, A, G, x):
     """J[:, 3:7] = ∂(A(p) x)/∂p, exact for the quadratic A(p): −2A[x]×Ḡ along the sphere,
     2Ax along p (pᵀ/|p|²)."""

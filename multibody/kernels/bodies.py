@@ -7,7 +7,7 @@ import numpy as np
 
 from .core import _body_record, flat, jit, rows
 from .algebra import (G_bar_into, _a_skew_into, _cross3, _dot3, _mat3v, _mv3, _mv4, _perp, dot, mm, mm_into, mv,
-                      mv_into, put, rot2, rotation_into, vm, vm_into)
+                      mv_into, put, rot2, rotation_into, vm_into)
 
 
 # The 3-D kernels below cut their temporaries out of one work vector wk (body_work's size, from

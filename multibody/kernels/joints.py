@@ -7,7 +7,7 @@ import numpy as np
 
 from .core import jit, rows, rows3
 from .algebra import _dot3, _perp, dot, mv, rot2
-from .markers import _jac, _triad_jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_triad
+from .markers import _jac, _marker2_angle, _marker2_point, _marker3_point, _marker3_triad
 
 
 _PAIR_I = (0, 0, 1)                       # perpendicular triad pairs (a1⟂b2, a1⟂c2, b1⟂c2)

@@ -47,7 +47,7 @@ def _loads3(loads, model, As, Gs, x, xd, f):
                 axpy(1.0, vm(model.lf[o:o + 3], Jr), f[c:c + Jr.shape[1]])
         elif kind == TORQUE:
             if model.mi[k1, 0] >= 0:
-                Jp = _marker3_rotation_jacobian(model, As, Gs, k1, x)
+                Jp = _marker3_rotation_jacobian(model, As, Gs, k1)
                 c = model.bi[model.mi[k1, 0], 0]
                 axpy(1.0, vm(model.lf[o:o + 3], Jp), f[c:c + Jp.shape[1]])
         elif loads.ndim == 3:

@@ -104,10 +104,10 @@ def _marker3_triad(model, As, Gs, k, x, T, Jd, use):
 
 
 @jit
-def _marker3_rotation_jacobian(model, As, Gs, k, x):
+def _marker3_rotation_jacobian(model, As, Gs, k):
     """∂π/∂(R, p, q) of the virtual rotation δπ = A (2Ḡ δp + Φ_r δq) (world)."""
     b, m = model.mi[k, 0], model.mi[k, 1]
-    xl, Phi_t, Phi_r = _marker_record(model.mf, model.mi[k, 2], m, 3, 3)
+    Phi_r = _marker_record(model.mf, model.mi[k, 2], m, 3, 3)[2]
     Jp = np.zeros((3, 7 + m))
     _mm_into(Jp, 3, As[b], Gs[b], 2.0)
     _mm_into(Jp, 7, As[b], Phi_r, 1.0)

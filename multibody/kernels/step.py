@@ -86,7 +86,7 @@ def _block_solve(tag, model, Hlu, piv, wts, br, nbr, pos, hw, JT, Y, B, a, bb, y
     """(dx, dλ) of [[H, Φ_xᵀ], [Φ_x, 0]] [dx; dλ] = [a; bb] from _block_tangent's factors:
     y = H'⁻¹ (a + Σ_b n_bᵀ w_b bb_b), dλ = (Φ_x H'⁻¹ Φ_xᵀ)⁻¹ (Φ_x y − bb), dx = y − Y dλ.
     Work arrays: a (overwritten), y (n; returned as dx), z and dl (nc; dl returned)."""
-    nb, nc, n = model.bi.shape[0], bb.size, a.size
+    nb, nc = model.bi.shape[0], bb.size
     nr = 3 if tag.ndim == 2 else 7
     a2 = a
     if tag.ndim != 2:                            # n_b: the last of body b's rows, |p|² − 1

@@ -19,6 +19,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from contracts.errors import InputError
+from contracts.isotropic import lame
+from contracts.tensors import skew
 
 from .element import (DOFS_PER_NODE, GAUSS_W, GAUSS_XI, axial_force, body_rows, element_frame,
                       element_geometric_stiffness, element_section_moments, element_shape_integrals,
@@ -170,7 +172,7 @@ def assemble(kind: str, nodes, elements, sec: dict, material: dict):
     """Element matrices (body-frame nodal coordinates, eq. 9–11) assembled with B1 (eq. 12).
     Returns lengths, frames, dofs, K, M, S̄, S_kl (3x3 csr), P0_section, P1_section."""
     E, nu, rho = material["E"], material["nu"], material["rho"]
-    G = E / (2 * (1 + nu))
+    G = lame(E, nu)[1]
     d = DOFS_PER_NODE[kind]
     N = d * len(nodes)
     dofs = connectivity_dofs(elements, d)
@@ -231,12 +233,8 @@ def interface_sites(model: BeamModel, points: dict) -> dict:
     for name, p in (points or {}).items():
         j, xi, c = model.nearest(p)
         T, R = model.rows_at(j, xi)
-        out[name] = BeamInterface(np.asarray(p, float), T - _skew(np.asarray(p, float) - c) @ R, R)
+        out[name] = BeamInterface(np.asarray(p, float), T - skew(np.asarray(p, float) - c) @ R, R)
     return out
-
-
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def sample_points(model: BeamModel):

@@ -163,7 +163,7 @@ def import_body_model(scene: Scene, name: str, progress: Progress | None = None)
         elastic, note = {}, "stresses not available: K has no rows for its held nodes to check a material against"
     else:
         stated, ignored = _stated_material(fe, deck, where, FE_UNIT_SYSTEMS[fe["unit"]])
-        elastic, note = stress_material(K.tocsr(), nodes, elements, stated, where)
+        elastic, note = stress_material(K.tocsr(), nodes, elements, stated)
         note += ignored if not elastic else ""
     progress.say(f"  note: {name}: {note}")
     return FEBody(name=name, order=order, nodes=nodes, cells=cells.astype(np.int64),

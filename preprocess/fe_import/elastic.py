@@ -26,10 +26,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from contracts.errors import InputError
+from contracts.isotropic import lame
 
 from .. import element_integrals
 from ..elements import element_of
-from ..fe_assembly import lame
 from ..fe_file import strain_states
 
 ISO_LAMBDA = np.outer([1, 1, 1, 0, 0, 0], [1, 1, 1, 0, 0, 0]).astype(float)
@@ -86,8 +86,7 @@ def _describe(lam: float, mu: float) -> str:
     return f"E = {E:.10g} Pa, nu = {nu:.10g}"
 
 
-def stress_material(K: sp.csr_matrix, X: np.ndarray, elements: dict, stated: dict | None, field: str
-                    ) -> tuple[dict, str]:
+def stress_material(K: sp.csr_matrix, X: np.ndarray, elements: dict, stated: dict | None) -> tuple[dict, str]:
     """({E, nu, lambda, mu, source} or {} when stresses are not available, the note that says
     which and why). `stated`: {E, nu, source, field} of the declared or the file's material (SI),
     refused in one line when K's patch test contradicts it."""

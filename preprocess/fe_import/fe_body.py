@@ -17,6 +17,7 @@ import scipy.sparse.linalg as sla
 
 from contracts.errors import InputError
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
+from contracts.tensors import inertia
 
 from ..element_integrals import corner_volumes, moments
 from ..fe_file import SYMMETRY_RTOL, sparse_asymmetry
@@ -145,7 +146,7 @@ def lumped_inertia_gap(M_s: sp.csr_matrix, nodes: np.ndarray, elements: dict) ->
     m = lumped["mass"]
     rho, c = m / V, S / V
     Pc = rho * (P - V * np.outer(c, c))
-    J = np.trace(Pc) * np.eye(3) - Pc
+    J = inertia(Pc)
     return float(np.abs(lumped["inertia"] - J).max() / np.abs(J).max())
 
 

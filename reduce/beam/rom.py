@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from contracts.cache import cache_path
 from contracts.errors import InputError
 from contracts.hashing import beam_input_hash, rom_input_hash
+from contracts.isotropic import lame
 from contracts.progress import Progress
 from contracts.rom import ROM, load_case_names, write_rom
 from contracts.scene import Scene
@@ -106,7 +107,7 @@ def _section(model, Phi) -> dict:
     """The ROM's section strains at its nodes (contracts.rom), for stresses at any fibre."""
     strains, frames = sample_strains(model, Phi)
     E, nu = model.material["E"], model.material["nu"]
-    return {"strains": strains, "frames": frames, "E": E, "G": E / (2 * (1 + nu))}
+    return {"strains": strains, "frames": frames, "E": E, "G": lame(E, nu)[1]}
 
 
 def reduce_beam(scene: Scene, name: str, out=None, build_dir="build", progress: Progress | None = None) -> dict:
