@@ -14,6 +14,7 @@ import numpy as np
 BASE64 = 4.0 / 3.0
 FRAME_OVERHEAD = 4096             # XML and headers of a VTU file
 PLOT_BYTES = 400_000              # a PNG plot at 110 dpi (they measure 70-120 kB)
+PLOTS = 5                         # sensors, deflection, energy, reactions, constraints (multibody/results.py)
 CSV_NUMBER = 25                   # a %.17g number and its comma
 
 
@@ -35,5 +36,5 @@ def results_bytes(shapes: dict, frames: int, steps: int, coordinates: int, multi
                 + 7 * joints + signal_columns)
     animation = frames * sum(frame_bytes(s) for s in shapes.values())
     csv = CSV_NUMBER * (1 + 6 * sensors + signal_columns) * steps
-    return float(animation + 8 * per_step * steps + csv + 6 * PLOT_BYTES
+    return float(animation + 8 * per_step * steps + csv + PLOTS * PLOT_BYTES
                  + 1000 * np.ceil(frames * len(shapes) / 10))                   # PVD and manifest entries
