@@ -73,7 +73,7 @@ def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bui
     """The body's ROM from build_dir when its input hash matches, else built: the seed's beam
     route (numpy/scipy, no meshing) or the solid route (FE code imported only then), with those
     of `siblings` (reduction tables) not in the cache that share its factorisation; without
-    them where they cannot be built (more modes than the mesh has: each companion then says so)."""
+    them where they cannot be built (_siblings_field)."""
     name = b["name"]
     fe_hash, want = built_inputs(scene, b)
     beam = b["model"] == "beam"
@@ -94,13 +94,21 @@ def flexible_rom(scene: Scene, b: dict, build_dir: Path, progress: Progress, bui
                 and not cache_path(build_dir, name, rom_input_hash(fe_hash, s), "rom").is_file()]
         try:
             reduce_body(scene, name, path, build_dir, progress=progress, siblings=todo)
-        except InputError as e:                    # the siblings' modes, not the body's own
-            if not todo or not e.field.endswith("reduction.modes"):
+        except InputError as e:
+            if not _siblings_field(e.field, b["reduction"], todo):
                 raise
             reduce_body(scene, name, path, build_dir, progress=progress)
     rom = read_rom(path)
     bound(build_dir, name, progress)
     return rom
+
+
+def _siblings_field(field: str, reduction: dict, siblings: list) -> bool:
+    """Whether an error in `field` is the siblings' and not the body's own: it names a reduction
+    key in which a sibling differs from the body's table (more modes than the mesh holds; geometric
+    stiffening of a body without stress states). Each companion then says so when it is built alone."""
+    key = field.rsplit(".reduction.", 1)[-1] if ".reduction." in field else None
+    return key is not None and any(s.get(key) != reduction.get(key) for s in siblings)
 
 
 def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool):

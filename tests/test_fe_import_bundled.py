@@ -128,3 +128,23 @@ def test_bundled_import_scene_runs_end_to_end(name, tmp_path):
     s = json.loads(p.stdout)
     assert s["steps"] == 20 and s["max_constraint_violation"] < 1e-12
     assert (tmp_path / "out" / "sensors.csv").exists()
+
+
+def test_an_import_without_stress_states_runs_with_its_error_estimate(tmp_path):
+    """The rotor's export has no stress states (its K is no one isotropic material's), so the
+    model-form estimate's stiffened companion cannot be built: the run goes on with that source
+    listed as not estimated and a warning that says why, as a user runs the bundled scene (its
+    error estimate on, cut to 40 steps); the modes companion, built from the same factorisation,
+    is still estimated."""
+    text = (ROOT / "scenes" / "ansys_rotor.toml").read_text()
+    dt = float(re.search(r"^dt = (\S+)$", text, re.M).group(1))
+    text = re.sub(r"^t_end = \S+$", f"t_end = {40 * dt!r}", text, count=1, flags=re.M)
+    scene = tmp_path / "ansys_rotor.toml"
+    scene.write_text(text.replace('"../', f'"{ROOT}/'))
+    p = run_ffrf("simulate", scene, "--out", tmp_path / "out", "--build-dir", tmp_path / "build", "--json",
+                 cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "the model form estimate has no model to compare with" in p.stderr and "stresses not available" in p.stderr
+    est = json.loads(p.stdout)["accuracy"]["end"]
+    assert est["model_form"]["m"] is None and "no model with geometric stiffening" in est["model_form"]["note"]
+    assert est["modes"]["m"] > 0 and not est["complete"]
