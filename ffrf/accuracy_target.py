@@ -7,9 +7,10 @@ max(target x its deflection signal, floor_m), refine the knob that removes the m
 sensor's estimated error per unit of added cost (_by_gain_per_cost; the step first where it
 does not resolve the motion):
 
-  time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; where
-              the step does not resolve the motion, e_dt is taken as the whole signal), rounded
-              down to a power of 2 so that the model's runs at 2·dt and 4·dt are earlier ones;
+  time step   dt x (BUDGET · target / e_dt)^(1/p) within [1/8, 1/2] (p the method's order; 1/8
+              where the step does not resolve the motion, whose total is then not counted as a
+              stall either), rounded down to a power of 2 so that the model's runs at 2·dt and
+              4·dt are earlier ones;
               with step-size control its tolerance x the square of that
   modes       x MODES_FACTOR on every flexible body (that model's ROM is the one the estimate
               already built)
@@ -82,10 +83,12 @@ def _order(scene: Scene) -> int:
 
 
 def _dt_factor(scene: Scene, e, allowed: float) -> float:
-    """The step's refinement: (BUDGET · allowed / e_dt)^(1/p) within [1/8, 1/2], down to a power of 2."""
-    err = e.sources["time_step"]
+    """The step's refinement: (BUDGET · allowed / e_dt)^(1/p) within [1/8, 1/2], down to a power of
+    2; 1/8 where the step does not resolve the motion (its estimate says only that the error is
+    at least the whole difference, not how much finer a step must be, whatever the target)."""
     if e.unresolved:
-        err = max(err, e.signal_m)
+        return 1 / 8
+    err = e.sources["time_step"]
     factor = min(0.5, max(1 / 8, (BUDGET * allowed / err) ** (1 / _order(scene)))) if err > 0 else 0.5
     return 2.0 ** math.floor(math.log2(factor))          # 1/2, 1/4, 1/8
 
@@ -194,7 +197,7 @@ def _knobs(scene: Scene) -> dict:
                      for b in flex}}
 
 
-def _label(k: dict) -> str:
+def model_label(k: dict) -> str:
     modes = ",".join(str(v) for v in k["modes"].values())
     mesh = ",".join(f"{v:g} m" if isinstance(v, float) else v for v in k["mesh"].values())
     step = f"dt {k['dt']:.3g} s" if k["step_tolerance"] is None else f"step tolerance {k['step_tolerance']:.3g}"
@@ -235,7 +238,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     path, totals, t0, runs = [], [], time.perf_counter(), Runs()
     asked, previous, origin, pending = SOURCES, {}, {}, set()
     while True:
-        progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {_label(_knobs(current))}")
+        progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {model_label(_knobs(current))}")
         reused = runs.reused
         run = run_scene(current, build_dir, progress, runs, asked,
                         companion_step=_companion_step(current, previous, target, floor))
@@ -263,14 +266,15 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                   "models": path, "cost_s": time.perf_counter() - t0}
         if ratio <= 1.0 and not pending:
             return run, report
-        totals.append(ratio)
+        if not e.unresolved:                   # an unresolved step's total is no estimate to stall on
+            totals.append(ratio)
         if len(totals) >= 3 and totals[-1] > totals[-3] / STALL_RATIO or len(path) >= limit:
             why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
             raise TargetNotMet("accuracy.target", target,
                                f"not reached: {why} at {100 * e.relative(e.total_m):.3g} % of the deflection of "
                                f"{name}, limited by the {dominant.replace('_', ' ')} error "
                                f"({e.notes.get(dominant, '')}); models tried: "
-                               + "; ".join(f"{_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
+                               + "; ".join(f"{model_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
         flexible = [b for b in current.bodies if b["type"] == "flexible"]
         if dominant == "model_form" and e.sources["model_form"] > allowed and \
                 all(b.get("reduction", {}).get("geometric_stiffening") for b in flexible):

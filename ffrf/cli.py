@@ -222,7 +222,7 @@ def _simulate(scene_path, out, build_dir, progress, accuracy=None, frames=None):
 
 
 def _human_simulate(s: dict) -> str:
-    lines = [f"{s['steps']} steps in {s['wall_s']:.2f} s (time integration {s['simulate_s']:.2f} s)",
+    lines = [f"{s['steps']} steps in {s['wall_s']:.2f} s (time integration {s['integrate_s']:.2f} s)",
              f"  energy {s['energy']['initial']:.6g} J -> {s['energy']['final']:.6g} J, "
              f"max constraint violation {s['max_constraint_violation']:.2e} m"]
     sc = s.get("step_control")
@@ -231,13 +231,11 @@ def _human_simulate(s: dict) -> str:
                         f"{sc['rejected']} taken again shorter")
     tgt = s.get("accuracy_target")
     if tgt is not None:
+        from .accuracy_target import model_label
         lines.append(f"  accuracy target {tgt['target']:g} met for the sources estimated "
                      f"({', '.join(x.replace('_', ' ') for x in tgt['estimated'])}) after {len(tgt['models'])} "
                      f"model(s), {tgt['cost_s']:.3g} s:")
-        lines += [f"    {i + 1}. " + (f"dt {m['dt']:.3g} s" if m["step_tolerance"] is None else
-                                        f"step tolerance {m['step_tolerance']:.3g}") + f", modes {m['modes']}, mesh {m['mesh']}"
-                  + (", stiffened" if any(m["geometric_stiffening"].values()) else "")
-                  + f": estimated {100 * m['total_rel']:.3g} %, dominant {m['dominant'].replace('_', ' ')}, "
+        lines += [f"    {i + 1}. {model_label(m)}: estimated {100 * m['total_rel']:.3g} %, dominant {m['dominant'].replace('_', ' ')}, "
                   f"{m['simulate_s'] + m['estimate_s']:.3g} s" for i, m in enumerate(tgt["models"])]
     for name, a in s.get("accuracy", {}).items():
         pct = lambda v: "not estimated" if v is None else f"{100 * v:.3g} %"  # noqa: E731

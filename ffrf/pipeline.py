@@ -195,6 +195,7 @@ class Run:
     simulate_s: float                 # building what was missing and integrating
     estimate_s: float                 # the error estimate's runs (and its models, built once)
     roms: dict                        # body name -> the ROM it ran with
+    integrate_s: float = 0.0          # the time integration alone
 
 
 def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None,
@@ -229,9 +230,11 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     finally:
         if ahead is not None:
             ahead.stop()
+    t1 = time.perf_counter()
     with progress.stage("simulate", "time integration"):
         history = runs.simulate(scene, roms, progress)
     t_sim = time.perf_counter() - t0
+    t_int = time.perf_counter() - t1
     estimates, t_est = {}, 0.0
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
@@ -239,7 +242,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
                                 companions(scene, build_dir, progress, sources, roms))
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
-    return Run(scene, history, estimates, t_sim, t_est, roms)
+    return Run(scene, history, estimates, t_sim, t_est, roms, t_int)
 
 
 def _siblings(scene: Scene, sources=None) -> dict:

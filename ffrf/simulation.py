@@ -86,7 +86,7 @@ def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress 
                                 shapes=shapes, **animation_frames(scene))
     E = history.energy["total"]
     out = {"steps": int(len(history.t) - 1), "wall_s": time.perf_counter() - t0, "simulate_s": run.simulate_s,
-           "estimate_s": run.estimate_s, "energy": {"initial": float(E[0]), "final": float(E[-1])},
+           "integrate_s": run.integrate_s, "estimate_s": run.estimate_s, "energy": {"initial": float(E[0]), "final": float(E[-1])},
            "max_constraint_violation": float(np.max(history.constraint_residual)),
            "accuracy": {name: e.summary() for name, e in run.estimates.items()},
            "outputs": {k: str(v) for k, v in outputs.items()}}

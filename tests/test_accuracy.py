@@ -275,6 +275,22 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     assert true <= 0.1 * np.linalg.norm(ref.deflections["tip"], axis=1).max()
 
 
+def test_a_loose_target_refines_a_step_that_does_not_resolve_the_motion_until_it_does(tmp_path, build):
+    """--accuracy 0.5 on the whole pendulum (1 s): the loop's first model, at 4x the scene's step,
+    and the next do not resolve the motion (their estimate only says the error is at least the
+    whole time-step difference): each is refined by the largest step factor, 1/8, whatever the
+    target, and is no estimate to stall on; the first that resolves the motion meets the target
+    (the loop had halved the step while the estimate rose, and called that a stall at 96 %)."""
+    out = tmp_path / "out"
+    s = run_json("simulate", PENDULUM, "--out", out, "--build-dir", build, "--accuracy", "0.5", cwd=tmp_path,
+                 timeout=900)
+    t = s["accuracy_target"]
+    assert t["met"] and t["models"][-1]["total_rel"] <= 0.5
+    for before, m in zip(t["models"], t["models"][1:]):
+        if before["estimated"] == ["time_step"]:                       # unresolved: the others wait
+            assert m["dt"] == pytest.approx(before["dt"] / 8, rel=1e-12)
+
+
 def test_a_run_is_known_by_what_determines_it(build):
     """multibody/runs.py: the model at dt/2 run with 2x longer steps is the model at dt (fixed
     steps; with step-size control, tolerance / 4 at 2x is tolerance at 1x); the [accuracy] table
