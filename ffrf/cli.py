@@ -56,9 +56,11 @@ def _parser() -> argparse.ArgumentParser:
         common(sp)
         return sp
 
-    one_body("preprocess", "mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)",
-             "FE body file to write (default: the build cache, build/<body>-<hash>.fe.h5, then bounded as "
-             "after every build)")
+    pp = one_body("preprocess", "mesh + FE model of one body (gmsh, dolfinx; runs under mpirun)",
+                  "FE body file to write (default: the build cache, <build-dir>/<body>-<hash>.fe.h5, then bounded "
+                  "as after every build)")
+    pp.add_argument("--build-dir", default="build", help="the build cache the FE model goes to without -o "
+                                                         "(default build)")
     rd = one_body("reduce", "modal reduction of one body into a ROM file (SLEPc; runs under mpirun)",
                   "ROM file to write (default: the build cache, <build-dir>/<body>-<hash>.rom.h5)")
     rd.add_argument("--build-dir", default="build", help="the build cache: FE models read and built there, "
@@ -152,16 +154,16 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _preprocess(scene_path, body, out, progress):
+def _preprocess(scene_path, body, out, build_dir, progress):
     from mpi4py import MPI
 
     from preprocess import preprocess_body
 
     from contracts.scene import load_scene
     scene = load_scene(scene_path)
-    summary = preprocess_body(scene, body, out, MPI.COMM_WORLD, progress)
+    summary = preprocess_body(scene, body, out, MPI.COMM_WORLD, progress, build_dir)
     if out is None and MPI.COMM_WORLD.rank == 0:
-        cache.bound(cache.BUILD_DIR, body, progress)
+        cache.bound(build_dir, body, progress)
     return summary, MPI.COMM_WORLD.rank
 
 
@@ -350,14 +352,25 @@ def _check_launch(args):
 
 
 def _check_outputs(args):
-    """Output paths are refused before any scene is loaded or anything built."""
+    """Output paths are refused before any scene is loaded or anything built: one that is the
+    scene file itself, and a results folder that is, holds or lies in the build cache (the
+    cache's files would sit among the results, and the folder could not be rewritten)."""
     out = getattr(args, "out", None)
+    scene = getattr(args, "scene", None) or getattr(args, "source", None)
     if out is not None:
+        if scene is not None and Path(out).resolve() == Path(scene).resolve():
+            raise InputError("--out", str(out), "is the scene file it reads; allowed: another path")
         check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir,
                  "animate": check_output_file, "export": check_output_file}
         check.get(args.command, check_results_folder)(out, "--out")
-    if args.command != "cache" and getattr(args, "build_dir", None) is not None:
-        check_output_dir(args.build_dir, "--build-dir")
+    build = getattr(args, "build_dir", None) if args.command != "cache" else None
+    if build is not None:
+        check_output_dir(build, "--build-dir")
+        if out is not None and args.command in ("simulate", "demo"):
+            a, b = Path(out).resolve(), Path(build).resolve()
+            if a == b or a in b.parents or b in a.parents:
+                raise InputError("--build-dir", str(build), f"{'is' if a == b else 'overlaps'} the results folder "
+                                 f"--out {out}; allowed: a folder apart from it")
 
 
 def _keep_traceback() -> str:
@@ -399,7 +412,7 @@ def _run(args) -> int:
         _check_launch(args)
         _check_outputs(args)
         if args.command == "preprocess":
-            summary, rank = _preprocess(args.scene, args.body, args.out, progress)
+            summary, rank = _preprocess(args.scene, args.body, args.out, args.build_dir, progress)
             text = _human
         elif args.command == "reduce":
             summary, rank = _reduce(args.scene, args.body, args.out, args.build_dir, progress)

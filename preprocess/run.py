@@ -15,9 +15,10 @@ from .fe_file import write_fe_body, write_mesh_vtu
 from contracts.parallel import bcast_json, on_root
 
 
-def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None) -> dict:
+def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, progress: Progress | None = None,
+                    build_dir=BUILD_DIR) -> dict:
     """Build body `name`, write `out` (default: its place in the build cache,
-    build/<name>-<hash>.fe.h5) and its ParaView mesh (<out stem>.mesh.vtu); return the summary
+    <build_dir>/<name>-<hash>.fe.h5) and its ParaView mesh (<out stem>.mesh.vtu); return the summary
     of docs/design.md section 3 on every rank."""
     t0 = time.perf_counter()
     if progress is None or comm.rank != 0:
@@ -29,7 +30,7 @@ def preprocess_body(scene: Scene, name: str, out=None, comm=MPI.COMM_WORLD, prog
         body = build_body_model(scene, name, comm, progress)        # None on ranks other than 0
     summary = None
     if comm.rank == 0:
-        out = Path(out) if out else cache_path(BUILD_DIR, name, body.input_hash, "fe")
+        out = Path(out) if out else cache_path(build_dir, name, body.input_hash, "fe")
         with progress.stage("output", f"writing {out}"):
             write_fe_body(out, body)
             vtu = write_mesh_vtu(mesh_vtu_beside(out), body)

@@ -51,6 +51,24 @@ def test_results_under_proc_are_refused_before_any_work(tmp_path):
     one_line_error(simulate(tmp_path, RIGID, tmp_path / "out", build="/proc/ffrf-build"), "--build-dir", "/proc")
 
 
+@pytest.mark.parametrize("command", [["reduce", "--body", "rod", "--build-dir", "build"], ["preprocess", "--body", "rod"],
+                                     ["export", "--body", "rod", "--to", "inp", "--build-dir", "build"]],
+                         ids=lambda c: c[0])
+def test_an_output_file_that_is_the_scene_is_refused(tmp_path, command):
+    scene = tmp_path / "scene.toml"
+    text = FLEXIBLE.read_text()
+    scene.write_text(text)
+    p = run_ffrf(command[0], scene, *command[1:], "-o", tmp_path / "." / "scene.toml", "--quiet", cwd=tmp_path)
+    one_line_error(p, "--out", "the scene file it reads")
+    assert scene.read_text() == text and not (tmp_path / "build").exists()
+
+
+@pytest.mark.parametrize("build", ["out", "out/cache", "."], ids=["same", "inside", "around"])
+def test_a_build_cache_that_overlaps_the_results_folder_is_refused(tmp_path, build):
+    one_line_error(simulate(tmp_path, RIGID, tmp_path / "out", build=tmp_path / build), "--build-dir", "--out")
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_read_only_file_system_is_refused_before_any_work(tmp_path, tmpfs):
     ro = tmpfs("ro,size=1m")
     one_line_error(simulate(tmp_path, RIGID, ro / "out"), "--out", "Read-only file system")
