@@ -7,7 +7,10 @@ import scipy.sparse as sp
 
 
 def rayleigh_ritz(K: sp.spmatrix, M: sp.spmatrix, Phi: np.ndarray):
-    """Φ V with (Φᵀ K Φ) V = (Φᵀ M Φ) V Λ: reduced M = I and K = Λ (frequencies reportable)."""
+    """Φ V with (Φᵀ K Φ) V = (Φᵀ M Φ) V Λ: reduced M = I and K = Λ (frequencies reportable).
+    An empty basis (no modes kept) stays empty."""
+    if Phi.shape[1] == 0:
+        return np.zeros(0), Phi
     Kr, Mr = Phi.T @ (K @ Phi), Phi.T @ (M @ Phi)
     lam, V = la.eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
     Phi = Phi @ V

@@ -109,6 +109,16 @@ def test_invariants_reproduce_mass_properties(tmp_path):
     assert np.abs(sum(inv["P2"][k, k] for k in range(3)) - rom.M).max() < 1e-10
 
 
+@pytest.mark.parametrize("interfaces, static", [(None, 0), ({"A": face(-0.5), "B": face(0.5)}, 6)], ids=["frame", "two"])
+def test_no_fixed_interface_modes_leave_the_static_modes(tmp_path, interfaces, static):
+    """modes = 0 (allowed): Craig–Bampton keeps only the constraint modes of the interfaces other
+    than the frame (Guyan's static condensation: 6 for B), none with the frame alone, where the
+    body is rigid; the inertia is the FE model's either way."""
+    s, rom, fe = reduced(tmp_path, {"method": "craig-bampton", "modes": 0, "frame": "A"}, size=0.02,
+                         interfaces=interfaces or {"A": face(-0.5)})
+    assert rom.n_modes == static and rom.invariants["mass"] == pytest.approx(fe.mass_properties()["mass"], rel=1e-10)
+
+
 def test_craig_bampton_static_modes_are_exact_for_interface_loads(tmp_path):
     # Clamp A (the frame), load B's master with a unit force or moment: the full FE static
     # solution lies in the Craig–Bampton basis, so the ROM reproduces it to solver round-off.
