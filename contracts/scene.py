@@ -280,7 +280,9 @@ SCENE = Table({
     }), {}),
     "solver": Field(Table({
         "method": Field("str", "generalized-alpha", choices=("generalized-alpha", "explicit")),
-        "dt": Field("float", 1e-3, positive),
+        # a steel wave crosses 1 µm in 2e-10 s: no mechanism needs a step below 1e-12 s, and the
+        # iteration matrix's 1/dt² stays far inside doubles above it
+        "dt": Field("float", 1e-3, bounded(1e-12, 1e6, "s")),
         "rho_inf": Field("float", 0.9, unit_interval),
         # Newton: the error left in x, θ/(1 − θ) max |Δx| (θ the contraction of the last two
         # updates), <= tol · max(1, |x|); below ~1e-15 double precision cannot resolve it
