@@ -489,6 +489,8 @@ def _check_steps(data: dict):
     """Fixed steps reach t_end exactly (dt divides it); no run records more than MAX_STEPS."""
     t_end, dt = data["scene"]["t_end"], data["solver"]["dt"]
     n = t_end / dt
+    if n < 1 - 1e-9:
+        raise InputError("scene.t_end", t_end, f"is shorter than one step (solver.dt = {dt:g} s); allowed: at least dt")
     if not n <= MAX_STEPS:
         raise InputError("solver.dt", dt, f"with scene.t_end = {t_end:g} s makes {n:.3g} steps; allowed: at most "
                                           f"{MAX_STEPS:.0e} (every step is recorded): a larger dt or a shorter t_end")

@@ -358,7 +358,7 @@ def _check_outputs(args):
     out = getattr(args, "out", None)
     scene = getattr(args, "scene", None) or getattr(args, "source", None)
     if out is not None:
-        if scene is not None and Path(out).resolve() == Path(scene).resolve():
+        if scene is not None and os.path.realpath(out) == os.path.realpath(scene):    # a symlink loop: no error here
             raise InputError("--out", str(out), "is the scene file it reads; allowed: another path")
         check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir,
                  "animate": check_output_file, "export": check_output_file}
@@ -367,7 +367,7 @@ def _check_outputs(args):
     if build is not None:
         check_output_dir(build, "--build-dir")
         if out is not None and args.command in ("simulate", "demo"):
-            a, b = Path(out).resolve(), Path(build).resolve()
+            a, b = Path(os.path.realpath(out)), Path(os.path.realpath(build))
             if a == b or a in b.parents or b in a.parents:
                 raise InputError("--build-dir", str(build), f"{'is' if a == b else 'overlaps'} the results folder "
                                  f"--out {out}; allowed: a folder apart from it")

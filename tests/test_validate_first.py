@@ -96,7 +96,7 @@ SYMMETRIC_TOP = "inertia = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.15]]"
     ('t_end = 0.002', 't_end = 0.0025', "solver.dt", "must divide scene.t_end"),
     ('t_end = 0.002', 't_end = 1e300', "solver.dt", "at most 1e+07"),
     ('dt = 1e-3', 'dt = 1e-300', "solver.dt", "[1e-12, 1e+06]"),
-    ('t_end = 0.002', 't_end = 1e-200', "solver.dt", "must divide scene.t_end"),
+    ('t_end = 0.002', 't_end = 1e-200', "scene.t_end", "shorter than one step"),
     ('dt = 1e-3', 'dt = 1e-3\ntol = 1e-300', "solver.tol", "[1e-15, 1e-2]"),
     ('dt = 1e-3', 'dt = 1e-3\nmax_iterations = 1', "solver.max_iterations", "[2, 1000]"),
     ('t_end = 0.002', 't_end = 0.002\ngravity = [0.0, -1e308, 0.0]', "scene.gravity", "at most 100000"),
