@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import run_ffrf, run_json
+from conftest import ROOT, run_ffrf, run_json
 
 BAR = """
 [[bodies]]
@@ -196,9 +196,12 @@ inertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     (["bar.toml", "--body", "bar", "--to", "inp", "-o", "folder"], "--out = "),
     (["bar.toml", "--to", "inp", "-o", "x.inp"], "--body = None"),
     (["build/none.fe.h5", "--to", "exudyn", "-o", "x.npz"], "SOURCE = "),
+    (["block.toml", "--body", "block", "--to", "inp", "-o", "x.inp"], "bodies.block.fe_model = 'abaqus'"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, field):
-    """One line on stderr naming the field, the value and what is allowed; exit 2; nothing written."""
+    """One line on stderr naming the field, the value and what is allowed; exit 2; nothing written.
+    An imported FE model has no deck of ffrf's to write (it raised KeyError: exit 1)."""
+    (tmp_path / "block.toml").write_text((ROOT / "scenes" / "abaqus_block.toml").read_text().replace('"../', f'"{ROOT}/'))
     (tmp_path / "bar.toml").write_text(BAR.format(size=0.05))
     (tmp_path / "rigid.toml").write_text(RIGID)
     (tmp_path / "folder").mkdir()

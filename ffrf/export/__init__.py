@@ -22,6 +22,10 @@ TARGETS = ("inp", "exudyn", "mbdyn", "sid")
 ROM_TARGETS = ("exudyn", "mbdyn", "sid")       # these need the ROM, not only the FE model
 
 
+_IMPORTED = ("--to inp writes the tetrahedra and materials of a body ffrf meshed; an imported FE model is "
+             "already its exporter's file; allowed: a body built from its geometry (no fe_model table)")
+
+
 def check_target(to: str):
     if to not in TARGETS:
         raise InputError("--to", to, f"{did_you_mean(to, TARGETS)}allowed: {', '.join(TARGETS)}")
@@ -37,6 +41,8 @@ def _exportable(scene, name: str, to: str) -> dict:
     if b["model"] != "solid":
         raise InputError(f"{where}.model", b["model"], f"--to {to} needs a tetrahedral FE model; allowed: 'solid' "
                          "(a beam body has no FE model)")
+    if to == "inp" and "fe_model" in b:
+        raise InputError(f"{where}.fe_model", b["fe_model"].get("format"), _IMPORTED)
     if "rom" in b:
         raise InputError(f"{where}.rom", b["rom"], f"--to {to} needs the FE model the ROM is built from; allowed: a "
                          "body built from its geometry (no rom = ... file)")
@@ -60,6 +66,8 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
             raise InputError("SOURCE", str(source), f"--to {to} needs a scene and --body (the ROM and its FE "
                              "model's interface node sets); allowed with an FE file (.fe.h5): --to inp")
         fe, rom = read_fe_body(source), None
+        if fe.elements:
+            raise InputError("SOURCE", str(source), _IMPORTED)
     else:
         from contracts.scene import load_scene
         from ffrf.pipeline import flexible_rom
