@@ -333,7 +333,7 @@ def plot_pareto(path, rows: list, knobs: list, title: str, err_key: str = "max_e
         o = np.argsort(cost[front])
         ax.loglog(cost[front][o], y[front][o], "-", color="k", lw=1.0, drawstyle="steps-post")
         ax.loglog(cost[front], y[front], "o", mfc="none", mec="k", ms=11, mew=1.2, label="Pareto front")
-    n_failed = len(rows) - len(ok)
+    n_failed = sum(r["status"] != "ok" for r in rows)
     ax.set_title(title + (f"  ({n_failed} failed run{'s' * (n_failed > 1)} not shown)" if n_failed else "")
                  + "\npoints labelled " + " / ".join(k.label for k in knobs), fontsize="medium")
     ax.set_xlabel("wall time: preprocess + reduce + simulate (s)")
