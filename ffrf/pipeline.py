@@ -112,10 +112,10 @@ def _siblings_field(field: str, reduction: dict, siblings: list) -> bool:
 
 
 def _rigid_from_geometry(scene: Scene, b: dict, build_dir: Path, progress: Progress, build: bool):
-    from preprocess import preprocess_body, read_fe_body
+    from preprocess import cached_fe_body, preprocess_body, read_fe_body
     want, _ = built_inputs(scene, b)
     path = cache_path(build_dir, b["name"], want, "fe")
-    fe = cached(path, want, read_fe_body, progress)
+    fe = cached_fe_body(path, want, progress)
     if fe is not None:
         progress.say(f"FE model {path} is up to date")
     else:

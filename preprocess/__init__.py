@@ -15,7 +15,7 @@ import importlib
 
 # Lazy (PEP 562): `import preprocess.beam` and the pure modules must not load dolfinx.
 _API = {"FEBody": "body_model", "build_body_model": "body_model", "read_fe_body": "fe_file",
-        "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "stored_input_hash": "fe_file",
+        "write_fe_body": "fe_file", "write_mesh_vtu": "fe_file", "cached_fe_body": "fe_file", "stored_input_hash": "fe_file",
         "stored_checksum": "fe_file", "read_fe_stiffness": "fe_file",
         "preprocess_body": "run", "GeometricStiffness": "fe_operators",
         "nodal_stress_sums": "stress_operator", "VOIGT": "stress_operator"}

@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 import scipy.sparse as sp
 
+from contracts.cache import cached, mesh_vtu_beside
 from contracts.checksum import FileKind, checksum_of, read_checked, stamp, unusable
 from contracts.files import atomic_path
 from contracts.hashing import FE_FORMAT_VERSION
@@ -272,6 +273,18 @@ def physics_problem(body: FEBody, stored_mass: float) -> str | None:
             if not abs(got - want) <= MATERIAL_RTOL * abs(want):
                 return f"{what} {got:.9g}, allowed: {want:.9g} from the material and the volume"
     return None
+
+
+def cached_fe_body(path, want: str, progress=None) -> FEBody | None:
+    """The FE model cached at `path` when it is `want`'s (contracts.cache.cached), with its ParaView
+    mesh written again beside it where that is missing (a run stopped between the two files)."""
+    fe = cached(path, want, read_fe_body, progress)
+    vtu = mesh_vtu_beside(path)
+    if fe is not None and not vtu.exists():
+        write_mesh_vtu(vtu, fe)
+        if progress is not None:
+            progress.say(f"wrote the missing {vtu}")
+    return fe
 
 
 def write_mesh_vtu(path, body: FEBody) -> Path:

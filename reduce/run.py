@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from contracts.cache import cache_path, cached
+from contracts.cache import cache_path
 from contracts.errors import InputError
 from contracts.hashing import body_input_hash, rom_input_hash
 from contracts.parallel import on_root, share
 from contracts.progress import Progress
 from contracts.rom import INTERFACE_LOADS, ROM, load_case_names, write_rom
 from contracts.scene import Scene
-from preprocess import preprocess_body, read_fe_body, read_fe_stiffness, stored_checksum
+from preprocess import cached_fe_body, preprocess_body, read_fe_body, read_fe_stiffness, stored_checksum
 from preprocess.shape_integrals import VectorMass
 
 from .coupling import COMPONENTS, build_transform, interface_dofs, rigid_fit
@@ -45,7 +45,7 @@ def fe_model(scene: Scene, name: str, build_dir: Path, comm, progress: Progress)
     stale or failing its checks (contracts.cache.cached)."""
     want = body_input_hash(scene, scene.body(name))
     path = fe_path(scene, name, build_dir)
-    fe = on_root(comm, lambda: cached(path, want, read_fe_body, progress))
+    fe = on_root(comm, lambda: cached_fe_body(path, want, progress))
     if share(comm, fe is None if comm.rank == 0 else None):
         preprocess_body(scene, name, path, comm, progress)
         return read_fe_body(path) if comm.rank == 0 else None

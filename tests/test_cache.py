@@ -153,3 +153,21 @@ def test_bad_cache_input_is_one_line_exit_2(tmp_path, args, field):
     assert p.returncode == 2 and p.stdout == ""
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ffrf: error: ") and field in lines[0]
+
+
+def test_a_cached_fe_model_without_its_mesh_file_gets_it_again(tmp_path):
+    """A run stopped between writing an FE model and its ParaView mesh (.mesh.vtu) left the model
+    alone in the cache, and every later run took it as up to date: the mesh file is now written
+    again from the model when the model is next read, with the same content."""
+    scene = tmp_path / "bar.toml"
+    scene.write_text((ROOT / "scenes" / "flexible_pendulum.toml").read_text().replace("size = 0.01", "size = 0.05")
+                     .replace("mesh_size = 0.005", "mesh_size = 0.05"))
+    build = tmp_path / "build"
+    p = run_ffrf("preprocess", scene, "--body", "rod", "--build-dir", build, "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    vtu = next(build.glob("rod-*.mesh.vtu"))
+    first = vtu.read_bytes()
+    vtu.unlink()
+    p = run_ffrf("reduce", scene, "--body", "rod", "--build-dir", build, cwd=tmp_path)
+    assert p.returncode == 0 and "is up to date" in p.stderr and f"wrote the missing {vtu}" in p.stderr, p.stderr
+    assert vtu.read_bytes() == first
