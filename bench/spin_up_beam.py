@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from ffrf.pipeline import body_roms  # noqa: E402
 from contracts.scene import load_scene  # noqa: E402
-from multibody.generalized_alpha import SimulationError  # noqa: E402
+from contracts.errors import SimulationError  # noqa: E402
 from multibody.simulate import simulate  # noqa: E402
 from reference.corotational_beam import spin_up  # noqa: E402
 

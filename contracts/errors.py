@@ -35,3 +35,7 @@ class UnusableFile(InputError):
     def __init__(self, kind: str, path, problem: str, remedy: str):
         self.path, self.problem = str(path), problem
         super().__init__(kind, str(path), f"{problem}; {remedy}")
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on; the message names the time, the residual and a likely cause."""

@@ -14,10 +14,9 @@ import warnings
 from pathlib import Path
 
 from contracts import cache, interrupt
-from contracts.errors import InputError
+from contracts.errors import InputError, SimulationError
 from contracts.files import check_output_dir, check_output_file, check_results_folder
 from contracts.progress import Progress
-from multibody.generalized_alpha import SimulationError
 
 from . import __version__
 

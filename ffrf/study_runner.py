@@ -458,7 +458,7 @@ def worker_main(task_file: str) -> int:
     import logging
     import traceback
 
-    from multibody.generalized_alpha import SimulationError
+    from contracts.errors import SimulationError
 
     logging.getLogger().setLevel(logging.WARNING)
     spec = json.loads(Path(task_file).read_text())

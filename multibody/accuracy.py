@@ -44,10 +44,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from contracts.errors import InputError
+from contracts.errors import InputError, SimulationError
 from contracts.scene import Scene
 
-from .generalized_alpha import SimulationError
 from .history import History
 from .model import Model, build_model
 from .runs import Runs

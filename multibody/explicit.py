@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .generalized_alpha import SimulationError, Step, index1_solve
+from contracts.errors import SimulationError
+
+from .generalized_alpha import Step, index1_solve
 
 
 def constraint_rate(system, x, xd, t, eps=1e-6):

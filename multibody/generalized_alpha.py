@@ -21,11 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contracts.errors import SimulationError
+
 from . import kernels
-
-
-class SimulationError(RuntimeError):
-    """A run that cannot go on; the message names the time, the residual and a likely cause."""
 
 
 def alpha_parameters(rho_inf: float):

@@ -5,14 +5,14 @@ import time
 
 import numpy as np
 
-from contracts.errors import InputError
+from contracts.errors import InputError, SimulationError
 from contracts.progress import Progress
 from contracts.scene import Scene
 
 from . import kernels
 from .compile_ahead import COMPILE_SECONDS
 from .explicit import RungeKutta4, highest_frequency
-from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, SimulationError, consistent_initial_state
+from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, consistent_initial_state
 from .history import BodyTrack, History
 from .initial_state import project_rigid
 from .markers import elastic_deflection

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .generalized_alpha import UNDAMPED_RHO_INF, SimulationError
+from contracts.errors import SimulationError
+
+from .generalized_alpha import UNDAMPED_RHO_INF
 
 
 class DeflectionGuard:

@@ -11,7 +11,7 @@ from contracts.errors import InputError
 from ffrf.pipeline import body_roms
 from contracts.rom import read_rom
 from contracts.scene import scene_from_dict
-from multibody.generalized_alpha import SimulationError
+from contracts.errors import SimulationError
 from multibody.simulate import simulate
 from multibody.validity import MultiplierGuard
 from reduce import reduce_body

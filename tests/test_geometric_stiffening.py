@@ -22,7 +22,8 @@ from contracts.hashing import rom_input_hash
 from ffrf.pipeline import body_roms
 from contracts.rom import read_rom
 from contracts.scene import load_scene, scene_from_dict
-from multibody.generalized_alpha import SimulationError, consistent_initial_state
+from contracts.errors import SimulationError
+from multibody.generalized_alpha import consistent_initial_state
 from multibody.model import build_model
 from multibody.simulate import simulate
 from reduce import reduce_body

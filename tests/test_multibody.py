@@ -11,7 +11,7 @@ from contracts.errors import InputError
 from contracts.rom import read_rom, rigid_rom
 from contracts.scene import scene_from_dict
 from multibody.explicit import accelerations
-from multibody.generalized_alpha import SimulationError
+from contracts.errors import SimulationError
 from multibody.model import build_model
 from multibody.rotations import rotation_matrix
 from multibody.simulate import simulate
