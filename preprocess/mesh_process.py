@@ -89,8 +89,15 @@ def _shared_worker(log: Path) -> Worker:
 
 
 def _close_shared():
+    """At exit: end the meshing child; a Ctrl-C while it ends (its process group got the same
+    SIGINT) kills it instead of printing a traceback after the run's one line."""
     if "worker" in _shared:
-        _shared.pop("worker").close()
+        worker = _shared.pop("worker")
+        try:
+            worker.close()
+        except KeyboardInterrupt:
+            worker.proc.kill()
+            worker.proc.wait()
 
 
 atexit.register(_close_shared)

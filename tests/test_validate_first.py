@@ -10,6 +10,7 @@ and asserts without a timer that nothing was built: the build folder stays empty
 got as far as meshing would leave the FE file there.
 """
 import signal
+import sys
 import subprocess
 import time
 
@@ -212,6 +213,21 @@ def test_ctrl_c_while_gmsh_meshes(tmp_path):
     code, last = interrupt_when(["preprocess", scene, "--body", "rod", "-o", out], "meshing rod ...", tmp_path)
     assert code == 130 and last == MESSAGE, last
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.toml"]
+
+
+def test_ctrl_c_while_gmsh_loads_is_python_s_to_handle():
+    """gmsh.py sets SIGINT to the default action before it loads libgmsh (~0.5 s): a Ctrl-C then
+    killed the process without a word. Imported through preprocess.gmsh_api that call is declined:
+    the same SIGINT, sent while the library loads, raises KeyboardInterrupt once it has loaded."""
+    code = ("import signal, sys, numpy\nprint('ready', flush=True)\ntry:\n    import preprocess.gmsh_api\n"
+            "except KeyboardInterrupt:\n    sys.exit(42)\n"
+            "sys.exit(43 if signal.getsignal(signal.SIGINT) is signal.default_int_handler else 44)")
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) in (42, 43)          # 43: the import was done before the signal came
 
 
 @pytest.mark.parametrize("fault, code, words", [
