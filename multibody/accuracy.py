@@ -188,7 +188,8 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
         _time_step(scene, roms, history, out, bands, progress, runs)
     k = companion_step(out) if companion_step is not None and sources - {"time_step"} else 1
     later = set() if k == 0 else sources - {"time_step"}
-    base = CompanionStep(k, history if k <= 1 else runs.simulate(scene, roms, None, step_factor=k))
+    base = CompanionStep(k, history if k <= 1 else runs.simulate(scene, roms, _quiet(progress, f"run at {k}·dt"),
+                                                                   step_factor=k))
     if "modes" in later:
         _modes(scene, roms, history, base, companions.get("modes"), out, bands, progress, runs)
     if "model_form" in later:
@@ -216,12 +217,18 @@ class CompanionStep:
         return "" if self.k == 1 else f" at {self.k}·dt"
 
 
+def _quiet(progress, what: str):
+    """An estimate's run says no progress, and its warnings (once, with the model's) as its own."""
+    return None if progress is None else progress.within(f"[{what}]").muted()
+
+
 def _same_step(companion: tuple, base: CompanionStep, what: str, progress, runs: Runs):
     """The companion (scene, roms) run at the base's step (a variant: the same solver settings)."""
     if progress is not None:
         progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}"
                      + base.label)
-    return runs.simulate(companion[0], companion[1], step_factor=base.k)
+    return runs.simulate(companion[0], companion[1], _quiet(progress, f"{what.replace('_', ' ')} estimate's run"),
+                         step_factor=base.k)
 
 
 def body_sizes(scene: Scene, history: History) -> dict:
@@ -285,7 +292,8 @@ def _mesh(base: CompanionStep, coarse, out: dict, bands: dict, progress, runs: R
     if progress is not None:
         progress.say(f"  mesh: the run again on meshes {ratio:.3g}x and {ratio * ratio:.3g}x coarser{base.label}")
     try:
-        coarse_runs = [runs.simulate(c[0], c[1], step_factor=base.k) for c in coarse]
+        coarse_runs = [runs.simulate(c[0], c[1], _quiet(progress, "mesh estimate's run"), step_factor=base.k)
+                       for c in coarse]
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["mesh"] = f"not estimated: a run on a coarser mesh failed ({e})"
@@ -342,7 +350,8 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
         if progress is not None:
             progress.say(f"  time step: the run again at {runs_at[k]}")
         try:
-            longer.append(runs.simulate(scene, roms, None, step_factor=k))
+            longer.append(runs.simulate(scene, roms, _quiet(progress, f"time step estimate's run at {k}·dt"),
+                                        step_factor=k))
         except (SimulationError, InputError) as e:
             why = f"the run at {runs_at[k]} failed ({e})"
             break

@@ -16,7 +16,7 @@ import copy
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_ffrf
 from contracts.errors import InputError
 from contracts.scene import read_scene_file, scene_from_dict
 from ffrf.pipeline import body_roms
@@ -109,3 +109,14 @@ def test_step_control_needs_a_flexible_sensor():
     raw["sensors"] = []
     with pytest.raises(InputError, match="solver.adaptive.*sensors.*flexible body"):
         scene_from_dict(raw, DAMPED.parent, str(DAMPED))
+
+
+def test_a_warning_is_said_once_though_the_estimate_runs_the_model_again(tmp_path):
+    """The damped pendulum's controlled run forces steps at its shortest allowed step, and so do
+    the error estimate's runs of the same model (at 2·dt, with more modes, stiffened, coarser):
+    the warning is one line, where it was four identical ones."""
+    p = run_ffrf("simulate", ROOT / "scenes" / "damped_pendulum.toml", "--out", tmp_path / "out", "--build-dir",
+                 tmp_path / "build", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    warned = [ln for ln in p.stderr.splitlines() if "at the shortest step allowed" in ln]
+    assert len(warned) == 1 and warned[0].startswith("ffrf: warning: step-size control:"), p.stderr
