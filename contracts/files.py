@@ -24,6 +24,8 @@ _TEMP = re.compile(r"\.(?P<target>.+)\.ffrf-[A-Za-z0-9_]+\.tmp")
 # run that did). A folder holding anything else is not replaced: it is the user's.
 RESULTS_ENTRIES = frozenset({"sensors.csv", "results.h5", "sensors.png", "deflection.png", "energy.png",
                              "constraints.png", "reactions.png", "animation.pvd", "animation", "manifest.json"})
+# ... and a study folder (ffrf/study_runner.py): its tables, plot, runs and build cache.
+STUDY_ENTRIES = frozenset({"study.csv", "study.md", "pareto.png", "runs", "build"})
 
 
 def fault_point(name: str):
@@ -177,17 +179,18 @@ def _check_writable(base: Path, path: Path, field: str):
         raise InputError(field, str(path), f"cannot be written ({base}: {e.strerror})") from None
 
 
-def check_results_folder(path, field: str):
+def check_results_folder(path, field: str, entries=RESULTS_ENTRIES, what: str = "run"):
     """Refuse, before any work, a results folder that cannot be made, or an existing one that
-    holds anything but an earlier run's results (a run replaces the whole folder)."""
+    holds anything but what an earlier `what` wrote (`entries`: a run replaces the whole folder,
+    a study its tables, runs and cache)."""
     check_output_dir(path, field)
     path = Path(path)
     if path.is_dir():
-        other = sorted(set(os.listdir(path)) - RESULTS_ENTRIES)
+        other = sorted(set(os.listdir(path)) - entries)
         if other:
             raise InputError(field, str(path), f"holds {other[0]!r}{' and others' if len(other) > 1 else ''}, "
-                             f"which is not a result of ffrf (a run replaces the whole folder); allowed: a new "
-                             f"folder, an empty one, or one an earlier run wrote")
+                             f"which is not ffrf's output of a {what}; allowed: a new folder, an empty one, or "
+                             f"one an earlier {what} wrote")
         _check_writable(path.resolve().parent, path, field)
 
 

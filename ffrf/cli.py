@@ -15,7 +15,7 @@ from pathlib import Path
 
 from contracts import cache, interrupt
 from contracts.errors import InputError, SimulationError
-from contracts.files import check_output_dir, check_output_file, check_results_folder
+from contracts.files import STUDY_ENTRIES, check_output_dir, check_output_file, check_results_folder
 from contracts.progress import Progress
 
 from . import __version__
@@ -359,7 +359,8 @@ def _check_outputs(args):
     if out is not None:
         if scene is not None and os.path.realpath(out) == os.path.realpath(scene):    # a symlink loop: no error here
             raise InputError("--out", str(out), "is the scene file it reads; allowed: another path")
-        check = {"preprocess": check_output_file, "reduce": check_output_file, "study": check_output_dir,
+        check = {"preprocess": check_output_file, "reduce": check_output_file,
+                 "study": lambda p, f: check_results_folder(p, f, STUDY_ENTRIES, "study"),
                  "animate": check_output_file, "export": check_output_file}
         check.get(args.command, check_results_folder)(out, "--out")
     build = getattr(args, "build_dir", None) if args.command != "cache" else None

@@ -27,6 +27,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -245,6 +247,14 @@ def run_process(command: list, log: str, cwd: str, env: dict) -> tuple:
 
 # ---------------------------------------------------------------- the study
 
+def _remove_stale_runs(runs_dir: Path, n: int):
+    """An earlier, larger study's run folders (runs/NNN, NNN >= n) in the folder this one rewrites."""
+    if runs_dir.is_dir():
+        for old in runs_dir.iterdir():
+            if old.is_dir() and re.fullmatch(r"\d{3}", old.name) and int(old.name) >= n:
+                shutil.rmtree(old)
+
+
 def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", sensor: str | None = None,
               jobs: int | None = None, progress: Progress | None = None, target: float | None = None,
               estimate: bool = False, executor: str = "local") -> dict:
@@ -298,6 +308,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
                  f"{sum(t.kind == 'reduce' for t in tasks.values())} ROMs, {jobs} processes at a time")
     build = out_dir.resolve() / "build"              # every entry is in use: never bounded (contracts/cache.py)
     build.mkdir(parents=True, exist_ok=True)
+    _remove_stale_runs(out_dir.resolve() / "runs", len(points))
     (build / UNBOUNDED).touch()
     try:
         run_tasks(tasks, jobs, progress, pool)

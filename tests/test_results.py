@@ -334,7 +334,7 @@ def test_a_folder_holding_other_files_is_not_replaced(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="'notes.txt'.*not a result of ffrf"):
+    with pytest.raises(InputError, match="'notes.txt'.*not ffrf's output of a run"):
         write_results(out, synthetic_history(N=5))
     assert [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "notes.txt").read_text() == "mine"
 

@@ -276,3 +276,22 @@ def test_bad_reference_and_sensor(tmp_path):
         p = run_ffrf("study", RIGID, "--vary", "solver.dt=1e-3,5e-4", *args, "--out", out)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and field in p.stderr, p.stderr
         assert not out.exists()
+
+
+def test_a_study_rewrites_only_a_study_folder_and_drops_an_earlier_ones_extra_runs(tmp_path):
+    """--out holding anything but a study's output (another run's results, the user's files) is
+    refused before any work, as simulate refuses its folder; an earlier study's folder is
+    rewritten, and the run folders a larger grid left are removed with it (they were read as this
+    study's)."""
+    scene = _rigid_scene(tmp_path)
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    p = run_ffrf("study", scene, "--vary", "solver.dt=2e-3,1e-3", "--out", out, "--quiet")
+    assert p.returncode == 2 and "holds 'notes.txt'" in p.stderr and sorted(x.name for x in out.iterdir()) == ["notes.txt"]
+    (out / "notes.txt").unlink()
+    _study(scene, "--vary", "solver.dt=4e-3,2e-3,1e-3", "--out", out)
+    assert sorted(x.name for x in (out / "runs").iterdir()) == ["000", "001", "002"]
+    s = _study(scene, "--vary", "solver.dt=2e-3,1e-3", "--out", out)
+    assert s["runs"] == 2 and sorted(x.name for x in (out / "runs").iterdir()) == ["000", "001"]
+    assert len(_read(out / "study.csv")) == 2
