@@ -254,7 +254,7 @@ def largest_deflection_frame(parts: list) -> int:
 
 # ---------------------------------------------------------------- the command
 
-def _check_args(folder: Path, out: Path, scale, fps: float):
+def _check_args(folder: Path, out: Path, scale, fps: float, at_time):
     if not (folder / "animation.pvd").is_file():
         raise InputError("DIR", str(folder), "holds no animation.pvd; allowed: a results folder of ffrf simulate")
     if out.suffix.lower() not in FORMATS:
@@ -266,6 +266,8 @@ def _check_args(folder: Path, out: Path, scale, fps: float):
         raise InputError("--scale", scale, "allowed: a number >= 0 (1: true size)")
     if not (math.isfinite(fps) and 0 < fps <= 100):
         raise InputError("--fps", fps, "allowed: a number > 0 and <= 100")
+    if at_time is not None and not math.isfinite(at_time):
+        raise InputError("--time", at_time, "allowed: a time of the run in s (the nearest frame is drawn)")
     check_output_file(out, "-o")
 
 
@@ -278,7 +280,7 @@ def animate(folder, out=None, scale: float | None = None, at_time: float | None 
     progress = progress or Progress(enabled=False)
     folder = Path(folder)
     out = Path(out) if out is not None else folder.parent / f"{folder.name}.gif"
-    _check_args(folder, out, scale, fps)
+    _check_args(folder, out, scale, fps, at_time)
     t0 = time.perf_counter()
     times, parts = read_animation(folder, progress)
     scale = stored_scale(folder) if scale is None else float(scale)

@@ -302,7 +302,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
     pool, workers = _mpi_pool() if executor == "mpi" else (None, _cores())
     tasks, runs = plan_tasks(points, knobs, out_dir.resolve(), estimate)   # the processes run in their own folders
     width = max(sum(t.kind == k for t in tasks.values()) for k in STAGES)
-    jobs = jobs or max(1, min(workers, width))
+    jobs = min(jobs, width) if jobs else max(1, min(workers, width))   # no more at a time than a stage has runs
     progress.say(f"study of {scene_path}: {len(points)} runs ({' x '.join(str(len(k.values)) for k in knobs)}), "
                  f"{sum(t.kind == 'preprocess' for t in tasks.values())} FE models, "
                  f"{sum(t.kind == 'reduce' for t in tasks.values())} ROMs, {jobs} processes at a time")

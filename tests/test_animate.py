@@ -183,7 +183,8 @@ def test_animate_gif_has_every_frame(run, tmp_path):
 def test_animate_refusals(run, tmp_path):
     out, _ = run
     for args, field in [((tmp_path,), "DIR"), ((out, "-o", tmp_path / "x.avi"), "-o"),
-                        ((out, "--scale", -1), "--scale"), ((out, "--fps", 0), "--fps")]:
+                        ((out, "--scale", -1), "--scale"), ((out, "--fps", 0), "--fps"),
+                        ((out, "-o", tmp_path / "x.png", "--time", "nan"), "--time")]:
         p = run_ffrf("animate", *args, "--quiet")
         assert p.returncode == 2 and p.stderr.startswith(f"ffrf: error: {field} = "), p.stderr
         assert p.stderr.count("\n") == 1
