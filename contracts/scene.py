@@ -77,6 +77,18 @@ def at_most(limit: float, why: str):
     return check
 
 
+# An accuracy target: a fraction of a sensor's deflection signal. Below MIN_TARGET a run's own
+# Newton tolerance (1e-12 of the positions a step) and round-off, summed over 1e4-1e6 steps, are
+# 1e-5-1e-2 of a 0.1-1 mm deflection: the estimates would chase the solver's noise.
+MIN_TARGET = 1e-4
+
+
+def target_problem(v):
+    return None if MIN_TARGET <= v < 1 else (f"must lie in [{MIN_TARGET:g}, 1) (a fraction of the deflection "
+                                            "signal, e.g. 0.02; below that the solver's own tolerance and round-off "
+                                            "are of the order of the target)")
+
+
 def bounded(lo: float, hi: float, why: str):
     return lambda v: None if lo <= v <= hi else f"must lie in [{lo:g}, {hi:g}] ({why})"
 
@@ -306,8 +318,7 @@ SCENE = Table({
     # sensor's deflection at most target x its deflection signal, or at most floor_m metres
     "accuracy": Field(Table({
         "estimate": Field("bool", True),
-        "target": Field("float", None, lambda v: None if 0 < v < 1 else "must be > 0 and < 1 (a fraction of "
-                                                                      "the deflection signal, e.g. 0.02)"),
+        "target": Field("float", None, target_problem),
         "sensors": Field("strlist"),                # default: every sensor on a flexible body
         "floor_m": Field("float", 0.0, non_negative),
         "max_models": Field("int", 12, lambda v: None if v >= 1 else "must be >= 1"),

@@ -213,10 +213,10 @@ def _simulate(scene_path, out, build_dir, progress, accuracy=None, frames=None):
             raise InputError("--frames", frames, "allowed: an integer from 2 to 100000 (first and last step are kept)")
         scene.data["output"] = {"frames": frames}                  # instead of the scene's count or interval
     if accuracy is not None:
-        if not 0 < accuracy < 1:
-            raise InputError("--accuracy", accuracy, "must be > 0 and < 1 (a fraction of the deflection signal, "
-                             "e.g. 0.02)")
         from contracts.references import check_references
+        from contracts.scene import target_problem
+        if target_problem(accuracy):
+            raise InputError("--accuracy", accuracy, target_problem(accuracy))
         scene.data["accuracy"]["target"] = accuracy
         check_references(scene.data, scene.resolve)          # a target needs a sensor on a flexible body
     return simulate_scene(scene, out, build_dir, progress), 0

@@ -40,6 +40,7 @@ from contracts.cache import UNBOUNDED, cache_path
 from contracts.errors import InputError
 from contracts.files import atomic_path
 from contracts.progress import Progress
+from contracts.scene import target_problem
 from .study import (expand_grid, finest_index, headline, knob_lines, markdown, pareto_mask, plot_pareto,
                     sensor_error, write_csv)
 
@@ -293,8 +294,8 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
             raise InputError("--reference", reference,
                              f"covers t = {t_ref[0]:g}..{t_ref[-1]:g} s; the runs need 0..{t_end:g} s")
         ref_track = (t_ref, tracks[sensor], defl.get(sensor))
-    if target is not None and not 0 < target < 1:
-        raise InputError("--target", target, "must be > 0 and < 1 (a fraction of the deflection signal)")
+    if target is not None and target_problem(target):
+        raise InputError("--target", target, target_problem(target))
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
     if out_dir.exists() and not out_dir.is_dir():

@@ -324,6 +324,8 @@ def test_a_run_is_known_by_what_determines_it(build):
 @pytest.mark.parametrize("args, extra, field", [
     (["--accuracy", "1.5"], "", "--accuracy"),
     (["--accuracy", "0"], "", "--accuracy"),
+    (["--accuracy", "1e-300"], "", "--accuracy"),                # below the solver's own tolerance
+    ([], "\n[accuracy]\ntarget = 1e-6\n", "accuracy.target"),
     ([], "\n[accuracy]\ntarget = 1.0\n", "accuracy.target"),
     ([], "\n[accuracy]\ntarget = 0.1\nsensors = [\"tpi\"]\n", "accuracy.sensors"),
     ([], "\n[[bodies]]\nname = \"ball\"\ntype = \"rigid\"\nmass = 1.0\ncenter_of_mass = [0.0, 0.0, 0.0]\n"
