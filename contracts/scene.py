@@ -529,6 +529,10 @@ def _check_body(b: dict, planar: bool):
                 raise InputError(f"{where}.{key}", None, "is required for a flexible solid body")
     if b["type"] == "rigid" and "geometry" not in b and "fe_model" not in b and "mass" not in b:
         raise InputError(f"{where}.mass", None, "a rigid body needs either geometry+material, fe_model or mass")
+    if b["type"] == "rigid" and "mass" in b and "rom" not in b:
+        missing = next((k for k in ("center_of_mass", "inertia") if k not in b), None)
+        if missing:
+            raise InputError(f"{where}.{missing}", None, "a rigid body with mass needs center_of_mass and inertia")
     if "geometry" in b and "material" not in b:
         raise InputError(f"{where}.material", None, "is required with geometry")
     if "geometry" in b and "mesh" not in b:

@@ -34,12 +34,10 @@ def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None,
     build_dir = Path(build_dir)
     roms = {}
     for b in scene.bodies:
-        name, where = b["name"], f"bodies.{b['name']}"
+        name = b["name"]
         if "rom" in b:
             roms[name] = read_rom(scene.resolve(b["rom"]))
-        elif b["type"] == "rigid" and "mass" in b:
-            if "center_of_mass" not in b or "inertia" not in b:
-                raise InputError(f"{where}.inertia", None, "a rigid body with mass needs center_of_mass and inertia")
+        elif b["type"] == "rigid" and "mass" in b:               # with center_of_mass and inertia (contracts.scene)
             roms[name] = rigid_rom(name, b["mass"], b["center_of_mass"], b["inertia"])
         elif b["type"] == "rigid":
             roms[name] = _rigid_from_geometry(scene, b, build_dir, progress, build)

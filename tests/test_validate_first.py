@@ -94,6 +94,8 @@ SYMMETRIC_TOP = "inertia = [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.15]]"
      "must be positive"),
     ('[[joints]]', RIGID + SYMMETRIC_TOP.replace("[0.1, 0.0, 0.0]", "[0.1, 0.02, 0.0]") + '\n[[joints]]',
      "bodies.ball.inertia", "symmetric"),
+    ('[[joints]]', RIGID.replace("center_of_mass = [0.0, 0.0, 0.0]\n", "") + SYMMETRIC_TOP + '\n[[joints]]',
+     "bodies.ball.center_of_mass", "needs center_of_mass and inertia"),
     ('t_end = 0.002', 't_end = 0.0025', "solver.dt", "must divide scene.t_end"),
     ('t_end = 0.002', 't_end = 1e300', "solver.dt", "at most 1e+07"),
     ('dt = 1e-3', 'dt = 1e-300', "solver.dt", "[1e-12, 1e+06]"),
