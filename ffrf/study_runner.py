@@ -38,7 +38,7 @@ from pathlib import Path
 
 from contracts.cache import UNBOUNDED, cache_path
 from contracts.errors import InputError
-from contracts.files import atomic_path
+from contracts.files import STUDY_ENTRIES, atomic_path, check_results_folder
 from contracts.progress import Progress
 from contracts.scene import target_problem
 from .study import (expand_grid, finest_index, headline, knob_lines, markdown, pareto_mask, plot_pareto,
@@ -298,8 +298,7 @@ def run_study(scene_path, knobs: list, out_dir, reference: str = "finest", senso
         raise InputError("--target", target, target_problem(target))
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise InputError("--jobs", jobs, "allowed: an integer >= 1")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out", str(out_dir), "is a file; allowed: a folder (created if missing)")
+    check_results_folder(out_dir, "--out", STUDY_ENTRIES, "study")    # before its old runs are removed, below
     pool, workers = _mpi_pool() if executor == "mpi" else (None, _cores())
     tasks, runs = plan_tasks(points, knobs, out_dir.resolve(), estimate)   # the processes run in their own folders
     width = max(sum(t.kind == k for t in tasks.values()) for k in STAGES)

@@ -289,6 +289,11 @@ def test_a_study_rewrites_only_a_study_folder_and_drops_an_earlier_ones_extra_ru
     (out / "notes.txt").write_text("mine")
     p = run_ffrf("study", scene, "--vary", "solver.dt=2e-3,1e-3", "--out", out, "--quiet")
     assert p.returncode == 2 and "holds 'notes.txt'" in p.stderr and sorted(x.name for x in out.iterdir()) == ["notes.txt"]
+    (out / "runs" / "005").mkdir(parents=True)                 # the Python API refuses it too, removing nothing
+    from ffrf.study_runner import run_study
+    with pytest.raises(InputError, match="holds 'notes.txt'"):
+        run_study(scene, [parse_vary("solver.dt=2e-3,1e-3")], out)
+    assert (out / "runs" / "005").is_dir()
     (out / "notes.txt").unlink()
     _study(scene, "--vary", "solver.dt=4e-3,2e-3,1e-3", "--out", out)
     assert sorted(x.name for x in (out / "runs").iterdir()) == ["000", "001", "002"]
