@@ -39,7 +39,7 @@ import numpy as np
 
 from contracts.errors import InputError
 from contracts.files import atomic_path
-from contracts.tensors import second_moments
+from contracts.tensors import inertia, second_moments
 
 from .modal_rom import modal_rom
 
@@ -195,7 +195,7 @@ def read_fem(path, interfaces: dict | None = None):
             - np.einsum("i,ia,ib->ab", lumped[:, 0], r, r) + np.diag(lumped[:, 3:].sum(axis=0))
     if not mass > 0:
         raise InputError(f"{where} RECORD GROUP {12 if 12 in rec else 11}", float(mass), "allowed: a total mass > 0")
-    J_origin = J + mass * (com @ com * np.eye(3) - np.outer(com, com))
+    J_origin = J + inertia(mass * np.outer(com, com))                # Steiner: the point mass at the centre
     P0 = second_moments(J_origin)
     itfs = {lab[len(INTERFACE):] if lab.startswith(INTERFACE) else lab: i
             for i, lab in enumerate(labels) if not numeric[i]}

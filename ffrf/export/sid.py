@@ -251,7 +251,7 @@ def read_sid(path, interfaces: dict | None = None):
     M, K = body["Me"][0], body["Ke"][0]
     D = body["De"][0] if "De" in body else np.zeros((m, m))
     com = s0[:, 0] / mass
-    J_c = J0 - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    J_c = J0 - inertia(mass * np.outer(com, com))                    # Steiner: the point mass at the centre
     return modal_rom(path, raw, "SID file", f"the body reference frame of SID file {path.name}", x,
                      modes.reshape(3 * len(rows), m), K, M, D,
                      {"mass": mass, "s0": s0[:, 0], "I3": I3, "P0": P0, "P1": A, "P2": P2}, itfs,
