@@ -191,9 +191,9 @@ class Run:
     history: "History"
     estimates: dict                   # sensor -> multibody.accuracy.SensorEstimate ({} when off)
     simulate_s: float                 # building what was missing and integrating
+    integrate_s: float                # the time integration alone
     estimate_s: float                 # the error estimate's runs (and its models, built once)
     roms: dict                        # body name -> the ROM it ran with
-    integrate_s: float = 0.0          # the time integration alone
 
 
 def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None, runs=None, sources=None,
@@ -240,7 +240,7 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
                                 companions(scene, build_dir, progress, sources, roms))
             estimates = estimate_errors(scene, roms, history, progress, models, runs, sources, companion_step)
         t_est = time.perf_counter() - t0 - t_sim
-    return Run(scene, history, estimates, t_sim, t_est, roms, t_int)
+    return Run(scene, history, estimates, t_sim, t_int, t_est, roms)
 
 
 def _siblings(scene: Scene, sources=None) -> dict:
