@@ -97,7 +97,9 @@ class RungeKutta4:
 
     def advance(self, s: Step, k: int, T, X, V, L) -> Step:
         """k steps from s, the times and states after each into rows 0..k−1 of T, X, V, L."""
+        t0 = s.t
         for i in range(k):
+            s.t = t0 + i * self.h                     # not summed step by step: no drift over a chunk
             s = self.step(s)
             T[i], X[i], V[i], L[i] = s.t, s.x, s.xd, s.lam
         return s

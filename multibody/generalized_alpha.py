@@ -84,17 +84,16 @@ class GeneralizedAlpha:
         compiled kernel (Newton residual evaluations per step: self.iterations), unless a
         subclass overrides `step`, which is then called step by step."""
         if type(self).step is not GeneralizedAlpha.step:
+            t0 = s.t
             for i in range(k):
+                s.t = t0 + i * self.h                     # not summed step by step: no drift over a chunk
                 s = self.step(s)
                 T[i], X[i], V[i], L[i] = s.t, s.x, s.xd, s.lam
             return s
         return self._run(s, k, T, X, V, L)
 
     def _run(self, s: Step, k: int, T, X, V, L) -> Step:
-        t = s.t
-        for i in range(k):
-            t = t + self.h
-            T[i] = t
+        T[:k] = s.t + self.h * np.arange(1, k + 1)     # not summed step by step: no drift over a chunk
         drives = self.sys.drive_history(T[:k])
         rates = np.zeros_like(drives)
         if self.project:                                # θ̇_d by central differences

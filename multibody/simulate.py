@@ -91,6 +91,7 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, step_fa
     k = 0
     while k < n_steps:                       # up to the next progress report or check in one call
         m = min(report - k % report, n_steps - k, CHECK_EVERY)
+        s.t = k * dt                         # the step count's time, not a sum of steps: t_end exactly at the end
         s = integrator.advance(s, m, *rec.rows(k + 1, m))
         bad = np.flatnonzero(~np.isfinite(rec.X[k + 1:k + 1 + m]).all(axis=1))
         if bad.size:

@@ -16,6 +16,7 @@
   reach names the limiting source.
 """
 import copy
+import json
 import math
 import re
 
@@ -416,3 +417,17 @@ def test_estimates_against_a_nonlinear_slider_crank(tmp_path):
     assert 1 / 3 <= est[False].sources["model_form"] / true[False] <= 3, (true, signal)
     assert true[True] < 0.4 * true[False]
     assert 1 / 3 <= est[True].total_m / true[True] <= 3, (est[True].total_m, true, signal)
+
+
+def test_a_body_without_elastic_coordinates_says_why_it_has_no_estimate(tmp_path):
+    # modes = 0 on a beam held at its frame end: the body is rigid, its sensor deflects by
+    # nothing, so there is nothing to estimate; the run says so instead of staying silent.
+    text = (ROOT / "scenes" / "spin_up_beam.toml").read_text()
+    text = text.replace("modes = 4,", "modes = 0,").replace("t_end = 20.0", "t_end = 0.5")
+    assert "modes = 0," in text and "t_end = 0.5" in text
+    (tmp_path / "s.toml").write_text(text)
+    p = run_ffrf("simulate", tmp_path / "s.toml", "--out", tmp_path / "out", "--build-dir", tmp_path / "b",
+                 "--json", "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert "no error estimate at sensor(s) tip" in p.stderr and "reduction.modes = 0" in p.stderr
+    assert json.loads(p.stdout)["accuracy"] == {}

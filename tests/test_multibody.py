@@ -90,6 +90,18 @@ def test_rigid_pendulum_period_matches_elliptic_integral():
     assert h.constraint_residual.max() < 1e-10
 
 
+@pytest.mark.parametrize("method", ["generalized-alpha", "explicit"])
+def test_fixed_step_times_are_step_counts_times_dt(method):
+    # A fixed-step run's times are k·dt to a rounding each, and it ends at t_end: summed step by
+    # step, 21 000 steps of 1e-4 s drift by ~1e-13 s (the run would stop short of t_end).
+    scene, rom = rigid_pendulum(t_end=2.1, dt=1e-4, method=method)
+    h = run(scene, rom)
+    k = np.arange(len(h.t))
+    assert len(h.t) == 21001
+    assert np.abs(h.t - k * 1e-4).max() <= 4 * np.finfo(float).eps * 2.1
+    assert h.t[-1] == pytest.approx(2.1, rel=2 * np.finfo(float).eps, abs=0)
+
+
 def test_flexible_pendulum_conserves_energy(roms):
     # No damping, ρ∞ = 1 (no numerical dissipation): kinetic + potential + elastic energy is
     # conserved up to the O(h²) oscillation of the trapezoidal-like scheme; at h = 2.5e-4 it
