@@ -176,7 +176,8 @@ def _check_writable(base: Path, path: Path, field: str):
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".ffrf-probe-", dir=base))
     except OSError as e:
-        raise InputError(field, str(path), f"cannot be written ({base}: {e.strerror})") from None
+        raise InputError(field, str(path), f"cannot be written: no folder can be made in {base} ({e.strerror}); "
+                         "allowed: a folder on a writable file system") from None
 
 
 def check_results_folder(path, field: str, entries=RESULTS_ENTRIES, what: str = "run"):

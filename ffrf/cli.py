@@ -296,7 +296,8 @@ def _cache(args, progress):
     """`ffrf cache list|clean`: the entries, or what was removed."""
     folder = Path(args.build_dir)
     if not folder.is_dir():
-        raise InputError("--build-dir", args.build_dir, "no such folder; allowed: an existing build cache folder")
+        raise InputError("--build-dir", args.build_dir, f"{'is a file' if folder.exists() else 'no such folder'}; "
+                         "allowed: an existing build cache folder")
     if args.action == "list":
         return {"build_dir": str(folder), "entries": [_entry_json(e) for e in cache.entries(folder)]}, 0
     if args.keep < 1:

@@ -57,9 +57,10 @@ def check_output_space(scene: Scene, roms: dict, out_dir):
     if need > free:
         knob = "output.frame_interval" if frames["frame_interval"] is not None else "output.frames"
         value = frames["frame_interval"] if frames["frame_interval"] is not None else frames["max_frames"]
+        fewer = ("fewer frames (output.frames, ffrf simulate --frames), " if n_frames > 2 else
+                 f"fewer steps (scene.t_end, solver.dt: {steps} steps are recorded whatever the frames), ")
         raise InputError(knob, value, f"{n_frames} frames make results of up to {need / 1e6:.3g} MB and "
-                         f"{out_dir} has {free / 1e6:.3g} MB free; allowed: fewer frames (output.frames, "
-                         f"ffrf simulate --frames) or an --out with room")
+                         f"{out_dir} has {free / 1e6:.3g} MB free; allowed: {fewer}or an --out with room")
 
 
 def simulate_scene(scene: Scene, out_dir, build_dir="build", progress: Progress | None = None) -> dict:

@@ -79,6 +79,7 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, step_fa
     if solver["method"] == "explicit":
         _check_explicit_step(sys_, s.x, dt)
     deflection, multipliers = DeflectionGuard(model, solver["max_deflection"]), MultiplierGuard(solver["rho_inf"])
+    deflection.check(sys_, np.array([s.t]), s.x[None], s.xd[None])          # the initial modes, before any step
     if solver["adaptive"]:
         control = _deflection_control(model, integrator, solver["step_tolerance"] * step_factor ** 2, t_end)
         sizes = StepSizes(dt, MIN_FRACTION * dt, max(dt, solver.get("dt_max") or MAX_FRACTION * t_end))

@@ -50,6 +50,8 @@ class DeflectionGuard:
         head = (f"the elastic deflection of body '{name}' reached {d:.3g} m ({100 * d / size:.0f} % of its "
                 f"{size:.3g} m size) at t = {t:.6g} s, beyond the small-deformation range of linear modes "
                 f"(solver.max_deflection = {self.limit:g})")
+        if t == 0.0:                                                  # the start: only the scene puts q there
+            return f"{head}; cause: bodies.{name}.initial_modes, the modal coordinates at t = 0, are that large"
         v = sys_.body_velocities(x, xd)[i]                            # planar [Ṙ, θ̇, q̇], 3-D [Ṙ, ω̄, q̇]
         omega = float(abs(v[2]) if sys_.planar else np.linalg.norm(v[3:6]))
         w1 = 2 * np.pi * f1

@@ -129,6 +129,10 @@ def test_a_run_that_cannot_fit_is_refused_before_it_runs(tmp_path, monkeypatch):
     with pytest.raises(InputError, match=r"output\.frames = 1000: .* MB free; allowed: fewer frames"):
         simulation.simulate_scene(scene, tmp_path / "out", tmp_path / "build")
     assert not (tmp_path / "out").exists()
+    monkeypatch.setattr(simulation, "free_bytes", lambda path: 1000)              # not even 2 frames fit:
+    scene = load_scene(beam_slider_crank(tmp_path, "frames = 2"))                   # fewer frames cannot help
+    with pytest.raises(InputError, match=r"output\.frames = 2: .* allowed: fewer steps \(scene\.t_end, solver\.dt"):
+        simulation.simulate_scene(scene, tmp_path / "out", tmp_path / "build")
 
 
 def test_size_bound_holds(run, tmp_path):

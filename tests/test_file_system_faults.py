@@ -47,8 +47,15 @@ def simulate(tmp_path, scene_text, out, build=None):
 
 
 def test_results_under_proc_are_refused_before_any_work(tmp_path):
-    one_line_error(simulate(tmp_path, RIGID, "/proc/ffrf-results"), "--out", "/proc")
+    one_line_error(simulate(tmp_path, RIGID, "/proc/ffrf-results"), "--out", "/proc", "no folder can be made",
+                   "allowed: a folder on a writable file system")
     one_line_error(simulate(tmp_path, RIGID, tmp_path / "out", build="/proc/ffrf-build"), "--build-dir", "/proc")
+
+
+def test_a_build_cache_that_is_a_file_is_named_as_one(tmp_path):
+    (tmp_path / "f").write_text("")
+    one_line_error(run_ffrf("cache", "list", "--build-dir", tmp_path / "f"), "--build-dir", "is a file")
+    one_line_error(run_ffrf("cache", "list", "--build-dir", tmp_path / "none"), "--build-dir", "no such folder")
 
 
 @pytest.mark.parametrize("command", [["reduce", "--body", "rod", "--build-dir", "build"], ["preprocess", "--body", "rod"],

@@ -211,6 +211,15 @@ def test_too_large_explicit_step_is_refused_naming_the_limit(roms):
     assert np.abs(E - E[0]).max() < 1e-3 * np.abs(h.energy["potential"]).max()
 
 
+def test_initial_modes_beyond_small_deflection_are_named_before_any_step(roms):
+    # q0 = 10 on the first mode deflects the 1 m rod by metres (mass-normalised modes of a
+    # 1.08 kg rod are ~1 m per unit q): refused at t = 0 naming initial_modes, not after a
+    # failing Newton iteration.
+    s = pendulum_scene({**flexible_rod(), "initial_modes": [10.0, 0.0, 0.0, 0.0]}, t_end=0.01)
+    with pytest.raises(SimulationError, match=r"reached .* at t = 0 s.*cause: bodies\.rod\.initial_modes"):
+        run(s, roms["soft"])
+
+
 RIGID_BAR = """
 [[bodies]]
 name = "bar"
