@@ -95,18 +95,22 @@ class BlockLanczos:
         S = np.array(start, dtype=float, order="F")
         S -= self.locked @ (self.M_locked.T @ S)
         S /= np.maximum(np.linalg.norm(S, axis=0), np.finfo(float).tiny)
-        g, U = la.eigh(S.T @ (self.M @ S))
+        MS = self.M @ S
+        g, U = la.eigh(S.T @ MS)
         keep = np.flatnonzero(g > 1e-10 * g.max())[::-1][:MAX_START]
-        S = S @ (U[:, keep] / np.sqrt(g[keep]))
+        T = U[:, keep] / np.sqrt(g[keep])
+        S, MS = S @ T, MS @ T                      # M S T: the product once, not again for the block
         if S.shape[1] < self.block:
-            S = np.hstack([S, rng.standard_normal((n, self.block - S.shape[1])) / np.sqrt(n)])
-        return self._orthonormalise(S, [], [])[1:3]
+            R = rng.standard_normal((n, self.block - S.shape[1])) / np.sqrt(n)
+            S, MS = np.hstack([S, R]), np.hstack([MS, self.M @ R])
+        return self._orthonormalise(S, [], [], MS)[1:3]
 
-    def _orthonormalise(self, W, V, recurrence):
+    def _orthonormalise(self, W, V, recurrence, MW=None):
         """W less its M-projection on the locked vectors and the basis' blocks V, then M-orthonormal
         by Cholesky QR: (C (Σ p_i x p), W_new, M W_new, R) with W = Σ V_i C_i + W_new R (+ locked
         part). The recurrence's terms first, with (i, M V_i) of the last blocks, then one pass
-        against everything where round-off left more than LOST of it."""
+        against everything where round-off left more than LOST of it. `MW`: M W where known (the
+        start block, without V or recurrence), updated along instead of formed again."""
         p = W.shape[1]
         W = np.asfortranarray(W)                   # updated in place by BLAS: no n x p temporaries
         C = np.zeros((sum(Vi.shape[1] for Vi in V), p))
@@ -116,8 +120,12 @@ class BlockLanczos:
             W = _subtract_product(W, V[i], Ci)
             C[rows[i]:rows[i + 1]] += Ci
         if self.locked.shape[1]:
-            W = _subtract_product(W, self.locked, self.M_locked.T @ W)
-        MW = self.M @ W
+            P = self.M_locked.T @ W
+            W = _subtract_product(W, self.locked, P)
+            if MW is not None:
+                MW = _subtract_product(np.asfortranarray(MW), self.M_locked, P)
+        if MW is None or recurrence:
+            MW = self.M @ W
         if V:
             Cs = [Vi.T @ MW for Vi in V]
             size = np.sqrt(np.maximum(np.einsum("ij,ij->j", W, MW), 0.0))     # ‖w‖_M per column
