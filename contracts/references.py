@@ -12,6 +12,7 @@ import math
 
 from .errors import InputError, did_you_mean
 from .joint_kinds import KINDS, PLANAR
+from .primitives import outside
 
 
 def _unknown(where: str, ref, what: str, allowed, word=None, prefix: str = "") -> InputError:
@@ -69,7 +70,22 @@ def check_references(data: dict, resolve):
             raise _unknown(f"{where}.body", s["body"], "body", bodies)
         if isinstance(s["point"], str) and s["point"] not in sites[s["body"]]:
             raise _unknown(f"{where}.point", s["point"], f"interface or point of '{s['body']}'", sites[s["body"]])
+        if not isinstance(s["point"], str):
+            _check_inside(bodies[s["body"]], s["point"], f"{where}.point")
+    for b in data["bodies"]:
+        for name, p in b.get("points", {}).items():
+            _check_inside(b, p, f"bodies.{b['name']}.points.{name}")
     _check_accuracy(data, bodies)
+
+
+def _check_inside(b: dict, point, where: str):
+    """A point that a flexible solid's mesh must hold (its deflection is read there) lies in its
+    box or cylinder: refused here rather than after meshing and reducing."""
+    if b["type"] != "flexible" or b.get("model") == "beam" or "geometry" not in b:
+        return
+    missed = outside(b["geometry"], point)
+    if missed is not None:
+        raise InputError(where, list(point), f"lies outside body '{b['name']}'; allowed: a point in {missed}")
 
 
 def _check_accuracy(data: dict, bodies: dict):

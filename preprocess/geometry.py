@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from contracts.errors import InputError
+from contracts.primitives import box_corner, cylinder_base
 from contracts.scene import LENGTH_UNITS
 
 from .gmsh_api import gmsh
@@ -42,15 +43,14 @@ def build_geometry(geom: dict, resolve, where: str) -> GeometryInfo:
     kind = geometry_kind(geom)
     occ = gmsh.model.occ
     if kind == "box":
-        lx, ly, lz = geom["box"]
-        occ.addBox(-lx / 2, -ly / 2, -lz / 2, lx, ly, lz)
-        source = f"box {lx} x {ly} x {lz} m"
+        corner, size = box_corner(geom["box"])
+        occ.addBox(*corner, *size)
+        source = "box {} x {} x {} m".format(*geom["box"])
     elif kind == "cylinder":
         c = geom["cylinder"]
-        r, length = c["radius"], c["length"]
-        d = {"x": (length, 0, 0), "y": (0, length, 0), "z": (0, 0, length)}[c["axis"]]
-        occ.addCylinder(-d[0] / 2, -d[1] / 2, -d[2] / 2, *d, r)
-        source = f"cylinder r = {r} m, length = {length} m along {c['axis']}"
+        base, d, r = cylinder_base(c)
+        occ.addCylinder(*base, *d, r)
+        source = f"cylinder r = {r} m, length = {c['length']} m along {c['axis']}"
     elif kind in CAD_KINDS:
         source = str(_existing_file(geom[kind], resolve, f"{where}.geometry.{kind}"))
         _import_cad(source, kind, geom.get("unit"), f"{where}.geometry")

@@ -67,11 +67,36 @@ def run_bad(tmp_path, text, *extra, out="out"):
     ('[[joints]]', '[[forces]]\ntype = "force"\nat = "rod.tp"\nvalue = [0, 1, 0]\n[[joints]]', "forces[0].at",
      "did you mean 'rod.tip'?"),
     ('type = "revolute"', 'type = "planar-revolute"', "joints[0].type", "scene.planar = true"),
+    ('point = "tip"', 'point = [5.0, 0.0, 0.0]', "sensors.end.point", "lies outside body 'rod'; allowed: a point "
+     "in the box 1 x 0.02 x 0.02 m centred at the origin of its geometry frame"),
+    ('tip = [0.5, 0.0, 0.0]', 'tip = [0.5, 0.0101, 0.0]', "bodies.rod.points.tip", "lies outside body 'rod'"),
 ])
 def test_a_bad_reference_is_refused_before_meshing(tmp_path, old, new, field, hint):
     assert old in SCENE
     line = run_bad(tmp_path, SCENE.replace(old, new, 1))
     assert field in line and hint in line, line
+
+
+def test_a_point_outside_a_cylinder_is_refused_before_meshing(tmp_path):
+    # [0.5, 0.0095, 0.0095] lies in the box 1 x 0.02 x 0.02 but not in the cylinder of radius 0.01
+    text = SCENE.replace("box = [1.0, 0.02, 0.02]", "cylinder = { radius = 0.01, length = 1.0 }")
+    text = text.replace("tip = [0.5, 0.0, 0.0]", "tip = [0.5, 0.0095, 0.0095]")
+    line = run_bad(tmp_path, text)
+    assert "bodies.rod.points.tip" in line and "the cylinder of radius 0.01 m and length 1 m along x" in line, line
+
+
+def test_points_on_the_surface_of_a_primitive_are_in_it():
+    # The check before meshing is never stricter than locating the point in the mesh: a point on
+    # a face, an edge or a corner of the box, or on the cylinder's mantle, lies in the solid.
+    from contracts.primitives import outside
+    box = {"box": [1.0, 0.02, 0.02]}
+    for x in ([0.5, 0.0, 0.0], [0.5, 0.01, -0.01], [-0.5, -0.01, 0.01], [0.0, 0.01 * (1 + 1e-9), 0.0]):
+        assert outside(box, x) is None, x
+    assert outside(box, [0.5 + 1e-4, 0.0, 0.0]) is not None
+    cyl = {"cylinder": {"radius": 0.01, "length": 1.0, "axis": "z"}}
+    assert outside(cyl, [0.01 / 2 ** 0.5, 0.01 / 2 ** 0.5, 0.5]) is None
+    assert outside(cyl, [0.0101, 0.0, 0.0]) is not None and outside(cyl, [0.0, 0.0, 0.5001]) is not None
+    assert outside({"step": "part.step"}, [1e9, 0.0, 0.0]) is None      # a CAD part: known once read
 
 
 RIGID = '[[bodies]]\nname = "ball"\ntype = "rigid"\nmass = 1.0\ncenter_of_mass = [0.0, 0.0, 0.0]\n'
