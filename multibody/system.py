@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contracts.rom import INERTIAL_CASES
+
 from . import kernels
 from .rotations import G_bar
 
@@ -160,8 +162,9 @@ class System:
 
     def load_factors(self, i, x, xd, xdd, lam, t, n_cases: int):
         """The factors λ_c (contracts.rom.case_factor) of body i's first n_cases unit load cases
-        (contracts.rom.load_cases: geometric stiffening, residual flexibility) at a state."""
-        _, J = self.constraints(x, t)
+        (contracts.rom.load_cases: geometric stiffening, residual flexibility) at a state. Φ_x
+        only where an interface's joint loads are asked for: the inertial cases need none."""
+        J = self.constraints(x, t)[1] if n_cases > len(INERTIAL_CASES) else np.zeros((0, 0))
         J = J if J.size else np.zeros((0, 0))
         return kernels.load_factors(self.tag, *self.model, i, _v(x), _v(xd), _v(xdd), _v(lam), _v(J), n_cases)
 
