@@ -12,6 +12,7 @@ mechanism moves in a plane (its z extent under PLANAR_SHARE of its size), else f
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import time
 import xml.etree.ElementTree as ET
@@ -23,6 +24,7 @@ import numpy as np
 from contracts.errors import InputError
 from contracts.files import atomic_path, check_output_file
 from contracts.progress import Progress
+from multibody.results import check_manifest
 
 FORMATS = (".png", ".gif", ".mp4")
 PLANAR_SHARE = 0.05               # z extent / size under which the view is from +z
@@ -179,11 +181,8 @@ def read_animation(folder: Path, progress: Progress) -> tuple[np.ndarray, list]:
 def stored_scale(folder: Path) -> float:
     """The suggested warp factor results.h5 stores (1 when it has none)."""
     import h5py
-    try:
-        with h5py.File(folder / "results.h5", "r") as f:
-            v = float(f.attrs.get("suggested_scale", 1.0))
-    except OSError:
-        return 1.0
+    with h5py.File(folder / "results.h5", "r") as f:
+        v = float(f.attrs.get("suggested_scale", 1.0))
     return v if math.isfinite(v) and v > 0 else 1.0
 
 
@@ -255,8 +254,16 @@ def largest_deflection_frame(parts: list) -> int:
 # ---------------------------------------------------------------- the command
 
 def _check_args(folder: Path, out: Path, scale, fps: float, at_time):
-    if not (folder / "animation.pvd").is_file():
-        raise InputError("DIR", str(folder), "holds no animation.pvd; allowed: a results folder of ffrf simulate")
+    """Refuse bad arguments, and a results folder that is not as its run wrote it: every file is
+    checked against its manifest (multibody.results.check_manifest), so no truncated or edited
+    frame, results.h5 or animation.pvd is drawn, and no output goes into the folder, whose
+    manifest would then no longer match it."""
+    if not (folder / "animation.pvd").is_file() or not (folder / "manifest.json").is_file():
+        raise InputError("DIR", str(folder), "holds no animation.pvd and manifest.json; allowed: a results folder "
+                         "of ffrf simulate")
+    if os.path.realpath(out).startswith(os.path.join(os.path.realpath(folder), "")):
+        raise InputError("-o", str(out), f"lies in the results folder {folder}, whose manifest lists every file it "
+                         "holds; allowed: a path outside it")
     if out.suffix.lower() not in FORMATS:
         raise InputError("-o", str(out), "allowed: a file ending in " + ", ".join(FORMATS))
     if out.suffix.lower() == ".mp4" and shutil.which("ffmpeg") is None:
@@ -269,6 +276,7 @@ def _check_args(folder: Path, out: Path, scale, fps: float, at_time):
     if at_time is not None and not math.isfinite(at_time):
         raise InputError("--time", at_time, "allowed: a time of the run in s (the nearest frame is drawn)")
     check_output_file(out, "-o")
+    check_manifest(folder)
 
 
 def animate(folder, out=None, scale: float | None = None, at_time: float | None = None, fps: float = 20.0,

@@ -196,6 +196,44 @@ def test_animate_refusals(run, tmp_path):
     assert p.returncode == 2 and "needs ffmpeg" in p.stderr and not (tmp_path / "x.mp4").exists()
 
 
+@pytest.mark.parametrize("damage", ["results.h5 truncated", "a frame truncated", "manifest.json removed",
+                                    "manifest.json broken", "animation.pvd edited"])
+def test_animate_refuses_a_results_folder_unlike_its_manifest(run, tmp_path, damage):
+    # Every file is the one the run wrote (its size and SHA-256 in manifest.json) or nothing is
+    # drawn: a truncated results.h5 had been drawn at scale 1, a truncated frame had ended in
+    # meshio's own exit, a broken animation.pvd in a traceback.
+    import shutil
+    out = tmp_path / "copy"
+    shutil.copytree(run[0], out)
+    if damage == "results.h5 truncated":
+        (out / "results.h5").write_bytes((out / "results.h5").read_bytes()[:50_000])
+    elif damage == "a frame truncated":
+        frame = sorted((out / "animation").iterdir())[3]
+        frame.write_bytes(frame.read_bytes()[:100])
+    elif damage == "manifest.json removed":
+        (out / "manifest.json").unlink()
+    elif damage == "manifest.json broken":
+        (out / "manifest.json").write_text("{")
+    else:
+        (out / "animation.pvd").write_text((out / "animation.pvd").read_text().replace('timestep="', 'timestep="x', 1))
+    p = run_ffrf("animate", out, "-o", tmp_path / "x.png", "--quiet")
+    assert p.returncode == 2 and p.stderr.startswith("ffrf: error: ") and p.stderr.count("\n") == 1, p.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_animate_writes_nothing_into_the_results_folder(run, tmp_path):
+    # -o inside the folder would add a file its manifest does not list (or overwrite one it
+    # does, as -o DIR/energy.png did): the folder could no longer be read.
+    from ffrf.results import load
+    out, _ = run
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    for name in ("energy.png", "frame.png", "animation/x.gif"):
+        p = run_ffrf("animate", out, "-o", out / name, "--quiet")
+        assert p.returncode == 2 and "lies in the results folder" in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
+    load(out)
+
+
 # ---------------------------------------------------------------- shapes
 
 def closed_volume(points, triangles) -> float:
