@@ -14,7 +14,7 @@ from .compile_ahead import COMPILE_SECONDS
 from .explicit import RungeKutta4, highest_frequency
 from .generalized_alpha import UNDAMPED_RHO_INF, GeneralizedAlpha, consistent_initial_state
 from .history import BodyTrack, History
-from .initial_state import project_rigid
+from .initial_state import changed_velocities, project_rigid
 from .markers import elastic_deflection
 from .model import Model, build_model
 from .step_control import MAX_FRACTION, MIN_FRACTION, DeflectionErrorControl, StepSizes, local_error_factor
@@ -76,6 +76,10 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, step_fa
     rigid = np.array([i for i, name in enumerate(model.coordinate_names) if ".q." not in name])
     x0, xd0 = project_rigid(sys_, model.x0, model.xd0, 0.0, rigid)
     s = consistent_initial_state(sys_, x0, xd0, 0.0)
+    changed = changed_velocities(model, s.x, s.xd)
+    if changed:
+        progress.warn("the initial velocities given were changed to meet the joints and drives (the mass-smallest "
+                      f"change of the rigid rates): {'; '.join(changed)}; give velocities the joints allow to keep them")
     if solver["method"] == "explicit":
         _check_explicit_step(sys_, s.x, dt)
     deflection, multipliers = DeflectionGuard(model, solver["max_deflection"]), MultiplierGuard(solver["rho_inf"])

@@ -220,6 +220,28 @@ def test_initial_modes_beyond_small_deflection_are_named_before_any_step(roms):
         run(s, roms["soft"])
 
 
+@pytest.mark.parametrize("velocity, omega, said", [
+    ([0.0, 1.0, 0.0], 2.0, ""),
+    ([0.0, 0.0, 0.0], 0.5, "'rod': angular velocity 2 -> 0.5 rad/s;"),
+    ([0.0, -1.0, 0.0], -1.0, "'rod': velocity 1 -> 0.5 m/s, angular velocity 2 -> 1 rad/s;"),   # v = −0.5
+])
+def test_initial_velocities_the_joints_do_not_allow_are_changed_and_said(velocity, omega, said):
+    # ω = 2 rad/s about z for the rod pinned 0.5 m from its centre: v = ω × r = (0, 1, 0) m/s is
+    # what the pin allows, kept as given (energy ½ I_O ω² = ½ (1/3) 4 = 2/3 J); v = 0 is not,
+    # and the mass-smallest change (½ m v² + ½ I_c (ω − 2)² least with v = ω r) gives ω = 0.5:
+    # a fourth of it, which the run says instead of starting at it silently (the velocity, given
+    # as 0, is one the pin sets: not listed).
+    import io
+
+    from contracts.progress import Progress
+    scene, rom = rigid_pendulum(t_end=0.01)
+    scene["bodies"][0].update(angular_velocity=[0.0, 0.0, 2.0], velocity=velocity)
+    stream = io.StringIO()
+    h = simulate(scene_from_dict(scene), {"rod": rom}, Progress(enabled=False, stream=stream))
+    assert h.energy["kinetic"][0] == pytest.approx(0.5 * (1 / 3) * omega ** 2, rel=1e-12)
+    assert (said in stream.getvalue() and stream.getvalue().count("\n") == 1) if said else stream.getvalue() == ""
+
+
 RIGID_BAR = """
 [[bodies]]
 name = "bar"
