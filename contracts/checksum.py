@@ -122,6 +122,11 @@ def read_checked(path, kind: FileKind, read):
     except OSError as e:
         raise unusable(kind, path, f"it cannot be opened as HDF5 ({_line(e)})") from None
     with f:
+        fmt = f.attrs.get("format")
+        if isinstance(fmt, str) and fmt.startswith("ffrf-") and fmt != kind.format_name:
+            # a file of another kind: no command that rebuilds this kind over it
+            raise UnusableFile(kind.label, path, f"it is an ffrf file of another kind (format {fmt!r})",
+                               f"allowed: {kind.allowed}")
         try:
             problem = _format_problem(f, kind) or checksum_problem(f)
             value = None if problem else read(f)

@@ -86,6 +86,7 @@ def test_a_declared_wrong_material_is_refused_in_one_line():
     text = str(e.value)
     assert "\n" not in text and text.startswith("bodies.block.fe_model.material = ")
     assert "'E': 400000000000.0" in text and "implies E = 2e+11 Pa, nu = 0.3" in text
+    assert "a damaged stiffness file or moved nodes fail this test too" in text    # not only the material
 
 
 def test_without_a_material_K_identifies_it(tmp_path):

@@ -1,6 +1,7 @@
 """The ROM file: exact round trips (flexible and rigid), checked reading (each refusal a
 one-line InputError), atomic writing."""
 import contextlib
+import re
 
 import h5py
 import numpy as np
@@ -159,7 +160,8 @@ def test_wrong_format_is_refused(rom_file):
     path, _ = rom_file
     with h5py.File(path, "r+") as f:
         f.attrs["format"] = "ffrf-fe-body"
-    refused(path, "format is 'ffrf-fe-body', allowed: 'ffrf-rom'")
+    text = refused(path, re.escape("an ffrf file of another kind (format 'ffrf-fe-body'); allowed: a ROM file (.rom.h5)"))
+    assert "rebuild" not in text            # not over a good file of another kind
 
 
 def test_newer_version_is_refused(rom_file):

@@ -100,7 +100,8 @@ def stress_material(K: sp.csr_matrix, X: np.ndarray, elements: dict, stated: dic
         if (miss > 0).any():
             raise InputError(stated["field"], {"E": stated["E"], "nu": stated["nu"]},
                              f"K's uniform-strain stiffness (patch test) implies {_describe(*implied)}; allowed: a "
-                             f"material within K's round-off {rel:.1g} of it")
+                             f"material within K's round-off {rel:.1g} of it, and K and the nodes as the exporting "
+                             "code wrote them (a damaged stiffness file or moved nodes fail this test too)")
         source = stated["source"]
     else:
         lam, mu = implied
