@@ -53,6 +53,7 @@ import hashlib
 import json
 import math
 import uuid
+import warnings
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -445,12 +446,23 @@ def read_sensors_csv(path, field: str = "sensors.csv") -> tuple[np.ndarray, dict
     if layout is None:
         raise InputError(field, str(path), "is not a sensors.csv: the header must be t, then per sensor "
                                            "<sensor>.x,<sensor>.y,<sensor>.z[,<sensor>.dx,<sensor>.dy,<sensor>.dz]")
-    try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as e:
-        raise InputError(field, str(path), f"has a row that is not numbers ({e})") from None
-    if data.shape[0] < 2 or data.shape[1] != len(cols) or not np.isfinite(data).all():
-        raise InputError(field, str(path), f"needs at least 2 rows of {len(cols)} finite numbers")
+    with warnings.catch_warnings():              # numpy's own words on an empty file: said below instead
+        warnings.simplefilter("ignore")
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError:
+            data = None
+    if data is not None and data.size == 0:      # a header alone
+        data = np.empty((0, len(cols)))
+    if data is None or data.shape[1] != len(cols):
+        raise InputError(field, str(path), f"has a row that is not {len(cols)} numbers separated by commas "
+                                           "(one per column of its header)")
+    if data.shape[0] < 2:
+        raise InputError(field, str(path), f"has {data.shape[0]} row(s) of numbers; allowed: at least 2")
+    bad = np.flatnonzero(~np.isfinite(data).all(axis=1))
+    if bad.size:
+        raise InputError(field, str(path), f"row {bad[0] + 2} holds a value that is not finite (nan or inf); "
+                                           "allowed: finite numbers")
     t = data[:, 0]
     if np.any(np.diff(t) <= 0):
         raise InputError(field, str(path), "times must increase from row to row")

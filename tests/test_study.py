@@ -300,3 +300,22 @@ def test_a_study_rewrites_only_a_study_folder_and_drops_an_earlier_ones_extra_ru
     s = _study(scene, "--vary", "solver.dt=2e-3,1e-3", "--out", out)
     assert s["runs"] == 2 and sorted(x.name for x in (out / "runs").iterdir()) == ["000", "001"]
     assert len(_read(out / "study.csv")) == 2
+
+
+@pytest.mark.parametrize("body, said", [
+    ("", "has 0 row(s) of numbers; allowed: at least 2"),
+    ("0,1,2,3\n", "has 1 row(s) of numbers; allowed: at least 2"),
+    ("0,1,2,3\n0.1,1,2\n", "has a row that is not 4 numbers separated by commas"),
+    ("0,1,2,3\n0.1,nan,2,3\n0.2,1,2,3\n", "row 3 holds a value that is not finite"),
+], ids=["header only", "one row", "a row cut short", "a nan"])
+def test_a_broken_reference_csv_is_named_in_one_line_of_ffrfs_own(tmp_path, body, said):
+    # numpy's loadtxt had warned on stderr (an empty file) or lent its own advice ("use
+    # usecols"); a nan was reported as too few rows
+    from multibody.results import read_sensors_csv
+    (tmp_path / "r.csv").write_text("t,tip.x,tip.y,tip.z\n" + body)
+    import warnings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(InputError) as e:
+            read_sensors_csv(tmp_path / "r.csv", "--reference")
+    assert said in str(e.value) and "usecols" not in str(e.value) and not caught
