@@ -14,6 +14,9 @@ import scipy.sparse as sp
 from conftest import ROOT, run_ffrf
 from test_fe_import import DATA, dat_frequencies_hz, imported
 
+from contracts.errors import InputError
+from contracts.scene import scene_from_dict
+
 RHO = 7850.0                                  # the t20 deck's *DENSITY (and the BDF's MAT1)
 JOB = "t20C3D4"
 
@@ -148,3 +151,40 @@ def test_an_import_without_stress_states_runs_with_its_error_estimate(tmp_path):
     est = json.loads(p.stdout)["accuracy"]["end"]
     assert est["model_form"]["m"] is None and "no model with geometric stiffening" in est["model_form"]["note"]
     assert est["modes"]["m"] > 0 and not est["complete"]
+
+
+def _scaled_mass(path, factor):
+    """A .mas file with every value times `factor`, as the export printed them (13 digits)."""
+    rows = [line.split() for line in path.read_text().splitlines() if line.strip()]
+    return "".join(f"{r} {c}  {float(v) * factor:.13e}\n" for r, c, v in rows)
+
+
+@pytest.mark.parametrize("change", ["mass x 10", "density in t/mm3", "nastran RHO"])
+def test_a_mass_matrix_that_is_not_the_decks_density_times_its_volume_is_refused(tmp_path, change):
+    """1ᵀ M_s 1 = ρ V for any element's consistent or lumped mass: a mass matrix ten times the
+    deck's (another model's, or another unit's), or a deck whose *DENSITY (MAT1 RHO) is in
+    another unit than its matrices, had been reduced silently with the matrices' mass. Refused
+    naming the mass file and the ratio; the unchanged files pass (the tests above)."""
+    from preprocess.fe_import import import_body_model
+    for f in DATA.glob(f"{JOB}.*"):
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    fe = {"format": "calculix", "inp": f"{JOB}.inp"}
+    if change == "mass x 10":
+        (tmp_path / f"{JOB}.mas").write_text(_scaled_mass(DATA / f"{JOB}.mas", 10.0))
+        ratio = "10 x"
+    elif change == "density in t/mm3":                           # 7850 kg/m³ = 7.85e-9 t/mm³
+        text = (DATA / f"{JOB}.inp").read_text()
+        assert text.count("*DENSITY\n7.850000000000e+03\n") == 1
+        (tmp_path / f"{JOB}.inp").write_text(text.replace("*DENSITY\n7.850000000000e+03\n", "*DENSITY\n7.85e-9\n"))
+        ratio = "1e+12 x"
+    else:
+        fe = {"format": "nastran", "bdf": f"{JOB}.bdf"}
+        text = (DATA / f"{JOB}.bdf").read_text()
+        assert text.count("*                  7850.\n") == 1
+        (tmp_path / f"{JOB}.bdf").write_text(text.replace("*                  7850.\n", "*                  2700.\n"))
+        ratio = "2.907 x"
+    body = {"name": "t20", "fe_model": fe, "reduction": {"method": "free-free", "modes": 6}}
+    with pytest.raises(InputError) as e:
+        import_body_model(scene_from_dict({"bodies": [body]}, base_dir=tmp_path), "t20")
+    assert e.value.field == "bodies.t20.fe_model.mass" and ratio in str(e.value), str(e.value)
+    assert "the deck's density" in str(e.value)

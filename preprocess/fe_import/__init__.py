@@ -22,8 +22,8 @@ from ..body_model import FEBody
 from ..interfaces import select_interfaces
 from . import abaqus, ansys, ansys_full, calculix, nastran
 from .elastic import stress_material
-from .fe_body import (body_cells, element_cells, global_matrix, lumped_inertia_gap, mass_rank_deficit,
-                      node_coordinates, node_set_indices, oriented, scalar_mass, tet_volume)
+from .fe_body import (body_cells, check_density, element_cells, global_matrix, lumped_inertia_gap,
+                      mass_rank_deficit, node_coordinates, node_set_indices, oriented, scalar_mass, tet_volume)
 from .inp import deck_material, parse_deck
 
 REGION = "fe_model"              # the one region of an imported body (no material per cell)
@@ -145,6 +145,8 @@ def import_body_model(scene: Scene, name: str, progress: Progress | None = None)
     nodes = X * length
     K = K * (force / length)
     M_s = scalar_mass(M, f"{where}.fe_model.mass", paths["mass"]) * mass
+    if deck.density is not None:
+        check_density(M_s, nodes, elements, deck.density * mass / length ** 3, f"{where}.fe_model.mass", paths["mass"])
     deficit = mass_rank_deficit(M_s)
     if deficit:
         progress.say(f"  note: {name}'s mass matrix is singular (about {3 * deficit} of {3 * len(nodes)} DOFs "

@@ -19,7 +19,7 @@ from contracts.errors import InputError
 from contracts.p2_tetrahedron import DOLFINX_TO_VTK_TET10
 from contracts.tensors import inertia
 
-from ..element_integrals import corner_volumes, moments
+from ..element_integrals import corner_volumes, moments, volume
 from ..fe_file import SYMMETRY_RTOL, sparse_asymmetry
 from ..mass_properties import mass_properties
 from .inp import Deck
@@ -32,6 +32,7 @@ ABAQUS_TO_DOLFINX_TET10 = np.argsort(DOLFINX_TO_VTK_TET10)
 # tetrahedra about the diagonal 1-7: for the ParaView mesh, point location and the volume
 HEX_TETS = np.array([[0, 1, 2, 6], [0, 2, 3, 6], [0, 3, 7, 6], [0, 7, 4, 6], [0, 4, 5, 6], [0, 5, 1, 6]])
 MASS_BLOCK_RTOL = 1e-9            # M against M_s ⊗ I3: printed digits (13 or more) of the exports
+DENSITY_RTOL = 1e-3              # 1ᵀ M_s 1 against ρ V: the exporter's volume quadrature of curved cells
 SINGULAR_PIVOT = 1e-9             # an LU pivot of M_s below this share of the largest: M is singular
 
 
@@ -131,6 +132,17 @@ def scalar_mass(M: sp.csr_matrix, field: str, path: str) -> sp.csr_matrix:
     if not M_s.diagonal().min() > 0:
         raise InputError(field, path, f"diagonal entry {M_s.diagonal().min():.6g}; allowed: > 0 (a mass matrix)")
     return M_s
+
+
+def check_density(M_s: sp.csr_matrix, nodes: np.ndarray, elements: dict, rho: float, field: str, path: str):
+    """Refuses an M_s whose total mass 1ᵀ M_s 1 is not ρ V of the deck's elements (any
+    element's consistent or row-sum lumped mass integrates ρ Σ N_i = ρ over its volume): a
+    mass matrix of another model, or written in another unit than the deck's density."""
+    m, V = float(M_s.sum()), volume(nodes, elements)
+    if not abs(m - rho * V) <= DENSITY_RTOL * rho * V:
+        raise InputError(field, path, f"total mass {m:.6g} kg is {m / (rho * V):.4g} x the deck's density {rho:.6g} "
+                                      f"kg/m³ times its elements' volume {V:.6g} m³; allowed: "
+                                      f"equal to {DENSITY_RTOL:g} (the mass of the deck's model, in the deck's units)")
 
 
 def lumped_inertia_gap(M_s: sp.csr_matrix, nodes: np.ndarray, elements: dict) -> float | None:

@@ -1,6 +1,7 @@
 """The mesh of an Abaqus / CalculiX input deck (.inp): node coordinates, solid elements and node
 sets, by node label, and the
-isotropic elastic materials its solid sections use (*MATERIAL, *ELASTIC, *SOLID SECTION). Both codes share the keyword format (Abaqus Keywords Reference: *NODE,
+isotropic elastic material and density its solid sections use (*MATERIAL, *ELASTIC, *DENSITY,
+*SOLID SECTION). Both codes share the keyword format (Abaqus Keywords Reference: *NODE,
 *ELEMENT, *NSET; CalculiX 2.20 manual, section 6 "Input deck format"): a keyword line starts with
 '*', parameters follow it comma-separated, data lines follow the keyword line, '**' starts a
 comment; an element with more nodes than fit a data line continues on the next line.
@@ -31,6 +32,7 @@ class Deck:
     nsets: dict                      # node set name -> node labels
     elastic: dict = field(default_factory=dict)     # material name -> (E, nu), or why not isotropic
     sections: list = field(default_factory=list)    # the materials of the *SOLID SECTION lines
+    density: float | None = None     # the one density of the body's material, if the file states it
 
 
 def _keyword(line: str) -> tuple[str, dict]:
@@ -53,7 +55,7 @@ def _numbers(tokens: list, where: str, line_no: int, kind=float) -> list:
 
 def parse_deck(text: str, where: str) -> Deck:
     """The deck's nodes, solid elements and node sets; `where` names the file in errors."""
-    nodes, elements, nsets, elastic, sections = {}, {}, {}, {}, []
+    nodes, elements, nsets, elastic, sections, density = {}, {}, {}, {}, [], {}
     block, params, pending, instances, material = None, {}, [], 0, None
     for line_no, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
@@ -80,6 +82,8 @@ def parse_deck(text: str, where: str) -> Deck:
             elif block == "ELASTIC" and material is not None:
                 kind = params.get("TYPE", "ISOTROPIC").upper()
                 elastic[material] = [] if kind == "ISOTROPIC" else f"*ELASTIC, TYPE={kind}"
+            elif block == "DENSITY" and material is not None:
+                density[material] = []
             elif block == "SOLID SECTION":
                 sections.append(params.get("MATERIAL", "").upper())
             if block == "NODE" and "NSET" in params:
@@ -103,6 +107,8 @@ def parse_deck(text: str, where: str) -> Deck:
                 pending = []
         elif block == "ELASTIC" and isinstance(elastic.get(material), list):
             elastic[material].append(_numbers(tokens, where, line_no))
+        elif block == "DENSITY" and material is not None:
+            density[material].append(_numbers(tokens, where, line_no))
         elif block == "NSET":
             name = params.get("NSET", "")
             if "GENERATE" in params:
@@ -116,10 +122,13 @@ def parse_deck(text: str, where: str) -> Deck:
     if not elements:
         raise InputError(where, "no *ELEMENT", "the deck defines no solid elements")
     labels = np.array(sorted(nodes), dtype=np.int64)
+    used = set(sections)
+    rho = density.get(next(iter(used)), []) if len(used) == 1 else []    # one material, one data line
     return Deck(labels, np.array([nodes[k] for k in labels], dtype=float),
                 {t: np.array(c, dtype=np.int64) for t, c in elements.items()},
                 {k: np.unique(np.array(v, dtype=np.int64)) for k, v in nsets.items() if k},
-                {k: _isotropic(v) for k, v in elastic.items()}, sections)
+                {k: _isotropic(v) for k, v in elastic.items()}, sections,
+                float(rho[0][0]) if len(rho) == 1 and rho[0] else None)
 
 
 def _isotropic(lines):

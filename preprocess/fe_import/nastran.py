@@ -4,7 +4,8 @@ pyNastran (a well-kept reader: GRID positions through their CP coordinate system
 widths, continuation cards).
 
 Elements: CTETRA (4 or 10 nodes: corners, then the mid-edge nodes of 1-2, 2-3, 3-1, 1-4, 2-4,
-3-4, the C3D10 order) and CHEXA (8 or 20 nodes), as the deck's element names. DMIG columns and
+3-4, the C3D10 order) and CHEXA (8 or 20 nodes), as the deck's element names; the density of
+their one MAT1. DMIG columns and
 rows are (grid, component): components 1, 2, 3 are the translations; a symmetric matrix
 (IFO = 6) holds one triangle.
 
@@ -65,7 +66,17 @@ def deck(model, where: str) -> Deck:
     if not cells:
         raise InputError(f"{where}.bdf", "no elements", "allowed: CTETRA or CHEXA elements on the GRID points")
     return Deck(labels=labels, coords=coords, elements={k: np.array(v, dtype=np.int64) for k, v in cells.items()},
-                nsets={})
+                nsets={}, density=_density(model))
+
+
+def _density(model) -> float | None:
+    """RHO of the one MAT1 that the solid elements' PSOLID cards name, when it is given (> 0)."""
+    try:
+        mids = {model.properties[e.pid].mid for e in model.elements.values()}
+        rho = [model.materials[mid].rho for mid in mids]
+    except (KeyError, AttributeError):               # a property or material the deck leaves out
+        return None
+    return float(rho[0]) if len(rho) == 1 and rho[0] and rho[0] > 0 else None
 
 
 def dmig_entries(model, name: str, field: str) -> EntryList:
