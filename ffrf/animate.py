@@ -27,6 +27,7 @@ from contracts.progress import Progress
 from multibody.results import check_manifest
 
 FORMATS = (".png", ".gif", ".mp4")
+FPS = 20.0                        # frames per second of a movie, unless --fps says
 PLANAR_SHARE = 0.05               # z extent / size under which the view is from +z
 VIEW = (1.0, 0.6, 1.4)            # direction towards the viewer otherwise (y up)
 GREY = (0.72, 0.72, 0.75)
@@ -253,7 +254,7 @@ def largest_deflection_frame(parts: list) -> int:
 
 # ---------------------------------------------------------------- the command
 
-def _check_args(folder: Path, out: Path, scale, fps: float, at_time):
+def _check_args(folder: Path, out: Path, scale, fps: float | None, at_time):
     """Refuse bad arguments, and a results folder that is not as its run wrote it: every file is
     checked against its manifest (multibody.results.check_manifest), so no truncated or edited
     frame, results.h5 or animation.pvd is drawn, and no output goes into the folder, whose
@@ -271,18 +272,35 @@ def _check_args(folder: Path, out: Path, scale, fps: float, at_time):
                          "allowed without it: .gif or .png")
     if scale is not None and not (math.isfinite(scale) and scale >= 0):
         raise InputError("--scale", scale, "allowed: a number >= 0 (1: true size)")
-    if not (math.isfinite(fps) and 0 < fps <= 100):
+    png = out.suffix.lower() == ".png"
+    if fps is not None and png:
+        raise InputError("--fps", fps, f"a .png (-o {out}) is one frame; allowed: --fps with a .gif or .mp4")
+    if fps is not None and not (math.isfinite(fps) and 0 < fps <= 100):
         raise InputError("--fps", fps, "allowed: a number > 0 and <= 100")
+    if at_time is not None and not png:
+        raise InputError("--time", at_time, f"a movie (-o {out}) shows every frame; allowed: --time with a .png")
     if at_time is not None and not math.isfinite(at_time):
         raise InputError("--time", at_time, "allowed: a time of the run in s (the nearest frame is drawn)")
     check_output_file(out, "-o")
     check_manifest(folder)
 
 
-def animate(folder, out=None, scale: float | None = None, at_time: float | None = None, fps: float = 20.0,
+def _check_time(at_time: float | None, times: np.ndarray):
+    """Refuse a --time outside the run's frames by more than half their spacing (the nearest
+    frame would be an end frame that the user did not ask for)."""
+    if at_time is None:
+        return
+    half = 0.5 * float(np.diff(times).max()) if len(times) > 1 else 0.0
+    if not times[0] - half <= at_time <= times[-1] + half:
+        raise InputError("--time", at_time, f"allowed: a time of the run, {times[0]:.6g} to {times[-1]:.6g} s "
+                         "(the nearest frame is drawn)")
+
+
+def animate(folder, out=None, scale: float | None = None, at_time: float | None = None, fps: float | None = None,
             progress: Progress | None = None) -> dict:
     """Render results folder `folder`'s animation into `out` (.png: one frame, the one nearest
-    `at_time` or else of the largest deflection; .gif, .mp4: every frame at `fps`); default
+    `at_time`, a time of the run, or else of the largest deflection; .gif, .mp4: every frame at
+    `fps`, default FPS); default
     out: <folder>.gif beside it. `scale`: the displacement's warp factor (default: the stored
     suggested one). Returns a summary (output, frames, scale, colour, render times)."""
     progress = progress or Progress(enabled=False)
@@ -291,6 +309,7 @@ def animate(folder, out=None, scale: float | None = None, at_time: float | None 
     _check_args(folder, out, scale, fps, at_time)
     t0 = time.perf_counter()
     times, parts = read_animation(folder, progress)
+    _check_time(at_time, times)
     scale = stored_scale(folder) if scale is None else float(scale)
     renderer = Renderer(times, parts, scale)
     t_read = time.perf_counter() - t0
@@ -304,7 +323,7 @@ def animate(folder, out=None, scale: float | None = None, at_time: float | None 
             renderer.draw(frames[0])
             renderer.fig.savefig(tmp, format="png", dpi=DPI)
         else:
-            _movie(renderer, frames, tmp, fps, progress)
+            _movie(renderer, frames, tmp, FPS if fps is None else fps, progress)
     t_render = time.perf_counter() - t1
     return {"output": str(out), "frames": len(frames), "t": [float(times[frames[0]]), float(times[frames[-1]])],
             "scale": scale, "colour": renderer.field, "bodies": [p.name for p in parts], "read_s": t_read,

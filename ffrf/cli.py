@@ -67,7 +67,8 @@ def _parser() -> argparse.ArgumentParser:
 
     ex = sub.add_parser("export", help="one body in another tool's format: its FE model as a CalculiX/Abaqus deck "
                                        "(--to inp) or its ROM for Exudyn, MBDyn or Simpack (--to exudyn, mbdyn, sid)", description=(
-        "Build (through the build cache) or read the body's FE model, and with --to exudyn its ROM, and write it for "
+        "Build (through the build cache) or read the body's FE model, and with --to exudyn, mbdyn or sid its ROM, "
+        "and write it for "
         "another tool: --to inp a CalculiX/Abaqus .inp (nodes, C3D4/C3D10, materials, interface *NSETs; SI units), "
         "--to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays, --to mbdyn a modal element's FEM file "
         "(.fem), --to sid a Standard Input Data file (ASCII). docs/rom-format.md, 'ROMs in other "
@@ -103,8 +104,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="warp factor of the elastic displacement (default: the suggested one results.h5 stores; "
                          "1: true size)")
     an.add_argument("--time", type=float, metavar="T",
-                    help="for a .png: the frame nearest time T (default: the frame of the largest deflection)")
-    an.add_argument("--fps", type=float, default=20.0, help="frames per second of a movie (default 20)")
+                    help="for a .png: the frame nearest time T of the run (default: the frame of the largest "
+                         "deflection)")
+    an.add_argument("--fps", type=float, help="frames per second of a .gif or .mp4 (default 20)")
     common(an)
 
     st = sub.add_parser("study", help="speed-accuracy study: a grid of scene variants, each run's error and cost, "
@@ -200,7 +202,7 @@ def _export(args, progress):
 
 def _human_export(s: dict) -> str:
     modes = f", {s['modes']} {s['method']} modes" if "modes" in s else ""
-    return (f"body {s['body']}: {s['nodes']} nodes, {s['cells']} P{s['order']} cells{modes}, interfaces "
+    return (f"body {s['body']}: {s['nodes']} nodes, {_elements(s)}{modes}, interfaces "
             f"{', '.join(s['interfaces']) or 'none'}\n  wrote {s['output']} ({s['to']})\n  wall time {s['wall_s']:.2f} s")
 
 
@@ -324,8 +326,13 @@ def _human_cache(s: dict) -> str:
     return "\n".join(lines)
 
 
+def _elements(summary: dict) -> str:
+    """'1008 C3D4', '48 C3D8', '2400 P2 tetrahedra': what the body is made of."""
+    return ", ".join(f"{n} {name}" for name, n in summary["elements"].items())
+
+
 def _human(summary: dict) -> str:
-    lines = [f"body {summary['body']}: {summary['cells']} cells P{summary['order']}, {summary['nodes']} nodes, "
+    lines = [f"body {summary['body']}: {_elements(summary)}, {summary['nodes']} nodes, "
              f"{summary['dofs']} dofs"
              + (f", mesh quality min {summary['quality']['min']:.3f}" if summary["quality"] else ", imported")]
     lines.append(f"  mass {summary['mass']:.6g} kg, volume {summary['volume']:.6g} m^3"

@@ -188,7 +188,7 @@ def _estimate_variants(scene: Scene, sources=None, kept: dict | None = None) -> 
 class Run:
     """One model of a scene run: its motion, its error estimates and what it cost."""
     scene: Scene
-    history: "History"
+    history: object                   # multibody.history.History
     estimates: dict                   # sensor -> multibody.accuracy.SensorEstimate ({} when off)
     simulate_s: float                 # building what was missing and integrating
     integrate_s: float                # the time integration alone

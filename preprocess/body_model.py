@@ -79,6 +79,13 @@ class FEBody:
         (default: the geometry origin)."""
         return mass_properties(self.M_s, self.nodes if origin is None else self.nodes - origin)
 
+    def element_counts(self) -> dict:
+        """{element name: count}: an import's own elements (its cells are tetrahedra to draw and
+        locate points in), else the mesh's Lagrange tetrahedra."""
+        if self.elements:
+            return {name: int(len(c)) for name, c in sorted(self.elements.items())}
+        return {f"P{self.order} tetrahedra": int(self.cells.shape[0])}
+
     def summary(self) -> dict:
         """The keys `ffrf preprocess --json` prints (docs/design.md section 3)."""
         mp = self.mass_properties()
@@ -93,6 +100,7 @@ class FEBody:
             "dofs": int(3 * self.nodes.shape[0]),
             "cells": int(self.cells.shape[0]),
             "order": self.order,
+            "elements": self.element_counts(),
             "quality": self.quality,
             "interfaces": {k: int(len(v.nodes)) for k, v in self.interfaces.items()},
             "stage_s": {k: round(v, 3) for k, v in self.timings.items()},

@@ -188,7 +188,11 @@ def test_animate_refusals(run, tmp_path):
     out, _ = run
     for args, field in [((tmp_path,), "DIR"), ((out, "-o", tmp_path / "x.avi"), "-o"),
                         ((out, "--scale", -1), "--scale"), ((out, "--fps", 0), "--fps"),
-                        ((out, "-o", tmp_path / "x.png", "--time", "nan"), "--time")]:
+                        ((out, "-o", tmp_path / "x.png", "--time", "nan"), "--time"),
+                        # options the output would ignore, a time after the run's end
+                        ((out, "-o", tmp_path / "x.gif", "--time", "0"), "--time"),
+                        ((out, "-o", tmp_path / "x.png", "--fps", "10"), "--fps"),
+                        ((out, "-o", tmp_path / "x.png", "--time", "1e3"), "--time")]:
         p = run_ffrf("animate", *args, "--quiet")
         assert p.returncode == 2 and p.stderr.startswith(f"ffrf: error: {field} = "), p.stderr
         assert p.stderr.count("\n") == 1

@@ -194,7 +194,11 @@ inertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     (["rigid.toml", "--body", "block", "--to", "inp", "-o", "x.inp"], "bodies.block.type = 'rigid'"),
     (["rigid.toml", "--body", "block", "--to", "exudyn", "-o", "x.npz"], "bodies.block.type = 'rigid'"),
     (["bar.toml", "--body", "bar", "--to", "inp", "-o", "folder"], "--out = "),
-    (["bar.toml", "--to", "inp", "-o", "x.inp"], "--body = None"),
+    (["bar.toml", "--to", "inp", "-o", "x.inp"], "--body = None: is required with a scene; allowed: a flexible "
+                                                 "solid body of it (bar)"),
+    (["bar.toml", "--body", "bar", "--to", "inp", "-o", "x.npz"], "--out = 'x.npz': --to inp writes a "
+                                                                   "CalculiX/Abaqus deck; allowed: a file ending in .inp"),
+    (["bar.toml", "--body", "bar", "--to", "exudyn", "-o", "x.inp"], "--out = 'x.inp'"),
     (["build/none.fe.h5", "--to", "exudyn", "-o", "x.npz"], "SOURCE = "),
     (["block.toml", "--body", "block", "--to", "inp", "-o", "x.inp"], "bodies.block.fe_model = 'abaqus'"),
 ])

@@ -3,6 +3,7 @@ and decks the tests run through CalculiX, checked against physics, against ffrf'
 discretisation and against CalculiX's own eigenvalues."""
 import csv
 import re
+import json
 import shutil
 import subprocess
 
@@ -602,3 +603,19 @@ def test_nastran_op4_unknown_matrix_is_one_line_exit_2(tmp_path):
     body["fe_model"]["stiffness_dmig"] = "KAAX"
     with pytest.raises(InputError, match=r"stiffness_dmig = 'KAAX': names a DMIG card, but op4 is given"):
         imported(body, tmp_path)
+
+
+def test_preprocess_of_an_import_names_its_own_elements(tmp_path):
+    """The rotor is 48 ANSYS Hex8 (C3D8); its cells are 6 drawing tetrahedra each. Its summary
+    had said "288 cells P1"; it names the elements the export holds, a meshed body its
+    tetrahedra."""
+    for f in DATA.glob("rotorAnsys*"):
+        shutil.copy(f, tmp_path / f.name)
+    fe = ansys_rotor()["fe_model"]
+    (tmp_path / "rotor.toml").write_text("[[bodies]]\nname = \"rotor\"\nreduction = { method = \"free-free\", "
+                                         "modes = 4 }\n[bodies.fe_model]\n" + "".join(f'{k} = "{v}"\n' for k, v in fe.items()))
+    p = run_ffrf("preprocess", "rotor.toml", "--body", "rotor", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("body rotor: 48 C3D8, ") and "P1" not in p.stdout, p.stdout
+    s = json.loads(run_ffrf("preprocess", "rotor.toml", "--body", "rotor", "--json", "--quiet", cwd=tmp_path).stdout)
+    assert s["elements"] == {"C3D8": 48} and s["cells"] == 6 * 48

@@ -20,6 +20,8 @@ from contracts.progress import Progress
 
 TARGETS = ("inp", "exudyn", "mbdyn", "sid")
 ROM_TARGETS = ("exudyn", "mbdyn", "sid")       # these need the ROM, not only the FE model
+SUFFIX = {"inp": (".inp", "a CalculiX/Abaqus deck"), "exudyn": (".npz", "a numpy .npz archive"),
+          "mbdyn": (".fem", "an MBDyn FEM file"), "sid": (".sid", "a Standard Input Data file")}
 
 
 _IMPORTED = ("--to inp writes the tetrahedra and materials of a body ffrf meshed; an imported FE model is "
@@ -29,6 +31,18 @@ _IMPORTED = ("--to inp writes the tetrahedra and materials of a body ffrf meshed
 def check_target(to: str):
     if to not in TARGETS:
         raise InputError("--to", to, f"{did_you_mean(to, TARGETS)}allowed: {', '.join(TARGETS)}")
+
+
+def _check_suffix(out, to: str):
+    """The file name says what it holds (and numpy's savez would append .npz to another)."""
+    suffix, what = SUFFIX[to]
+    if not str(out).lower().endswith(suffix):
+        raise InputError("--out", str(out), f"--to {to} writes {what}; allowed: a file ending in {suffix}")
+
+
+def _flexible_solids(scene) -> str:
+    names = [b["name"] for b in scene.bodies if b["type"] == "flexible" and b["model"] == "solid"]
+    return ", ".join(names) or "none in this scene"
 
 
 def _exportable(scene, name: str, to: str) -> dict:
@@ -65,6 +79,7 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
         if to != "inp":
             raise InputError("SOURCE", str(source), f"--to {to} needs a scene and --body (the ROM and its FE "
                              "model's interface node sets); allowed with an FE file (.fe.h5): --to inp")
+        _check_suffix(out, to)
         fe, rom = read_fe_body(source), None
         if fe.elements:
             raise InputError("SOURCE", str(source), _IMPORTED)
@@ -72,10 +87,12 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
         from contracts.scene import load_scene
         from ffrf.pipeline import flexible_rom
         from reduce.run import fe_model
-        if body is None:
-            raise InputError("--body", None, "is required with a scene; allowed: the name of a flexible solid body")
         scene = load_scene(source)
+        if body is None:
+            raise InputError("--body", None, f"is required with a scene; allowed: a flexible solid body of it "
+                             f"({_flexible_solids(scene)})")
         _exportable(scene, body, to)
+        _check_suffix(out, to)
         fe = fe_model(scene, body, Path(build_dir), MPI.COMM_WORLD, progress)
         rom = flexible_rom(scene, scene.body(body), Path(build_dir), progress) if to in ROM_TARGETS else None
         bound(Path(build_dir), body, progress)
@@ -96,7 +113,8 @@ def export_body(source, body: str | None, to: str, out, build_dir="build", progr
             write_exudyn(out, exudyn_arrays(rom, {k: v.nodes for k, v in fe.interfaces.items()}, fe.nodal_masses),
                          metadata(rom))
     summary = {"body": fe.name, "to": to, "output": str(out), "nodes": int(len(fe.nodes)),
-               "cells": int(len(fe.cells)), "order": int(fe.order), "interfaces": sorted(fe.interfaces),
+               "cells": int(len(fe.cells)), "order": int(fe.order), "elements": fe.element_counts(),
+               "interfaces": sorted(fe.interfaces),
                "wall_s": time.perf_counter() - t0}
     if rom is not None:
         summary.update(modes=rom.n_modes, method=rom.method, frequencies_hz=rom.frequencies_hz.tolist())
