@@ -234,7 +234,7 @@ def worker_eom(inp: str, out: str):
     from exudyn.FEM import HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
 
     d = np.load(inp, allow_pickle=False)
-    nodes, pc = d["nodes"] - d["pin_center"], d["pin_center"]
+    nodes = d["nodes"] - d["pin_center"]
     fem = exudyn_fem(d, nodes)
     fem.ComputeHurtyCraigBamptonModes(boundaryNodesList=[d["pin_nodes"].astype(int)], nEigenModes=int(d["n_modes"]),
                                       useSparseSolver=True, computationMode=HCBstaticModeSelection.RBE2)

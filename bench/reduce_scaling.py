@@ -324,7 +324,7 @@ def report(data: dict, command: str) -> str:
            f"- body: steel box {BOX[0]} x {BOX[1]} x {BOX[2]} m (E 210 GPa, nu 0.3, rho 7850), tetrahedra, one "
            "interface `root` (the face x = -0.5 m, rigid coupling); free-free: mean-axis frame, 6 rigid modes "
            "deflated; Craig-Bampton: `root` is the frame, clamped (no other interface, so no constraint modes)",
-           f"- serial runs: one process, OpenBLAS threads at its default (2); `mpirun -n 2` with OPENBLAS_NUM_THREADS=1",
+           "- serial runs: one process, OpenBLAS threads at its default (2); `mpirun -n 2` with OPENBLAS_NUM_THREADS=1",
            f"- load average before / after: {info['load_before']} / {info['load_after']}; benchmark wall "
            f"{info['bench_s'] / 60:.0f} min", ""]
 

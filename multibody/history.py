@@ -20,7 +20,7 @@ ENERGY_KEYS = ("kinetic", "potential", "elastic", "total")
 @dataclass(eq=False)
 class BodyTrack:            # one body's motion, for animation
     name: str
-    rom: "ROM | None"       # contracts.rom.ROM of a flexible body (or a rigid ROM with no nodes); None if no mesh
+    rom: object             # contracts.rom.ROM of a flexible body (or a rigid ROM with no nodes); None if no mesh
     R: np.ndarray           # (N, 3) world position of the body frame origin
     A: np.ndarray           # (N, 3, 3) rotation matrix body -> world
     q: np.ndarray           # (N, m) modal coordinates (m = 0 for rigid)
