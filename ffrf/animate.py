@@ -300,9 +300,8 @@ def animate(folder, out=None, scale: float | None = None, at_time: float | None 
             progress: Progress | None = None) -> dict:
     """Render results folder `folder`'s animation into `out` (.png: one frame, the one nearest
     `at_time`, a time of the run, or else of the largest deflection; .gif, .mp4: every frame at
-    `fps`, default FPS); default
-    out: <folder>.gif beside it. `scale`: the displacement's warp factor (default: the stored
-    suggested one). Returns a summary (output, frames, scale, colour, render times)."""
+    `fps`, default FPS); default out: <folder>.gif beside it. `scale`: the displacement's warp
+    factor (default: the stored suggested one). Returns a summary (output, frames, scale, colour, render times)."""
     progress = progress or Progress(enabled=False)
     folder = Path(folder)
     out = Path(out) if out is not None else folder.parent / f"{folder.name}.gif"

@@ -33,7 +33,6 @@ def project_rigid(system, x0, xd0, t0: float, rigid: np.ndarray, tol: float = 1e
     return x, xd
 
 
-
 def changed_velocities(model, x, xd, rel: float = 0.01) -> list:
     """What making the initial state consistent changed of the velocities the scene gave: per body
     whose `velocity` (of its geometry origin, world axes) or `angular_velocity` was given non-zero

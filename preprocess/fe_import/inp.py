@@ -1,10 +1,10 @@
 """The mesh of an Abaqus / CalculiX input deck (.inp): node coordinates, solid elements and node
-sets, by node label, and the
-isotropic elastic material and density its solid sections use (*MATERIAL, *ELASTIC, *DENSITY,
-*SOLID SECTION). Both codes share the keyword format (Abaqus Keywords Reference: *NODE,
-*ELEMENT, *NSET; CalculiX 2.20 manual, section 6 "Input deck format"): a keyword line starts with
-'*', parameters follow it comma-separated, data lines follow the keyword line, '**' starts a
-comment; an element with more nodes than fit a data line continues on the next line.
+sets, by node label, and the isotropic elastic material and density its solid sections use
+(*MATERIAL, *ELASTIC, *DENSITY, *SOLID SECTION). Both codes share the keyword format (Abaqus
+Keywords Reference: *NODE, *ELEMENT, *NSET; CalculiX 2.20 manual, section 6 "Input deck
+format"): a keyword line starts with '*', parameters follow it comma-separated, data lines
+follow the keyword line, '**' starts a comment; an element with more nodes than fit a data line
+continues on the next line.
 
 meshio 5.0 (Debian 12) reads these decks too, but numbers nodes by their place in the file:
 the matrices name nodes by label, so this reader keeps the labels.

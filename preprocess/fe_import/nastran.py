@@ -5,9 +5,8 @@ widths, continuation cards).
 
 Elements: CTETRA (4 or 10 nodes: corners, then the mid-edge nodes of 1-2, 2-3, 3-1, 1-4, 2-4,
 3-4, the C3D10 order) and CHEXA (8 or 20 nodes), as the deck's element names; the density of
-their one MAT1. DMIG columns and
-rows are (grid, component): components 1, 2, 3 are the translations; a symmetric matrix
-(IFO = 6) holds one triangle.
+their one MAT1. DMIG columns and rows are (grid, component): components 1, 2, 3 are the
+translations; a symmetric matrix (IFO = 6) holds one triangle.
 
 Or K and M in an OP4 file (Nastran's OUTPUT4 format; pyNastran reads its ASCII and binary
 forms), the BDF giving the GRIDs and elements. An OP4 matrix names no DOFs: its rows are
