@@ -155,10 +155,14 @@ def finer_direction(key: str) -> str | None:
 
 
 def finest_index(points: list, knobs: list) -> int:
-    """The grid point with every knob at its finest value (smallest dt and mesh size, most modes...)."""
+    """The grid point with every knob at its finest value (smallest dt and mesh size, most modes...);
+    a knob of one value is at it, whatever it sets."""
     want = {}
     for k in knobs:
         way = finer_direction(k.key)
+        if len(k.values) == 1:
+            want[k.key] = k.values[0]
+            continue
         if way is None:
             raise InputError("--reference", "finest", f"--vary {k.key} has no finest value; give "
                              "--reference FILE.csv (a sensors.csv of a converged run)")

@@ -319,3 +319,15 @@ def test_a_broken_reference_csv_is_named_in_one_line_of_ffrfs_own(tmp_path, body
         with pytest.raises(InputError) as e:
             read_sensors_csv(tmp_path / "r.csv", "--reference")
     assert said in str(e.value) and "usecols" not in str(e.value) and not caught
+
+
+def test_a_knob_of_one_value_is_at_its_finest(tmp_path):
+    """`--vary scene.t_end=X` of one value (a knob with no finer direction) sets the scene for
+    every run; it had been refused as having "no finest value". The finest point is then the
+    smallest dt, at that t_end."""
+    scene = _rigid_scene(tmp_path)
+    out = tmp_path / "study"
+    s = _study(scene, "--vary", "solver.dt=2e-3,1e-3", "--vary", "scene.t_end=0.5", "--out", out)
+    rows = _read(out / "study.csv")
+    assert s["runs"] == 2 and [r["reference"] for r in rows] == ["", "yes"], rows
+    assert all(float(r["scene.t_end"]) == 0.5 for r in rows)
