@@ -85,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--out", required=True, help="results folder (sensors.csv, results.h5, plots, animation)")
     sm.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     sm.add_argument("--accuracy", type=float, metavar="X",
-                    help="refine dt, modes and stiffening until the estimated error of every flexible sensor's "
+                    help="refine dt, modes, mesh and stiffening until the estimated error of every flexible sensor's "
                          "deflection is at most X (0 < X < 1) of its deflection signal ([accuracy] target)")
     sm.add_argument("--frames", type=int, metavar="N",
                     help="frames of the animation, evenly spread over the run (default: the scene's "
