@@ -68,9 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="one body in another tool's format: its FE model as a CalculiX/Abaqus deck "
                                        "(--to inp) or its ROM for Exudyn, MBDyn or Simpack (--to exudyn, mbdyn, sid)", description=(
         "Build (through the build cache) or read the body's FE model, and with --to exudyn, mbdyn or sid its ROM, "
-        "and write it for another tool: --to inp a CalculiX/Abaqus .inp (nodes, C3D4/C3D10, materials, interface *NSETs; SI units), "
-        "--to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays, --to mbdyn a modal element's FEM file "
-        "(.fem), --to sid a Standard Input Data file (ASCII). docs/rom-format.md, 'ROMs in other "
+        "and write it for another tool: --to inp a CalculiX/Abaqus .inp (nodes, C3D4/C3D10, materials, interface "
+        "*NSETs; SI units), --to exudyn one .npz (no pickle) of ObjectFFRFreducedOrder's arrays, --to mbdyn a modal "
+        "element's FEM file (.fem), --to sid a Standard Input Data file (ASCII). docs/rom-format.md, 'ROMs in other "
         "tools', says what each carries."))
     ex.add_argument("source", metavar="SOURCE", help="scene file (TOML, with --body), or with --to inp an FE body "
                                                      "file (.fe.h5)")
