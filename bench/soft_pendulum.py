@@ -12,8 +12,11 @@ frame at the pin; CalculiX: the rigid face's rotation). The CalculiX reference i
 its own time-step error is the Richardson estimate over its ladder, with the order observed,
 and the distance of each ffrf model to each coarser CalculiX run is listed beside (a distance
 that shrinks with CalculiX's step as its error does is CalculiX's error). The CalculiX runs of
-bench/data/calculix/ are used where their decks match. "True error" is max_t |d_ffrf − d_ccx| on CalculiX's times, relative to CalculiX's deflection
-signal; "estimate" is ffrf's total over the four sources. The criterion of the accuracy issue:
+bench/data/calculix/ are used where their decks match. "True error" is max_t |d_ffrf − d_ccx|
+on CalculiX's times, relative to CalculiX's deflection signal (and its rms over t; and the
+distance to CalculiX's pointwise Richardson limit of its two finest runs, which is only as good
+as their differences are in their asymptotic range); "estimate" is ffrf's total over the four
+sources. The criterion of the accuracy issue:
 estimate / true in [1/3, 3] for the linear and for the stiffened model. Prints the Markdown
 table for bench/RESULTS.md and writes docs/accuracy/soft_pendulum.png.
 """
@@ -60,9 +63,18 @@ def reference(t_end: float, dts: list) -> tuple[dict, float, str, list]:
          for a, b in zip(runs[1:], runs[:-1])]                     # |d_h − d_2h| on the coarser times
     order = np.log2(D[-2] / D[-1]) if len(D) > 1 and D[-1] > 0 else 2.0
     p = float(np.clip(order, 0.5, 4.0))
+    runs[-2]["order"] = p
     how = (f"Richardson over dt {', '.join(f'{d:g}' for d in sorted(dts, reverse=True))} s: differences "
            f"{', '.join(f'{x:.3g}' for x in D)} m, order {p:.2f}")
     return fine, D[-1] / (2 ** p - 1), how, runs
+
+
+def richardson_limit(coarse: dict, fine: dict) -> dict:
+    """CalculiX's pointwise Richardson limit d + (d − d_2h) / (2^p − 1) of two runs (steps 2h,
+    h) on the coarser one's times, p the order of the max-norm differences over the ladder."""
+    t, e = difference(fine["t"], fine["deflection"], coarse["t"], coarse["deflection"])   # d_h − d_2h
+    d = np.column_stack([np.interp(t, fine["t"], fine["deflection"][:, c]) for c in range(3)])
+    return {"t": t, "deflection": d + e / (2 ** coarse["order"] - 1)}
 
 
 def true_error(run, ref: dict) -> np.ndarray:
@@ -84,7 +96,9 @@ def main(argv=None):
              f"CalculiX reference: dt {min(args.ccx_dt):g} s, {ref['dofs']} DOFs, {ref['seconds']:.0f} s; deflection "
              f"signal {signal:.4g} m; its own time-step error {ref_err:.3g} m ({100 * ref_err / signal:.2g} % of the "
              f"signal; {how}).", ""]
-    lines += md_head(["ffrf model", "true error (m)", "true / signal", "estimate total / signal",
+    limit = richardson_limit(ladder[-2], ladder[-1]) if len(ladder) > 2 else None
+    lines += md_head(["ffrf model", "true error (m)", "true / signal", "rms true / signal",
+                      "vs the Richardson limit / signal (rms)", "estimate total / signal",
                       *[f"{s.replace('_', ' ')} / signal" for s in SOURCES], "estimate / true"]
                      + [f"vs CalculiX at dt {dt:g} / signal" for dt in steps[:-1]] + ["simulate + estimate (s)"])
     curves = {}
@@ -97,7 +111,11 @@ def main(argv=None):
         curves["stiffened" if stiff else "linear"] = (run, t2, e, est)
         rel = lambda v: "–" if v is None else f"{v / signal:.3g}"   # noqa: E731
         vs_coarser = [f"{true_error(run, r)[1].max() / signal:.3g}" for r in ladder[:-1]]
+        rms = float(np.sqrt(np.mean(e ** 2)))
+        lim = true_error(run, limit)[1] if limit else None
+        lim = "–" if lim is None else f"{lim.max() / signal:.3g} ({np.sqrt(np.mean(lim ** 2)) / signal:.3g})"
         lines.append(md_row(["stiffened" if stiff else "linear", f"{true:.3g}", f"{true / signal:.3g}",
+                             f"{rms / signal:.3g}", lim,
                              rel(est.total_m), *[rel(est.sources.get(s)) for s in SOURCES],
                              f"{est.total_m / true:.2f}", *vs_coarser, f"{run.simulate_s:.1f} + {run.estimate_s:.1f}"]))
     if args.target:
