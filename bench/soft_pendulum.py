@@ -52,29 +52,28 @@ def scene(t_end: float, stiffened: bool, target: float | None = None):
     return scene_from_dict(raw, SCENE.parent, str(SCENE))
 
 
-def reference(t_end: float, dts: list) -> tuple[dict, float, str, list]:
+def reference(t_end: float, dts: list) -> tuple[dict, float, str, list, float]:
     """(the finest CalculiX run, its own time-step error estimate (m), how it was estimated, all
-    the runs, coarsest first)."""
+    the runs, coarsest first, the order of their differences)."""
     runs = [solve(dt, t_end) for dt in sorted(dts, reverse=True)]
     fine = runs[-1]
     if len(runs) < 2:
-        return fine, float("nan"), "a single step: not estimated", runs
+        return fine, float("nan"), "a single step: not estimated", runs, float("nan")
     D = [float(np.linalg.norm(difference(a["t"], a["deflection"], b["t"], b["deflection"])[1], axis=1).max())
          for a, b in zip(runs[1:], runs[:-1])]                     # |d_h − d_2h| on the coarser times
     order = np.log2(D[-2] / D[-1]) if len(D) > 1 and D[-1] > 0 else 2.0
     p = float(np.clip(order, 0.5, 4.0))
-    runs[-2]["order"] = p
     how = (f"Richardson over dt {', '.join(f'{d:g}' for d in sorted(dts, reverse=True))} s: differences "
            f"{', '.join(f'{x:.3g}' for x in D)} m, order {p:.2f}")
-    return fine, D[-1] / (2 ** p - 1), how, runs
+    return fine, D[-1] / (2 ** p - 1), how, runs, p
 
 
-def richardson_limit(coarse: dict, fine: dict) -> dict:
+def richardson_limit(coarse: dict, fine: dict, p: float) -> dict:
     """CalculiX's pointwise Richardson limit d + (d − d_2h) / (2^p − 1) of two runs (steps 2h,
     h) on the coarser one's times, p the order of the max-norm differences over the ladder."""
     t, e = difference(fine["t"], fine["deflection"], coarse["t"], coarse["deflection"])   # d_h − d_2h
     d = np.column_stack([np.interp(t, fine["t"], fine["deflection"][:, c]) for c in range(3)])
-    return {"t": t, "deflection": d + e / (2 ** coarse["order"] - 1)}
+    return {"t": t, "deflection": d + e / (2 ** p - 1)}
 
 
 def true_error(run, ref: dict) -> np.ndarray:
@@ -89,14 +88,14 @@ def main(argv=None):
     ap.add_argument("--ccx-dt", type=float, nargs="+", default=[1e-3, 5e-4, 2.5e-4])
     ap.add_argument("--target", type=float, default=None, help="also run --accuracy TARGET and check it")
     args = ap.parse_args(argv)
-    ref, ref_err, how, ladder = reference(args.t_end, args.ccx_dt)
+    ref, ref_err, how, ladder, order = reference(args.t_end, args.ccx_dt)
     steps = sorted(args.ccx_dt, reverse=True)
     signal = deflection_signal(ref["deflection"])
     lines = [f"`{command_line(__file__, argv)}` (load {loadavg()})", "",
              f"CalculiX reference: dt {min(args.ccx_dt):g} s, {ref['dofs']} DOFs, {ref['seconds']:.0f} s; deflection "
              f"signal {signal:.4g} m; its own time-step error {ref_err:.3g} m ({100 * ref_err / signal:.2g} % of the "
              f"signal; {how}).", ""]
-    limit = richardson_limit(ladder[-2], ladder[-1]) if len(ladder) > 2 else None
+    limit = richardson_limit(ladder[-2], ladder[-1], order) if len(ladder) > 2 else None
     lines += md_head(["ffrf model", "true error (m)", "true / signal", "rms true / signal",
                       "vs the Richardson limit / signal (rms)", "estimate total / signal",
                       *[f"{s.replace('_', ' ')} / signal" for s in SOURCES], "estimate / true"]
