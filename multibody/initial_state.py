@@ -40,23 +40,24 @@ def changed_velocities(model, x, xd, rel: float = 0.01) -> list:
     rad/s" (magnitudes). A body given at rest that the joints or drives set moving is what the
     projection is for, and is not listed."""
     sys_ = model.system
+    given, now = (_world_velocities(sys_, model.roms, a, b) for a, b in ((model.x0, model.xd0), (x, xd)))
     out = []
-    for i, (body, rom) in enumerate(zip(sys_.bodies, model.roms)):
-        given, now = (_world_velocities(sys_, rom, i, a, b) for a, b in ((model.x0, model.xd0), (x, xd)))
+    for body, g_body, n_body in zip(sys_.bodies, given, now):
         parts = [f"{what} {np.linalg.norm(g):.4g} -> {np.linalg.norm(n):.4g} {unit}"
-                 for what, unit, g, n in zip(("velocity", "angular velocity"), ("m/s", "rad/s"), given, now)
+                 for what, unit, g, n in zip(("velocity", "angular velocity"), ("m/s", "rad/s"), g_body, n_body)
                  if np.linalg.norm(g) > 0 and np.linalg.norm(n - g) > rel * np.linalg.norm(g)]
         if parts:
             out.append(f"'{body.name}': {', '.join(parts)}")
     return out
 
 
-def _world_velocities(sys_, rom, i: int, x, xd) -> tuple:
-    """(velocity of the body's geometry origin, angular velocity), world axes, at (x, ẋ)."""
-    R, A = sys_.frames(x)[i]
-    v = sys_.body_velocities(x, xd)[i]
-    if sys_.planar:
-        Rd, w = np.array([v[0], v[1], 0.0]), np.array([0.0, 0.0, v[2]])
-    else:
-        Rd, w = np.asarray(v[:3], float), A @ v[3:6]
-    return Rd - np.cross(w, A @ np.asarray(rom.frame["origin_in_geometry"], float)), w
+def _world_velocities(sys_, roms, x, xd) -> list:
+    """Per body (velocity of its geometry origin, angular velocity), world axes, at (x, ẋ)."""
+    out = []
+    for (_, A), v, rom in zip(sys_.frames(x), sys_.body_velocities(x, xd), roms):
+        if sys_.planar:
+            Rd, w = np.array([v[0], v[1], 0.0]), np.array([0.0, 0.0, v[2]])
+        else:
+            Rd, w = np.asarray(v[:3], float), A @ v[3:6]
+        out.append((Rd - np.cross(w, A @ np.asarray(rom.frame["origin_in_geometry"], float)), w))
+    return out
