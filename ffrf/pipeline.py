@@ -235,9 +235,9 @@ def run_scene(scene: Scene, build_dir="build", progress: Progress | None = None,
     t_int = time.perf_counter() - t1
     estimates, t_est = {}, 0.0
     flexible = {b["name"] for b in scene.bodies if b["type"] == "flexible"}
-    rigid = [s["name"] for s in scene.data["sensors"] if s["body"] in flexible and s["name"] not in history.deflections]
-    if estimate and rigid:
-        progress.warn(f"no error estimate at sensor(s) {', '.join(rigid)}: their bodies keep no elastic coordinates "
+    without = [s["name"] for s in scene.data["sensors"] if s["body"] in flexible and s["name"] not in history.deflections]
+    if estimate and without:
+        progress.warn(f"no error estimate at sensor(s) {', '.join(without)}: their bodies keep no elastic coordinates "
                       "(reduction.modes = 0 and no interface modes), so they deflect by nothing")
     if estimate and history.deflections:
         with progress.stage("estimate", "error estimates of the sensors' elastic deflections"):
