@@ -31,7 +31,8 @@ then the target is not met). Companions are built as the estimate asks for them.
 reused through the build cache, and runs through a memo (multibody/runs.py): a refined model's
 companion that an earlier model ran is not run again. It stops with a diagnosis naming the
 limiting source when the estimate stalls (the total not STALL_RATIO smaller than two models
-before) or after `max_models`, or when a stiffened model's model form (the geometric
+before, the dominant source's knob among those refined since: where cheaper knobs took those
+refinements, the dominant one is refined next instead) or after `max_models`, or when a stiffened model's model form (the geometric
 nonlinearity FFRF leaves out) dominates, which no knob of this model class refines. "Met" is
 met for the sources estimated, and the report says which those were. Raises
 TargetNotMet (an InputError: exit 2) with the diagnosis.
@@ -126,6 +127,16 @@ def _by_gain_per_cost(scene: Scene, e, allowed: float) -> list:
             cost = ADDED_COST[f"mesh_{'solid' if solids else 'beam'}"] if s == "mesh" else ADDED_COST[s]
         rows.append((v * share >= MIN_GAIN * (e.total_m - allowed), v * share / cost, s))
     return [s for _, _, s in sorted(rows, reverse=True)]
+
+
+def _stalled(totals: list, path: list) -> set | None:
+    """None while the estimate keeps falling: the last total (over what is allowed) at least
+    STALL_RATIO below the one two models before, or fewer than three totals; else the sources whose
+    knobs were refined since that model (`totals`: (total ratio, its index in `path`) of the
+    models whose step resolves the motion; `path`: the models tried, each with its "refined")."""
+    if len(totals) < 3 or totals[-1][0] <= totals[-3][0] / STALL_RATIO:
+        return None
+    return {p["refined"] for p in path[totals[-3][1]:] if "refined" in p}
 
 
 def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
@@ -266,9 +277,17 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                   "models": path, "cost_s": time.perf_counter() - t0}
         if ratio <= 1.0 and not pending:
             return run, report
+        refine = {"time_step": lambda sc: _refine_dt(sc, e, allowed),
+                  "modes": lambda sc: variant(sc, lambda b: more_modes(b, {k: r.n_modes for k, r in run.roms.items()})),
+                  "model_form": lambda sc: variant(sc, stiffened), "mesh": lambda sc: variant(sc, finer)}
         if not e.unresolved:                   # an unresolved step's total is no estimate to stall on
-            totals.append(ratio)
-        if len(totals) >= 3 and totals[-1] > totals[-3] / STALL_RATIO or len(path) >= limit:
+            totals.append((ratio, len(path) - 1))
+        window = _stalled(totals, path)
+        untried = window is not None and dominant not in window and len(path) < limit and not pending \
+            and refine[dominant](current) is not None
+        if untried:                            # cheaper knobs took the window: the dominant one first
+            totals = totals[-1:]
+        elif window is not None or len(path) >= limit:
             why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
             raise TargetNotMet("accuracy.target", target,
                                f"not reached: {why} at {100 * e.relative(e.total_m):.3g} % of the deflection of "
@@ -284,11 +303,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"{100 * e.relative(e.total_m):.3g} %: {e.notes.get('model_form', '')}); the deformation "
                                "is too large for linear modes on a floating frame, even stiffened: a geometrically "
                                "nonlinear FE model")
-        refine = {"time_step": lambda sc: _refine_dt(sc, e, allowed),
-                  "modes": lambda sc: variant(sc, lambda b: more_modes(b, {k: r.n_modes for k, r in run.roms.items()})),
-                  "model_form": lambda sc: variant(sc, stiffened), "mesh": lambda sc: variant(sc, finer)}
-        order = ["time_step"] if pending else _by_gain_per_cost(current, e, allowed)   # pending: they wait
-                                                                                     # for a resolving step
+        order = ["time_step"] if pending else [dominant] if untried else _by_gain_per_cost(current, e, allowed)
         chosen = next(((src, sc) for src in order if (sc := refine[src](current)) is not None), None)
         if chosen is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "

@@ -26,7 +26,7 @@ import pytest
 
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
-from ffrf.accuracy_target import _by_gain_per_cost, _companion_step
+from ffrf.accuracy_target import _by_gain_per_cost, _companion_step, _stalled
 from ffrf.pipeline import body_roms, companions
 from multibody.accuracy import (SKIPPED, SOURCES, SensorEstimate, combined, difference, estimate_errors,
                                  richardson_factor)
@@ -173,6 +173,19 @@ def test_the_knob_refined_is_the_most_error_removed_per_cost():
     e = est(time_step=0.01, mesh=0.5)
     e.unresolved = True
     assert _by_gain_per_cost(scene, e, 0.02) == ["time_step"]
+
+
+def test_a_stall_names_the_knobs_refined_since():
+    """The pendulum's path at --accuracy 0.05 (its totals over the 5 % allowed): 8.34, 6.51, 6.10,
+    5.45 % after the step, the step and the modes were refined, the mesh (4.5 %, the dominant
+    source) not, being the dearest per unit of error. 6.51 → 5.45 is less than STALL_RATIO = 1.2
+    over two refinements: a stall of the step and the modes, not of the mesh, whose knob the loop
+    then refines (it met the target: 1.2 % estimated). 8.34 → 6.10 is progress."""
+    path = [{"refined": "time_step"}, {"refined": "time_step"}, {"refined": "modes"}, {}]
+    totals = [(8.339 / 5, 0), (6.508 / 5, 1), (6.104 / 5, 2), (5.449 / 5, 3)]
+    assert _stalled(totals[:3], path[:3]) is None
+    assert _stalled(totals, path) == {"time_step", "modes"}
+    assert _stalled(totals[:2], path[:2]) is None                       # two totals are no window
 
 
 def test_richardson_with_the_observed_order():
