@@ -21,6 +21,7 @@ from contracts.progress import Progress
 from . import __version__
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "flexible_pendulum.toml"
+DEMO_ACCURACY = 0.1          # the demo's target: the cheapest model of the default scene within 10 %
 BUILD_DIR_HELP = "the build cache of FE models and ROMs (default build; see ffrf cache --help)"
 
 
@@ -41,8 +42,11 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--json", action="store_true", help="print one JSON object on stdout")
         sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    d = sub.add_parser("demo", help="the main job on the bundled default scene")
+    d = sub.add_parser("demo", help="the main job on the bundled default scene, to an accuracy target")
     d.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
+    d.add_argument("--accuracy", type=float, metavar="X", default=DEMO_ACCURACY,
+                   help=f"the target, as simulate's (default {DEMO_ACCURACY:g}: within {100 * DEMO_ACCURACY:g} %% "
+                        "of the tip's deflection)")
     d.add_argument("--build-dir", default="build", help=BUILD_DIR_HELP)
     common(d)
 
@@ -439,8 +443,8 @@ def _run(args) -> int:
         elif args.command == "simulate":
             summary, rank = _simulate(args.scene, args.out, args.build_dir, progress, args.accuracy, args.frames)
             text = _human_simulate
-        else:  # demo: the main job on the bundled default scene
-            summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress)
+        else:  # demo: the main job on the bundled default scene, to an accuracy target
+            summary, rank = _simulate(DEFAULT_SCENE, args.out, args.build_dir, progress, args.accuracy)
             summary["scene"] = str(DEFAULT_SCENE)
             text = lambda s: f"scene {s['scene']}\n" + _human_simulate(s) + \
                 f"\nopen {Path(args.out) / 'animation.pvd'} in ParaView (or: ffrf animate {args.out}); " \
