@@ -31,14 +31,25 @@ def _check_time(scene: Scene):
     return dt, t_end
 
 
-def _stiffness_hint(model: Model, rho_inf: float):
+RESOLVED = 0.1               # a step resolves the highest mode where dt <= RESOLVED / f_max
+
+
+def _stiffness_hint(model: Model, rho_inf: float, dt: float | None):
+    """The cause a failed Newton names: the highest mode and what to change. A step that
+    resolves that mode already (fixed steps, dt <= RESOLVED / f_max) is not suggested again:
+    then fewer modes or more numerical damping of them (the soft pendulum with 64 stiffened modes
+    failed at dt 2.5e-5 and 1.25e-5 s, ρ∞ = 0.9; it ran at 2.5e-5 s, ρ∞ = 0.8). `dt` None:
+    step-size control."""
     f_max = max((float(r.frequencies_hz.max()) for r in model.roms if r.n_modes), default=0.0)
     undamped = (f"; rho_inf = {rho_inf:g} leaves the index-3 method's step-to-step oscillation undamped: "
                 f"try solver.rho_inf <= {UNDAMPED_RHO_INF:g}") if rho_inf > UNDAMPED_RHO_INF else ""
     if f_max == 0.0:
         return lambda: undamped or "; likely cause: a joint drive or initial state the joints cannot follow"
-    return lambda: (f"; the highest mode is {f_max:.4g} Hz (period {1 / f_max:.3g} s): try "
-                    f"solver.dt <= {0.1 / f_max:.2g} s, fewer modes, or rho_inf < 1{undamped}")
+    mode = f"; the highest mode is {f_max:.4g} Hz (period {1 / f_max:.3g} s)"
+    if dt is not None and dt <= RESOLVED / f_max:
+        return lambda: (f"{mode}, which the step dt = {dt:.3g} s resolves: try fewer modes or a smaller "
+                        f"solver.rho_inf (more damping of the highest modes){undamped}")
+    return lambda: f"{mode}: try solver.dt <= {RESOLVED / f_max:.2g} s, fewer modes, or rho_inf < 1{undamped}"
 
 
 def _check_explicit_step(system, x, dt: float):
@@ -67,7 +78,7 @@ def simulate(scene: Scene, roms: dict, progress: Progress | None = None, step_fa
         dt *= step_factor
     model = build_model(scene, roms)
     sys_ = model.system
-    hint = _stiffness_hint(model, solver["rho_inf"])
+    hint = _stiffness_hint(model, solver["rho_inf"], None if solver["adaptive"] else dt)
     if solver["method"] == "explicit":
         integrator = RungeKutta4(sys_, dt, hint)
     else:
