@@ -44,11 +44,17 @@ SCENE = ROOT / "scenes" / "soft_pendulum.toml"
 OUT = ROOT / "docs" / "accuracy" / "soft_pendulum.png"
 
 
-def scene(t_end: float, stiffened: bool, target: float | None = None):
+def scene(t_end: float, stiffened: bool, target: float | None = None, converged: bool = False):
+    """The soft pendulum, linear or stiffened; `converged`: stiffened with 2x the modes at a
+    quarter of the step and no estimate, the model class's own answer (its 2x modes again, at
+    ρ∞ 0.8, moved it by 0.07 % of the signal: bench/RESULTS.md)."""
     raw = copy.deepcopy(read_scene_file(SCENE))
     raw["scene"]["t_end"] = t_end
     raw["bodies"][0]["reduction"]["geometric_stiffening"] = stiffened
-    raw["accuracy"] = {"estimate": True, **({"target": target} if target else {})}
+    raw["accuracy"] = {"estimate": not converged, **({"target": target} if target else {})}
+    if converged:
+        raw["bodies"][0]["reduction"]["modes"] *= 2
+        raw["solver"]["dt"] /= 4
     return scene_from_dict(raw, SCENE.parent, str(SCENE))
 
 
@@ -102,21 +108,23 @@ def main(argv=None):
                      + [f"vs CalculiX at dt {dt:g} / signal" for dt in steps[:-1]] + ["simulate + estimate (s)"])
     curves = {}
     progress = Progress(enabled=True)
-    for stiff in (False, True):
-        run = run_scene(scene(args.t_end, stiff), ROOT / "build", progress)
-        est = run.estimates["tip"]
+    for name, stiff, converged in (("linear", False, False), ("stiffened", True, False),
+                                   ("stiffened, 2x modes, dt / 4 (no estimate)", True, True)):
+        run = run_scene(scene(args.t_end, stiff, converged=converged), ROOT / "build", progress)
+        est = run.estimates.get("tip")
         t2, e = true_error(run, ref)
         true = float(e.max())
-        curves["stiffened" if stiff else "linear"] = (run, t2, e, est)
+        if not converged:
+            curves[name] = (run, t2, e, est)
         rel = lambda v: "–" if v is None else f"{v / signal:.3g}"   # noqa: E731
         vs_coarser = [f"{true_error(run, r)[1].max() / signal:.3g}" for r in ladder[:-1]]
         rms = float(np.sqrt(np.mean(e ** 2)))
         lim = true_error(run, limit)[1] if limit else None
         lim = "–" if lim is None else f"{lim.max() / signal:.3g} ({np.sqrt(np.mean(lim ** 2)) / signal:.3g})"
-        lines.append(md_row(["stiffened" if stiff else "linear", f"{true:.3g}", f"{true / signal:.3g}",
-                             f"{rms / signal:.3g}", lim,
-                             rel(est.total_m), *[rel(est.sources.get(s)) for s in SOURCES],
-                             f"{est.total_m / true:.2f}", *vs_coarser, f"{run.simulate_s:.1f} + {run.estimate_s:.1f}"]))
+        estimated = [rel(est.total_m), *[rel(est.sources.get(s)) for s in SOURCES], f"{est.total_m / true:.2f}"] \
+            if est else ["–"] * (len(SOURCES) + 2)
+        lines.append(md_row([name, f"{true:.3g}", f"{true / signal:.3g}", f"{rms / signal:.3g}", lim, *estimated,
+                             *vs_coarser, f"{run.simulate_s:.1f} + {run.estimate_s:.1f}"]))
     if args.target:
         t0 = time.perf_counter()
         try:

@@ -59,8 +59,27 @@ class FlexibleBody:
                                 self.planar, self.K_G)
 
 
+# The inertial cases the run-time stiffening leaves out: the angular accelerations. Their factor
+# ω̄̇ follows the elastic accelerations through the mass coupling (I ω̄̇ + S̄ q̈ = the torques), at
+# every frequency the modes have, where the load case's quasi-static stress is not the body's;
+# and it makes −ω̄̇ K̂_G q a non-symmetric coupling of q̈ and q (not from a potential), under which
+# two close modes flutter: the stiffened soft pendulum (scenes/soft_pendulum.toml) with 32 modes
+# blew up at 1.2 kHz at every dt tried. What it stiffens is bending stress, whose initial-stress
+# stiffness on bending cancels over a section: leaving it out moved the bundled scenes'
+# deflections by at most 0.03 % of their signal (bench/RESULTS.md "The angular-acceleration
+# cases"). Free–free bodies get no stress from them anyway (inertia relief, docs/theory.md 6).
+UNSTIFFENED_CASES = ("angacc_x", "angacc_y", "angacc_z")
+
+
 def geometric_stiffness(rom: ROM) -> np.ndarray:
-    """The ROM's K̂_G (ncases, m, m); (0, m, m) without geometric stiffening."""
+    """The ROM's K̂_G (ncases, m, m), the UNSTIFFENED_CASES' zero; (0, m, m) without geometric
+    stiffening."""
     gs = rom.geometric_stiffness
     m = rom.n_modes
-    return np.asarray(gs["K_G"], float).reshape(-1, m, m) if gs else np.zeros((0, m, m))
+    if not gs:
+        return np.zeros((0, m, m))
+    K_G = np.array(gs["K_G"], float).reshape(-1, m, m)
+    for c, name in enumerate(gs["cases"]):
+        if name in UNSTIFFENED_CASES:
+            K_G[c] = 0.0
+    return K_G

@@ -444,3 +444,42 @@ def test_a_body_without_elastic_coordinates_says_why_it_has_no_estimate(tmp_path
     assert p.returncode == 0, p.stderr
     assert "no error estimate at sensor(s) tip" in p.stderr and "reduction.modes = 0" in p.stderr
     assert json.loads(p.stdout)["accuracy"] == {}
+
+
+def calculix_soft_pendulum(dt: float = 6.25e-5, t_end: float = 0.6) -> dict:
+    """The committed CalculiX NLGEOM solution of the soft pendulum (bench/calculix_pendulum.py,
+    bench/data/calculix/), checked against the deck this gmsh builds and its data checksum."""
+    import hashlib
+    import sys
+    sys.path.insert(0, str(ROOT / "bench"))
+    from calculix_pendulum import ALPHA, SHIPPED, dynamic_deck, increments, load, mesh
+    deck, _ = dynamic_deck(mesh(0.01), dt, t_end, ALPHA)
+    sha = hashlib.sha256(deck.encode()).hexdigest()
+    result = load(SHIPPED / f"pendulum-{sha[:16]}.csv", sha, increments(dt, t_end) + 1)
+    assert result is not None, f"no committed CalculiX result for deck {sha[:16]} (another gmsh mesh?)"
+    return result
+
+
+def test_estimates_against_a_nonlinear_fe_solution_of_the_soft_pendulum(tmp_path):
+    """The soft pendulum (E = 7 GPa, 16 modes, dt 1e-4 s, 0.6 s) against CalculiX NLGEOM at
+    6.25e-5 s, whose own step error is ~1.4 % of the deflection signal (first order over its
+    ladder of five steps: bench/RESULTS.md): linear FFRF is a third off, and both its estimate
+    and the stiffened model's lie within [1/3, 3] of their distance to it. The stiffened
+    estimate's modes part compares with 32 stiffened modes, which must run: with the
+    angular-acceleration cases in the stiffening they fluttered at 1.2 kHz and the estimate fell
+    back to the quasi-static part (3e-5 of the signal against ~0.5 % true)."""
+    ccx = calculix_soft_pendulum()
+    signal = np.linalg.norm(ccx["deflection"], axis=1).max()
+    for stiffened in (False, True):
+        raw = read_scene_file(ROOT / "scenes" / "soft_pendulum.toml")
+        raw["bodies"][0]["reduction"]["geometric_stiffening"] = stiffened
+        scene = scene_from_dict(raw, ROOT / "scenes", "soft_pendulum.toml")
+        from ffrf.pipeline import run_scene
+        run = run_scene(scene, tmp_path / "build")
+        est = run.estimates["tip"]
+        true = np.linalg.norm(difference(run.history.t, run.history.deflections["tip"], ccx["t"],
+                                         ccx["deflection"])[1], axis=1).max()
+        assert 1 / 3 <= est.total_m / true <= 3, (stiffened, est.total_m / signal, true / signal)
+        assert "failed" not in est.notes["modes"], est.notes["modes"]
+        if not stiffened:
+            assert true > 0.3 * signal                    # the stiffening linear FFRF leaves out
