@@ -32,8 +32,9 @@ reused through the build cache, and runs through a memo (multibody/runs.py): a r
 companion that an earlier model ran is not run again. It stops with a diagnosis naming the
 limiting source when the estimate stalls (the total not STALL_RATIO smaller than two models
 before, the dominant source's knob among those refined since: where cheaper knobs took those
-refinements, the dominant one is refined next instead) or after `max_models`, or when a stiffened model's model form (the geometric
-nonlinearity FFRF leaves out) dominates, which no knob of this model class refines. "Met" is
+refinements, the dominant one is refined next instead) or after `max_models`, or when a
+stiffened model's model form (the geometric nonlinearity FFRF leaves out) dominates, which no
+knob of this model class refines. "Met" is
 met for the sources estimated, and the report says which those were. Raises
 TargetNotMet (an InputError: exit 2) with the diagnosis.
 """

@@ -59,15 +59,11 @@ class FlexibleBody:
                                 self.planar, self.K_G)
 
 
-# The inertial cases the run-time stiffening leaves out: the angular accelerations. Their factor
-# ω̄̇ follows the elastic accelerations through the mass coupling (I ω̄̇ + S̄ q̈ = the torques), at
-# every frequency the modes have, where the load case's quasi-static stress is not the body's;
-# and it makes −ω̄̇ K̂_G q a non-symmetric coupling of q̈ and q (not from a potential), under which
-# two close modes flutter: the stiffened soft pendulum (scenes/soft_pendulum.toml) with 32 modes
-# blew up at 1.2 kHz at every dt tried. What it stiffens is bending stress, whose initial-stress
-# stiffness on bending cancels over a section: leaving it out moved the bundled scenes'
-# deflections by at most 0.03 % of their signal (bench/RESULTS.md "The angular-acceleration
-# cases"). Free–free bodies get no stress from them anyway (inertia relief, docs/theory.md 6).
+# The inertial cases the run-time stiffening leaves out: the angular accelerations (docs/theory.md
+# 6). Their factor ω̄̇ follows the modes' own accelerations through the mass coupling, which makes
+# −ω̄̇ K̂_G q a non-symmetric coupling of q̈ and q: the stiffened soft pendulum's 32 modes
+# fluttered at 1.0–1.25 kHz at every dt tried. Leaving them out moved the bundled scenes'
+# deflections by at most 0.03 % (bench/RESULTS.md "The angular-acceleration cases").
 UNSTIFFENED_CASES = ("angacc_x", "angacc_y", "angacc_z")
 
 
