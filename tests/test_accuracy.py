@@ -11,14 +11,19 @@
   resolve a phase.
 - Model form: on the spin-up beam the difference to the stiffened model is the true error of
   linear FFRF against a geometrically nonlinear corotational beam, within [1/3, 3].
+- Against the real physics: on the soft pendulum, linear and stiffened, the estimate within
+  [1/3, 3] of the distance to a geometrically nonlinear FE solution (CalculiX NLGEOM, committed
+  in bench/data/calculix/).
 - A target: `--accuracy` ends within it against a model refined past the final one in every
   knob; bad targets and sensors are one-line errors before anything is built; a target out of
   reach names the limiting source.
 """
 import copy
+import hashlib
 import json
 import math
 import re
+import sys
 
 import h5py
 import numpy as np
@@ -27,7 +32,7 @@ import pytest
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
 from ffrf.accuracy_target import _by_gain_per_cost, _companion_step, _stalled
-from ffrf.pipeline import body_roms, companions
+from ffrf.pipeline import body_roms, companions, run_scene
 from multibody.accuracy import (SKIPPED, SOURCES, SensorEstimate, combined, difference, estimate_errors,
                                  richardson_factor)
 from multibody.runs import Runs
@@ -449,8 +454,6 @@ def test_a_body_without_elastic_coordinates_says_why_it_has_no_estimate(tmp_path
 def calculix_soft_pendulum(dt: float = 6.25e-5, t_end: float = 0.6) -> dict:
     """The committed CalculiX NLGEOM solution of the soft pendulum (bench/calculix_pendulum.py,
     bench/data/calculix/), checked against the deck this gmsh builds and its data checksum."""
-    import hashlib
-    import sys
     sys.path.insert(0, str(ROOT / "bench"))
     from calculix_pendulum import ALPHA, SHIPPED, dynamic_deck, increments, load, mesh
     deck, _ = dynamic_deck(mesh(0.01), dt, t_end, ALPHA)
@@ -474,7 +477,6 @@ def test_estimates_against_a_nonlinear_fe_solution_of_the_soft_pendulum(tmp_path
         raw = read_scene_file(ROOT / "scenes" / "soft_pendulum.toml")
         raw["bodies"][0]["reduction"]["geometric_stiffening"] = stiffened
         scene = scene_from_dict(raw, ROOT / "scenes", "soft_pendulum.toml")
-        from ffrf.pipeline import run_scene
         run = run_scene(scene, tmp_path / "build")
         est = run.estimates["tip"]
         true = np.linalg.norm(difference(run.history.t, run.history.deflections["tip"], ccx["t"],
