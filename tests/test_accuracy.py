@@ -469,7 +469,7 @@ def test_estimates_against_a_nonlinear_fe_solution_of_the_soft_pendulum(tmp_path
     ladder of five steps: bench/RESULTS.md): linear FFRF is a third off, and both its estimate
     and the stiffened model's lie within [1/3, 3] of their distance to it. The stiffened
     estimate's modes part compares with 32 stiffened modes, which must run: with the
-    angular-acceleration cases in the stiffening they fluttered at 1.2 kHz and the estimate fell
+    angular-acceleration cases in the stiffening they fluttered at 1.0–1.25 kHz and the estimate fell
     back to the quasi-static part (3e-5 of the signal against ~0.5 % true)."""
     ccx = calculix_soft_pendulum()
     signal = np.linalg.norm(ccx["deflection"], axis=1).max()
