@@ -21,7 +21,7 @@ from contracts.progress import Progress
 from contracts.rom import read_rom, rigid_rom
 from contracts.scene import Scene
 
-from .variants import MESH_RATIO, coarser, more_modes, stiffened, variant
+from .variants import MESH_RATIO, coarser, fewer_modes, more_modes, stiffened, variant
 
 
 def body_roms(scene: Scene, build_dir="build", progress: Progress | None = None, build: bool = True,
@@ -133,8 +133,10 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None, source
     (scene, ROMs) built or from the cache (ffrf/variants.py): "modes" with MODES_FACTOR x the
     modes, "model_form" with geometric stiffening, "mesh" (MESH_RATIO, the two with MESH_RATIO
     and MESH_RATIO² x the element size). None where the scene has no such variant or a body
-    cannot have it (said as a warning). `sources`: only those (default: all). `roms`: the scene's
-    own, where known (an "auto" body's companion doubles the modes its ROM kept; else read)."""
+    cannot have it (said as a warning). With "modes" also "fewer_modes": a callable that builds
+    the model with 1/MODES_FACTOR of the modes when the estimate needs it (_fewer_modes).
+    `sources`: only those (default: all). `roms`: the scene's own, where known (an "auto" body's
+    companion doubles the modes its ROM kept; else read)."""
     progress = progress or Progress(enabled=False)
     auto = any(b.get("reduction", {}).get("modes") == "auto" for b in scene.bodies if b["type"] == "flexible")
     if auto:
@@ -150,7 +152,23 @@ def companions(scene: Scene, build_dir, progress: Progress | None = None, source
             progress.warn(f"the {source.replace('_', ' ')} estimate has no model to compare with: {e}")
             built = None
         out[source] = None if built is None else (MESH_RATIO, built) if source == "mesh" else built[0]
+    if not sources or {"modes", "fewer_modes"} & set(sources):
+        out["fewer_modes"] = lambda: _fewer_modes(scene, build_dir, progress, kept)
     return out
+
+
+def _fewer_modes(scene: Scene, build_dir, progress: Progress, kept) -> tuple | None:
+    """The modes estimate's fallback (multibody.accuracy: where the run with more modes fails or
+    cannot be built): (scene, roms) with 1/MODES_FACTOR of the modes, built when called; None
+    where a body cannot have fewer."""
+    fewer = variant(scene, lambda b: fewer_modes(b, kept))
+    if fewer is None:
+        return None
+    try:
+        return fewer, body_roms(fewer, build_dir, progress.within("[modes estimate's fallback model]"))
+    except InputError as e:
+        progress.warn(f"the modes estimate has no model with fewer modes either: {e}")
+        return None
 
 
 class LazyCompanions:

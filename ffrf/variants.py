@@ -35,6 +35,18 @@ def more_modes(body: dict, kept: dict | None = None) -> bool:
     return True
 
 
+def fewer_modes(body: dict, kept: dict | None = None) -> bool:
+    """The modes / MODES_FACTOR (an "auto" body: of the count its ROM kept, `kept`); False where
+    that leaves none."""
+    red = body["reduction"]
+    m = (kept or {}).get(body["name"]) if red["modes"] == "auto" else red["modes"]
+    if not m or m // MODES_FACTOR < 1:
+        return False
+    red["modes"] = m // MODES_FACTOR
+    red.pop("modes_tolerance", None)
+    return True
+
+
 def stiffened(body: dict) -> bool:
     """Geometric stiffening on (an imported body whose elements give no stresses refuses it when
     reduced: the estimate then says it has no model to compare with)."""

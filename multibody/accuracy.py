@@ -166,8 +166,10 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
                     runs: Runs | None = None, sources=SOURCES, companion_step=None) -> dict:
     """{sensor: SensorEstimate} for every sensor of `history` with a deflection (a flexible body).
     `companions`: {"modes": (scene, roms) with more modes per flexible body, "model_form":
-    (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²])},
-    each None where there is none (the application layer builds them: ffrf.pipeline.companions).
+    (scene, roms) with geometric stiffening, "mesh": (ratio, [(scene, roms) x ratio, x ratio²]),
+    "fewer_modes": a callable -> (scene, roms) with fewer modes, called where "modes" is None or
+    its run fails}, each None where there is none (the application layer builds them:
+    ffrf.pipeline.companions).
     `runs`: the runs already done (multibody/runs.py), reused where a companion run is one.
     `sources`: those to estimate (the others stay None, noted "not asked").
     `companion_step(estimates)` -> k: the step factor, 1, 2 or 4, at which the modes, model-form
@@ -191,7 +193,8 @@ def estimate_errors(scene: Scene, roms: dict, history: History, progress=None, c
     base = CompanionStep(k, history if k <= 1 else runs.simulate(scene, roms, _quiet(progress, f"run at {k}·dt"),
                                                                    step_factor=k))
     if "modes" in later:
-        _modes(scene, roms, history, base, companions.get("modes"), out, bands, progress, runs)
+        _modes(scene, roms, history, base, companions.get("modes"), out, bands, progress, runs,
+               companions.get("fewer_modes"))
     if "model_form" in later:
         _model_form(scene, history, base, companions.get("model_form"), out, bands, progress, runs)
     if "mesh" in later:
@@ -371,29 +374,40 @@ def _time_step(scene: Scene, roms: dict, history: History, out: dict, bands: dic
 
 
 def _modes(scene: Scene, roms: dict, history: History, step: CompanionStep, richer, out: dict, bands: dict, progress,
-           runs: Runs):
+           runs: Runs, fewer=None):
     """The difference to the run with more modes (`richer`, at the step's k·dt), plus the
-    quasi-static part that the richer model still misses; without it, the quasi-static part of
-    this model alone."""
-    base = (scene, roms, history)
+    quasi-static part that the richer model still misses. Where there is none, or its run fails
+    (more stiffened modes may flutter: bench/RESULTS.md), `fewer()` -> (scene, roms) with fewer
+    modes, built on demand: the difference to its run is that model's error, an upper estimate
+    of this one's, plus this model's quasi-static part; without either, that part alone."""
+    base, against, why = (scene, roms, history), None, "no run with more modes"
     if richer is not None:
         try:
             base = (richer[0], richer[1], _same_step(richer, step, "modes", progress, runs))
+            against = base
         except (SimulationError, InputError) as e:
-            for est in out.values():
-                est.notes["modes"] = f"the run with more modes failed ({e}); quasi-static part only"
-            richer = None
+            why = f"the run with more modes failed ({e})"
+    if against is None and fewer is not None and (poorer := fewer()) is not None:
+        try:
+            if progress is not None:
+                progress.say(f"  modes: the run again with fewer modes{step.label} ({why})")
+            against = (poorer[0], poorer[1], runs.simulate(poorer[0], poorer[1], _quiet(progress, "modes fallback run"),
+                                                          step_factor=step.k))
+        except (SimulationError, InputError) as e:
+            why += f"; so did the run with fewer modes ({e})"
+    against_model = build_model(against[0], against[1]) if against is not None else None
     model = build_model(base[0], base[1])
     factors = {}
     for name, est in out.items():
         parts = []
-        if richer is not None:
-            t2, e = difference(step.run.t, step.run.deflections[name], base[2].t, base[2].deflections[name])
+        if against is not None:
+            t2, e = difference(step.run.t, step.run.deflections[name], against[2].t, against[2].deflections[name])
             parts.append((t2, e))
-            m_run = model.roms[model.sensors[name].body].n_modes
-            note = f"against the run with {m_run} modes{step.label}"
+            m_run = against_model.roms[against_model.sensors[name].body].n_modes
+            note = (f"against the run with {m_run} modes{step.label}" if against is base else
+                    f"{why}; against the run with {m_run} modes{step.label}: that model's error, an upper estimate")
         else:
-            note = est.notes.get("modes", "no run with more modes")
+            note = f"{why}; quasi-static part only"
         mk, r = model.sensors[name], model.sensor_residuals.get(name)
         if r is not None:
             if mk.body not in factors:

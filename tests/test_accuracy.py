@@ -114,6 +114,26 @@ def test_modes_estimate_is_within_a_factor_3(build):
     assert 1 / 3 <= est.sources["modes"] / true <= 3
 
 
+def test_without_a_run_with_more_modes_the_one_with_fewer_bounds_the_error(build):
+    """Where the model with 2x the modes cannot be built or its run fails (more stiffened modes
+    can flutter), the modes estimate compares with half the modes: that model's error, expected
+    above this one's (it leaves out a superset of its modes). On the
+    pendulum with 8 modes it must be at least the true error against 32 modes, and at least the
+    estimate against 16."""
+    scene = pendulum(modes=8, dt=2.5e-4)
+    roms = body_roms(scene, build)
+    h = simulate(scene, roms)
+    models = companions(scene, build, sources=("modes",))
+    regular = estimate_errors(scene, roms, h, companions=models, sources=("modes",))["tip"]
+    fallback = estimate_errors(scene, roms, h, companions={**models, "modes": None}, sources=("modes",))["tip"]
+    fine = pendulum(modes=32, dt=2.5e-4)
+    ref = simulate(fine, body_roms(fine, build))
+    true = np.linalg.norm(difference(ref.t, ref.deflections["tip"], h.t, h.deflections["tip"])[1], axis=1).max()
+    assert "upper estimate" in fallback.notes["modes"] and "against the run with 4 modes" in fallback.notes["modes"]
+    assert fallback.sources["modes"] >= true > 1e-3 * fallback.signal_m
+    assert fallback.sources["modes"] >= regular.sources["modes"]
+
+
 def test_companions_at_a_longer_step_are_off_by_at_most_its_time_step_errors(build):
     """The modes and model-form companions at 2·dt, compared with this model's run at 2·dt: each
     difference carries the two runs' time-step errors at 2·dt, ~2^p e_dt each (p = 2), so it
