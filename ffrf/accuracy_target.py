@@ -44,7 +44,7 @@ import copy
 import math
 import time
 
-from contracts.errors import InputError
+from contracts.errors import InputError, SimulationError
 from contracts.progress import Progress
 from contracts.scene import Scene, scene_from_dict
 from multibody.accuracy import SKIPPED, SOURCES
@@ -252,8 +252,16 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
     while True:
         progress.say(f"accuracy target {target:g}: model {len(path) + 1}: {model_label(_knobs(current))}")
         reused = runs.reused
-        run = run_scene(current, build_dir, progress, runs, asked,
-                        companion_step=_companion_step(current, previous, target, floor))
+        try:
+            run = run_scene(current, build_dir, progress, runs, asked,
+                            companion_step=_companion_step(current, previous, target, floor))
+        except SimulationError as err:                 # a refined model that cannot run: say which
+            if not path:
+                raise
+            raise TargetNotMet("accuracy.target", target, f"not reached: model {len(path) + 1} "
+                               f"({model_label(_knobs(current))}, refined in its {path[-1]['refined'].replace('_', ' ')}) "
+                               f"cannot run: {err}; models tried: "
+                               + "; ".join(f"{model_label(p)}: {100 * p['total_rel']:.3g} %" for p in path)) from None
         skipped = {s for s in asked if any(e.notes.get(s) == SKIPPED for e in run.estimates.values())}
         estimated = set(asked) - skipped
         origin.update({s: len(path) + 1 for s in estimated})
