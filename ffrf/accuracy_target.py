@@ -34,7 +34,8 @@ limiting source when the estimate stalls (the total not STALL_RATIO smaller than
 before, the dominant source's knob among those refined since: where cheaper knobs took those
 refinements, the dominant one is refined next instead) or after `max_models`, or when a
 stiffened model's model form (the geometric nonlinearity FFRF leaves out) dominates, which no
-knob of this model class refines. "Met" is
+knob of this model class refines, or when a refined model cannot run (its run's own message
+inside). "Met" is
 met for the sources estimated, and the report says which those were. Raises
 TargetNotMet (an InputError: exit 2) with the diagnosis.
 """
