@@ -218,6 +218,11 @@ def model_label(k: dict) -> str:
             + (", stiffened" if any(k["geometric_stiffening"].values()) else ""))
 
 
+def _tried(path: list) -> str:
+    """The models of a diagnosis: each one's knobs and estimated total."""
+    return "; ".join(f"{model_label(p)}: {100 * p['total_rel']:.3g} %" for p in path)
+
+
 def _carry_over(estimates: dict, previous: dict, estimated, origin: dict):
     """Fill each sensor's sources this model did not estimate from the previous model's estimate
     (their magnitudes added to its total and band: their series belong to the other model's
@@ -262,7 +267,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
             raise TargetNotMet("accuracy.target", target, f"not reached: model {len(path) + 1} "
                                f"({model_label(_knobs(current))}, refined in its {path[-1]['refined'].replace('_', ' ')}) "
                                f"cannot run: {err}; models tried: "
-                               + "; ".join(f"{model_label(p)}: {100 * p['total_rel']:.3g} %" for p in path)) from None
+                               + _tried(path)) from None
         skipped = {s for s in asked if any(e.notes.get(s) == SKIPPED for e in run.estimates.values())}
         estimated = set(asked) - skipped
         origin.update({s: len(path) + 1 for s in estimated})
@@ -303,7 +308,7 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"not reached: {why} at {100 * e.relative(e.total_m):.3g} % of the deflection of "
                                f"{name}, limited by the {dominant.replace('_', ' ')} error "
                                f"({e.notes.get(dominant, '')}); models tried: "
-                               + "; ".join(f"{model_label(p)}: {100 * p['total_rel']:.3g} %" for p in path))
+                               + _tried(path))
         flexible = [b for b in current.bodies if b["type"] == "flexible"]
         if dominant == "model_form" and e.sources["model_form"] > allowed and \
                 all(b.get("reduction", {}).get("geometric_stiffening") for b in flexible):

@@ -225,11 +225,11 @@ def _quiet(progress, what: str):
     return None if progress is None else progress.within(f"[{what}]").muted()
 
 
-def _same_step(companion: tuple, base: CompanionStep, what: str, progress, runs: Runs):
-    """The companion (scene, roms) run at the base's step (a variant: the same solver settings)."""
+def _same_step(companion: tuple, base: CompanionStep, what: str, how: str, progress, runs: Runs):
+    """The companion (scene, roms) run at the base's step (a variant: the same solver settings);
+    `how` says what the variant changes ("with more modes")."""
     if progress is not None:
-        progress.say(f"  {what}: the run again {'with more modes' if what == 'modes' else 'with geometric stiffening'}"
-                     + base.label)
+        progress.say(f"  {what}: the run again {how}{base.label}")
     return runs.simulate(companion[0], companion[1], _quiet(progress, f"{what.replace('_', ' ')} estimate's run"),
                          step_factor=base.k)
 
@@ -264,7 +264,7 @@ def _model_form(scene: Scene, history: History, base: CompanionStep, stiffened, 
                     est.notes["model_form"] = "not estimated: the model is stiffened and its body has no size"
         return
     try:
-        run = _same_step(stiffened, base, "model form", progress, runs)
+        run = _same_step(stiffened, base, "model form", "with geometric stiffening", progress, runs)
     except (SimulationError, InputError) as e:
         for est in out.values():
             est.notes["model_form"] = f"not estimated: the run with geometric stiffening failed ({e})"
@@ -383,20 +383,18 @@ def _modes(scene: Scene, roms: dict, history: History, step: CompanionStep, rich
     base, against, why = (scene, roms, history), None, "no run with more modes"
     if richer is not None:
         try:
-            base = (richer[0], richer[1], _same_step(richer, step, "modes", progress, runs))
+            base = (richer[0], richer[1], _same_step(richer, step, "modes", "with more modes", progress, runs))
             against = base
         except (SimulationError, InputError) as e:
             why = f"the run with more modes failed ({e})"
     if against is None and fewer is not None and (poorer := fewer()) is not None:
         try:
-            if progress is not None:
-                progress.say(f"  modes: the run again with fewer modes{step.label} ({why})")
-            against = (poorer[0], poorer[1], runs.simulate(poorer[0], poorer[1], _quiet(progress, "modes fallback run"),
-                                                          step_factor=step.k))
+            against = (poorer[0], poorer[1], _same_step(poorer, step, "modes", f"with fewer modes ({why})", progress,
+                                                        runs))
         except (SimulationError, InputError) as e:
             why += f"; so did the run with fewer modes ({e})"
-    against_model = build_model(against[0], against[1]) if against is not None else None
     model = build_model(base[0], base[1])
+    against_model = model if against is base else build_model(against[0], against[1]) if against is not None else None
     factors = {}
     for name, est in out.items():
         parts = []
