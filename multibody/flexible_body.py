@@ -27,9 +27,10 @@ body's coordinates gives F̄ = Aᵀ Q_R and the moment about the origin n̄ = �
 the derivatives of λ_c (lagged), which the mass term dominates at usual steps (h²λ_c|K̂_G| ≪ 1).
 Constant forces and torques applied at an interface ([[forces]]) add to its factors; spring–
 damper ends do not.
-Energy: the elastic energy reported stays ½ qᵀ K q; the stiffening forces are state- and
-load-dependent (their "potential" ½ λ_c qᵀ K̂_G,c q changes with λ_c), so with stiffening the
-energy total is not conserved exactly even for an undriven body.
+The frame's rotation row gets the inertial cases' reciprocal, the torque of gravity's share
+and −½ΔJ̇ω̄ of the centrifugal one (docs/theory.md (6.6)): undriven, a body with only inertial
+cases keeps its energy, the potential output holding V_G = −gᵀA s₂ besides gravity's; the
+joint-reaction cases are still from no potential.
 """
 from __future__ import annotations
 

@@ -207,6 +207,42 @@ def test_load_factors_are_gravity_and_the_joint_reaction(tmp_path, planar):
     assert np.abs(lc - want).max() <= 1e-9 * 9.81 * 5.0
 
 
+# ---------------------------------------------------------------- energy of the stiffened swing
+
+def soft_beam_pendulum(planar: bool, dt: float):
+    """The soft pendulum on the beam route: a 1 x 0.02 x 0.02 m bar, E 7e9 Pa, pinned at one end
+    and released horizontal under gravity, 8 stiffened modes, no damping, ρ∞ = 1; its swing
+    stiffens it by the centrifugal and gravity cases, and its deflection is 2.8 mm."""
+    return scene_from_dict({
+        "scene": {"gravity": [0.0, -9.81, 0.0], "planar": planar, "t_end": 0.6},
+        "solver": {"dt": dt, "rho_inf": 1.0},
+        "bodies": [{"name": "bar", "type": "flexible", "model": "beam", "centerline": [[0, 0, 0], [1.0, 0, 0]],
+                    "section": {"rectangle": [0.02, 0.02]}, "elements": 16,
+                    "material": {"E": 7e9, "nu": 0.33, "rho": 2700.0}, "reference_conditions": "clamped",
+                    "reduction": {"method": "modes", "modes": 8, "geometric_stiffening": True}}],
+        "joints": [{"type": "revolute", "bodies": ["ground", "bar.start"], "axis": [0, 0, 1]}]})
+
+
+@pytest.mark.parametrize("planar", [True, False])
+def test_the_stiffened_swing_conserves_energy(tmp_path, planar):
+    """Undamped, the stiffened pendulum's energy (kinetic, gravity, elastic and the potential
+    −gᵀA s₂ of gravity's share of the stiffening) is a constant of the motion: the centrifugal
+    force Σ ω_iω_j K̂_ij q and its reciprocal −½ΔJ̇ω in the rotation row are workless together.
+    What is left is the integrator's error at ρ∞ = 1, O(h²): the drift over the swing falls 4×
+    when dt halves (order ≥ 1.6 asked) and is ≤ 2e-3 of the peak elastic energy at dt 2e-4 s
+    (measured 0.2–0.6e-3).
+    Without the reciprocal the energy drifted by 1.6 % of that, whatever the dt."""
+    drift = []
+    for dt in (4e-4, 2e-4):
+        scene = soft_beam_pendulum(planar, dt)
+        h = simulate(scene, body_roms(scene, tmp_path))
+        E = h.energy["total"]
+        drift.append(np.abs(E - E[0]).max())
+    elastic = h.energy["elastic"].max()
+    assert drift[1] <= 2e-3 * elastic
+    assert drift[0] / drift[1] >= 2 ** 1.6
+
+
 # ---------------------------------------------------------------- the rotating cantilever in motion
 
 def _frequency(t, y):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .core import _body_record, _cases_at, _marker_record, _model, entry, jit
-from .algebra import G_bar, _cross3, _mv4, _tmv3, mv, rot2, rotation_matrix
+from .algebra import G_bar, _cross3, _dot3, _mv3, _mv4, _tmv3, dot, mv, rot2, rotation_matrix
 from .markers import _local3
 from .joints import _joint_rows
 from .loads import FORCE, SPRING
@@ -126,7 +126,8 @@ def load_factors(tag, I, F, b, x, xd, xdd, lam, Jc, nc):
 
 @jit
 def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
-    """f_q −= (Σ_c λ_c K̂_G,c) q of every body with load cases."""
+    """f_q −= (Σ_c λ_c K̂_G,c) q of every body with load cases, and the frame's rotation row its
+    reciprocal (_reciprocal)."""
     nr = 3 if tag.ndim == 2 else 7
     for b in range(model.bi.shape[0]):
         if _n_cases(tag, model, b):
@@ -136,3 +137,77 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
             Sq = mv(S, x[c:c + S.shape[0]])
             for i in range(S.shape[0]):
                 f[c + i] -= Sq[i]
+            _reciprocal(tag, model, b, KG, x, xd, f)
+
+
+# The reciprocal of the inertial cases in the frame's rotation row. Gravity's share of the
+# acceleration factors, −(Aᵀg)_k K̂_k q, is the gradient of V_G = −gᵀA s₂ with the second-order
+# first moment s₂,k = ½ qᵀK̂_k q (Wallrapp and Schwertassek 1991): its torque −∂V_G/∂θ̄ = s₂ × Aᵀg
+# makes it a potential. The centrifugal force Σ_{i≤j} ω_iω_j K̂_ij q puts power Σ λ_c ḣ_c into the
+# modes (h_c = ½ qᵀK̂_c q); −½ΔJ̇ω in the rotation row, ωᵀΔJω = −Σ ω_iω_j qᵀK̂_ij q, takes it back
+# from the swing, so that the pair is workless like a gyroscopic force. Without them the swing
+# fed the modes through ω_iω_j with nothing back, and 64 stiffened modes of the pendulums grew
+# without bound. Not the second-order mass ΔJ ω̇ of a consistent Lagrangian: with many fixed-
+# interface modes the frame's rotation keeps an inertia as small as ΔJ (soft pendulum, 64 modes:
+# J_eff 1.1e-6 kg m² against ΔJ −1.1e-6 kg m²), and M + ΔM is indefinite there.
+
+
+@jit
+def _second_order(KG, q, qd):
+    """(h, ḣ) (2 x 12): h_c = ½ qᵀK̂_c q and ḣ_c = q̇ᵀK̂_c q of the 12 inertial cases (K̂_c
+    symmetric)."""
+    h = np.zeros((2, 12))
+    for cs in range(min(12, KG.shape[0])):
+        Kq = mv(KG[cs], q)
+        h[0, cs] = 0.5 * dot(q, Kq)
+        h[1, cs] = dot(qd, Kq)
+    return h
+
+
+@jit
+def _reciprocal(tag, model, b, KG, x, xd, f):
+    """f of body b's rotation row += s₂ × Aᵀg − ½ΔJ̇ω (the comment above), through δθ̄ = 2Ḡ δp in
+    3-D."""
+    c, m = model.bi[b, 0], model.bi[b, 1]
+    g = model.g
+    if tag.ndim == 2:
+        h = _second_order(KG, x[c + 3:c + 3 + m], xd[c + 3:c + 3 + m])
+        A = rot2(x[c + 2])
+        ag0 = A[0, 0] * g[0] + A[1, 0] * g[1]
+        ag1 = A[0, 1] * g[0] + A[1, 1] * g[1]
+        f[c + 2] += h[0, 0] * ag1 - h[0, 1] * ag0 + h[1, 11] * xd[c + 2]      # ½ΔJ̇_zz = −ḣ_zz
+        return
+    h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])
+    p = x[c + 3:c + 7]
+    A, G = rotation_matrix(p), G_bar(p)
+    w = _mv4(G, xd[c + 3:c + 7])
+    w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
+    d = h[1]                                         # ½ΔJ̇ω, ΔJ̇ from ḣ of ω_iω_j (cases 6–11)
+    hJw = (-d[6] * w[0] - 0.5 * d[7] * w[1] - 0.5 * d[8] * w[2],
+           -0.5 * d[7] * w[0] - d[9] * w[1] - 0.5 * d[10] * w[2],
+           -0.5 * d[8] * w[0] - 0.5 * d[10] * w[1] - d[11] * w[2])
+    ng = _cross3((h[0, 0], h[0, 1], h[0, 2]), _tmv3(A, g))
+    n = (ng[0] - hJw[0], ng[1] - hJw[1], ng[2] - hJw[2])
+    for i in range(4):
+        f[c + 3 + i] += 2.0 * (G[0, i] * n[0] + G[1, i] * n[1] + G[2, i] * n[2])
+
+
+@jit
+def _stiffening_energy(tag, model, x):
+    """V_G = −gᵀA s₂ summed over the bodies with load cases: the potential of gravity's share
+    of the stiffening (the comment above)."""
+    V = 0.0
+    g = model.g
+    for b in range(model.bi.shape[0]):
+        if not _n_cases(tag, model, b):
+            continue
+        KG = _cases(tag, model, b)
+        c, m = model.bi[b, 0], model.bi[b, 1]
+        if tag.ndim == 2:
+            h = _second_order(KG, x[c + 3:c + 3 + m], x[c + 3:c + 3 + m])
+            A = rot2(x[c + 2])
+            V -= g[0] * (A[0, 0] * h[0, 0] + A[0, 1] * h[0, 1]) + g[1] * (A[1, 0] * h[0, 0] + A[1, 1] * h[0, 1])
+        else:
+            h = _second_order(KG, x[c + 7:c + 7 + m], x[c + 7:c + 7 + m])
+            V -= _dot3(g, _mv3(rotation_matrix(x[c + 3:c + 7]), (h[0, 0], h[0, 1], h[0, 2])))
+    return V

@@ -12,7 +12,7 @@ from .markers import marker_position
 from .pattern import add_jacobian_t_times, clear_jacobian, mass_times
 from .joints import _joints2, _joints3
 from .loads import SPRING, _gravity2, _gravity3, _loads2, _loads3, _potential
-from .stiffening import _stiffening
+from .stiffening import _stiffening, _stiffening_energy
 
 
 # The entry points take switches, each an empty array whose number of dimensions selects code:
@@ -76,6 +76,7 @@ def _energies(tag, loads, model, As, Gs, x, xd, E, wk):
     bodies' frames, _frames3; planar: unused; wk: bodies.body_work)."""
     E[0] = _kinetic2(model, x, xd) if tag.ndim == 2 else _kinetic3(model, As, Gs, x, xd, wk)
     E[1], E[2] = _potential(tag, loads, model, As, Gs, x)
+    E[1] += _stiffening_energy(tag, model, x)
 
 
 @jit
