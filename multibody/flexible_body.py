@@ -28,9 +28,9 @@ the derivatives of λ_c (lagged), which the mass term dominates at usual steps (
 Constant forces and torques applied at an interface ([[forces]]) add to its factors; spring–
 damper ends do not.
 The frame's rotation row gets the inertial cases' reciprocal, the torque of gravity's share
-and −½ΔJ̇ω̄ of the centrifugal one (docs/theory.md (6.6)): undriven, a body with only inertial
-cases keeps its energy, the potential output holding V_G = −gᵀA s₂ besides gravity's; the
-joint-reaction cases are still from no potential.
+and the Euler terms of the centrifugal cases' inertia change ΔJ but ΔJω̄̇ (docs/theory.md (6.6)):
+undriven, a body with only inertial cases keeps its energy up to ∫ω̄ᵀΔJω̄̇ dt, the outputs holding
+T_G = ½ω̄ᵀΔJω̄ and V_G = −gᵀA s₂; the joint-reaction cases are still from no potential.
 """
 from __future__ import annotations
 

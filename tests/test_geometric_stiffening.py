@@ -223,24 +223,48 @@ def soft_beam_pendulum(planar: bool, dt: float):
         "joints": [{"type": "revolute", "bodies": ["ground", "bar.start"], "axis": [0, 0, 1]}]})
 
 
+def omitted_work(h, planar: bool) -> np.ndarray:
+    """∫ ω̄ᵀΔJ ω̄̇ dt over a run (trapezoids; ω̄̇ by central differences): the share of d/dt(ΔJω̄) that
+    the rotation row leaves out, ωᵀΔJω = −Σ_{i≤j} ω_iω_j qᵀK̂_ij q from the ROM's centrifugal cases."""
+    from multibody.kernels.algebra import G_bar
+    rom = h.bodies[0].rom
+    gs, m = rom.geometric_stiffness, rom.n_modes
+    K = np.array(gs["K_G"], float).reshape(-1, m, m)
+    n0 = 3 if planar else 7
+    q = h.coordinates[:, n0:n0 + m]
+    if planar:
+        w = np.zeros((len(h.t), 3))
+        w[:, 2] = h.velocities[:, 2]
+    else:
+        w = np.array([2 * G_bar(x[3:7]) @ v[3:7] for x, v in zip(h.coordinates, h.velocities)])
+    qKq = {c: np.einsum("ti,ij,tj->t", q, K[gs["cases"].index(f"omega_{c}")], q)
+           for c in ("xx", "xy", "xz", "yy", "yz", "zz")}
+    dJ = np.zeros((len(h.t), 3, 3))
+    for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        v = -qKq["xyz"[a] + "xyz"[b]] * (1.0 if a == b else 0.5)
+        dJ[:, a, b] = dJ[:, b, a] = v
+    wd = np.gradient(w, h.t, axis=0)
+    p = np.einsum("ti,tij,tj->t", w, dJ, wd)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(h.t))])
+
+
 @pytest.mark.parametrize("planar", [True, False])
-def test_the_stiffened_swing_conserves_energy(tmp_path, planar):
-    """Undamped, the stiffened pendulum's energy (kinetic, gravity, elastic and the potential
-    −gᵀA s₂ of gravity's share of the stiffening) is a constant of the motion: the centrifugal
-    force Σ ω_iω_j K̂_ij q and its reciprocal −½ΔJ̇ω in the rotation row are workless together.
-    What is left is the integrator's error at ρ∞ = 1, O(h²): the drift over the swing falls 4×
-    when dt halves (order ≥ 1.6 asked) and is ≤ 2e-3 of the peak elastic energy at dt 2e-4 s
-    (measured 0.2–0.6e-3).
-    Without the reciprocal the energy drifted by 1.6 % of that, whatever the dt."""
-    drift = []
+def test_the_stiffened_swing_keeps_its_energy_balance(tmp_path, planar):
+    """Undamped, the stiffened pendulum's energy E (kinetic with T_G = ½ ω̄ᵀΔJω̄, gravity with
+    V_G = −gᵀA s₂, elastic) changes only by the work of the one term of d/dt(ΔJω̄) the rotation
+    row leaves out, ∫ ω̄ᵀΔJ ω̄̇ dt (kernels/stiffening.py): E(t) − E(0) − that work is the
+    integrator's error at ρ∞ = 1, O(h²). It falls 4× when dt halves (order ≥ 1.6 asked) and is
+    ≤ 1e-3 of the peak elastic energy at dt 2e-4 s (measured 1.8e-4 planar, 5.9e-4 in 3-D).
+    Without the reciprocal torques the energy drifted by 1.6 % of that, whatever the dt."""
+    balance = []
     for dt in (4e-4, 2e-4):
         scene = soft_beam_pendulum(planar, dt)
         h = simulate(scene, body_roms(scene, tmp_path))
-        E = h.energy["total"]
-        drift.append(np.abs(E - E[0]).max())
+        E = h.energy["total"] - h.energy["total"][0]
+        balance.append(np.abs(E - omitted_work(h, planar)).max())
     elastic = h.energy["elastic"].max()
-    assert drift[1] <= 2e-3 * elastic
-    assert drift[0] / drift[1] >= 2 ** 1.6
+    assert balance[1] <= 1e-3 * elastic
+    assert balance[0] / balance[1] >= 2 ** 1.6
 
 
 # ---------------------------------------------------------------- the rotating cantilever in motion

@@ -140,16 +140,29 @@ def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
             _reciprocal(tag, model, b, KG, x, xd, f)
 
 
-# The reciprocal of the inertial cases in the frame's rotation row. Gravity's share of the
-# acceleration factors, −(Aᵀg)_k K̂_k q, is the gradient of V_G = −gᵀA s₂ with the second-order
-# first moment s₂,k = ½ qᵀK̂_k q (Wallrapp and Schwertassek 1991): its torque −∂V_G/∂θ̄ = s₂ × Aᵀg
-# makes it a potential. The centrifugal force Σ_{i≤j} ω_iω_j K̂_ij q puts power Σ λ_c ḣ_c into the
-# modes (h_c = ½ qᵀK̂_c q); −½ΔJ̇ω in the rotation row, ωᵀΔJω = −Σ ω_iω_j qᵀK̂_ij q, takes it back
-# from the swing, so that the pair is workless like a gyroscopic force. Without them the swing
-# fed the modes through ω_iω_j with nothing back, and 64 stiffened modes of the pendulums grew
-# without bound. Not the second-order mass ΔJ ω̇ of a consistent Lagrangian: with many fixed-
-# interface modes the frame's rotation keeps an inertia as small as ΔJ (soft pendulum, 64 modes:
-# J_eff 1.1e-6 kg m² against ΔJ −1.1e-6 kg m²), and M + ΔM is indefinite there.
+# The reciprocal of the inertial cases in the frame's rotation row (Wallrapp and Schwertassek 1991:
+# the cases as second-order invariants). Gravity's share of the acceleration factors,
+# −(Aᵀg)_k K̂_k q, is −∂V_G/∂q of V_G = −gᵀA s₂, s₂,k = ½ qᵀK̂_k q the foreshortening's first moment:
+# its torque s₂ × Aᵀg makes it a potential. The centrifugal force Σ_{i≤j} ω_iω_j K̂_ij q is
+# −∂T_G/∂q of T_G = ½ ωᵀΔJω, ωᵀΔJω = −Σ_{i≤j} ω_iω_j qᵀK̂_ij q (ΔJ: _inertia_change): its Euler terms
+# d/dt(ΔJω) + ω × ΔJω go into the rotation row but for ΔJω̇. So the swing's perturbations couple
+# to the modes' by a skew (gyroscopic) velocity term, and E + T_G changes only by ∫ ωᵀΔJω̇ dt.
+# Without the reciprocal, or with half of ΔJ̇ω (a workless pair), that coupling was not skew, and
+# pairs of 64 stiffened modes of the pendulums grew at the bottom of the swing. ΔJω̇ is left out
+# because with many fixed-interface modes the frame's rotation keeps an inertia as small as ΔJ
+# (soft pendulum, 64 modes: J − m_ωf M_qq⁻¹ m_ωfᵀ = 1.1e-6 kg m², ΔJ = −1.1e-6 kg m²): in M it makes M
+# indefinite, and lagged from the Newton iterate it stalls Newton.
+
+
+@jit
+def _inertia_change(h):
+    """ΔJ (3 x 3) from h_c of the cases ω_iω_j, i ≤ j (6–11): ωᵀΔJω = −2 Σ λ_c h_c."""
+    D = np.empty((3, 3))
+    D[0, 0], D[1, 1], D[2, 2] = -2.0 * h[6], -2.0 * h[9], -2.0 * h[11]
+    D[0, 1] = D[1, 0] = -h[7]
+    D[0, 2] = D[2, 0] = -h[8]
+    D[1, 2] = D[2, 1] = -h[10]
+    return D
 
 
 @jit
@@ -166,8 +179,8 @@ def _second_order(KG, q, qd):
 
 @jit
 def _reciprocal(tag, model, b, KG, x, xd, f):
-    """f of body b's rotation row += s₂ × Aᵀg − ½ΔJ̇ω (the comment above), through δθ̄ = 2Ḡ δp in
-    3-D."""
+    """f of body b's rotation row += s₂ × Aᵀg − ΔJ̇ω − ω × ΔJω (the comment above), through
+    δθ̄ = 2Ḡ δp in 3-D."""
     c, m = model.bi[b, 0], model.bi[b, 1]
     g = model.g
     if tag.ndim == 2:
@@ -175,28 +188,26 @@ def _reciprocal(tag, model, b, KG, x, xd, f):
         A = rot2(x[c + 2])
         ag0 = A[0, 0] * g[0] + A[1, 0] * g[1]
         ag1 = A[0, 1] * g[0] + A[1, 1] * g[1]
-        f[c + 2] += h[0, 0] * ag1 - h[0, 1] * ag0 + h[1, 11] * xd[c + 2]      # ½ΔJ̇_zz = −ḣ_zz
+        f[c + 2] += h[0, 0] * ag1 - h[0, 1] * ag0 + 2.0 * h[1, 11] * xd[c + 2]    # ΔJ̇_zz = −2ḣ_zz
         return
     h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])
     p = x[c + 3:c + 7]
     A, G = rotation_matrix(p), G_bar(p)
     w = _mv4(G, xd[c + 3:c + 7])
     w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
-    d = h[1]                                         # ½ΔJ̇ω, ΔJ̇ from ḣ of ω_iω_j (cases 6–11)
-    hJw = (-d[6] * w[0] - 0.5 * d[7] * w[1] - 0.5 * d[8] * w[2],
-           -0.5 * d[7] * w[0] - d[9] * w[1] - 0.5 * d[10] * w[2],
-           -0.5 * d[8] * w[0] - 0.5 * d[10] * w[1] - d[11] * w[2])
+    Jd = _mv3(_inertia_change(h[1]), w)               # ΔJ̇ω
+    Jw = _cross3(w, _mv3(_inertia_change(h[0]), w))   # ω × ΔJω
     ng = _cross3((h[0, 0], h[0, 1], h[0, 2]), _tmv3(A, g))
-    n = (ng[0] - hJw[0], ng[1] - hJw[1], ng[2] - hJw[2])
+    n = (ng[0] - Jd[0] - Jw[0], ng[1] - Jd[1] - Jw[1], ng[2] - Jd[2] - Jw[2])
     for i in range(4):
         f[c + 3 + i] += 2.0 * (G[0, i] * n[0] + G[1, i] * n[1] + G[2, i] * n[2])
 
 
 @jit
-def _stiffening_energy(tag, model, x):
-    """V_G = −gᵀA s₂ summed over the bodies with load cases: the potential of gravity's share
-    of the stiffening (the comment above)."""
-    V = 0.0
+def _stiffening_energy(tag, model, x, xd):
+    """(T_G, V_G) summed over the bodies with load cases: ½ ω̄ᵀΔJω̄ of the centrifugal cases and
+    −gᵀA s₂ of gravity's share (the comment above)."""
+    T, V = 0.0, 0.0
     g = model.g
     for b in range(model.bi.shape[0]):
         if not _n_cases(tag, model, b):
@@ -204,10 +215,15 @@ def _stiffening_energy(tag, model, x):
         KG = _cases(tag, model, b)
         c, m = model.bi[b, 0], model.bi[b, 1]
         if tag.ndim == 2:
-            h = _second_order(KG, x[c + 3:c + 3 + m], x[c + 3:c + 3 + m])
+            h = _second_order(KG, x[c + 3:c + 3 + m], xd[c + 3:c + 3 + m])
             A = rot2(x[c + 2])
+            T -= h[0, 11] * xd[c + 2] * xd[c + 2]
             V -= g[0] * (A[0, 0] * h[0, 0] + A[0, 1] * h[0, 1]) + g[1] * (A[1, 0] * h[0, 0] + A[1, 1] * h[0, 1])
         else:
-            h = _second_order(KG, x[c + 7:c + 7 + m], x[c + 7:c + 7 + m])
-            V -= _dot3(g, _mv3(rotation_matrix(x[c + 3:c + 7]), (h[0, 0], h[0, 1], h[0, 2])))
-    return V
+            p = x[c + 3:c + 7]
+            h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])
+            w = _mv4(G_bar(p), xd[c + 3:c + 7])
+            w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
+            T += 0.5 * _dot3(w, _mv3(_inertia_change(h[0]), w))
+            V -= _dot3(g, _mv3(rotation_matrix(p), (h[0, 0], h[0, 1], h[0, 2])))
+    return T, V

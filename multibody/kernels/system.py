@@ -76,7 +76,9 @@ def _energies(tag, loads, model, As, Gs, x, xd, E, wk):
     bodies' frames, _frames3; planar: unused; wk: bodies.body_work)."""
     E[0] = _kinetic2(model, x, xd) if tag.ndim == 2 else _kinetic3(model, As, Gs, x, xd, wk)
     E[1], E[2] = _potential(tag, loads, model, As, Gs, x)
-    E[1] += _stiffening_energy(tag, model, x)
+    T, V = _stiffening_energy(tag, model, x, xd)
+    E[0] += T
+    E[1] += V
 
 
 @jit
