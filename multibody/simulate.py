@@ -37,9 +37,7 @@ RESOLVED = 0.1               # a step resolves the highest mode where dt <= RESO
 def _stiffness_hint(model: Model, rho_inf: float, dt: float | None):
     """The cause a failed Newton names: the highest mode and what to change. A step that
     resolves that mode already (fixed steps, dt <= RESOLVED / f_max) is not suggested again:
-    then fewer modes or more numerical damping of them (the soft pendulum with 64 stiffened modes
-    failed at dt 2.5e-5 and 1.25e-5 s, ρ∞ = 0.9; it ran at 2.5e-5 s, ρ∞ = 0.8). `dt` None:
-    step-size control."""
+    then fewer modes or more numerical damping of them. `dt` None: step-size control."""
     f_max = max((float(r.frequencies_hz.max()) for r in model.roms if r.n_modes), default=0.0)
     undamped = (f"; rho_inf = {rho_inf:g} leaves the index-3 method's step-to-step oscillation undamped: "
                 f"try solver.rho_inf <= {UNDAMPED_RHO_INF:g}") if rho_inf > UNDAMPED_RHO_INF else ""
