@@ -298,9 +298,9 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
         if not e.unresolved:                   # an unresolved step's total is no estimate to stall on
             totals.append((ratio, len(path) - 1))
         window = _stalled(totals, path)
-        untried = window is not None and dominant not in window and len(path) < limit and not pending \
-            and refine[dominant](current) is not None
-        if untried:                            # cheaper knobs took the window: the dominant one first
+        untried = refine[dominant](current) if window is not None and dominant not in window \
+            and len(path) < limit and not pending else None
+        if untried is not None:                # cheaper knobs took the window: the dominant one first
             totals = totals[-1:]
         elif window is not None or len(path) >= limit:
             why = ("the estimate stalls" if len(path) < limit else f"{limit} models tried (accuracy.max_models)")
@@ -318,8 +318,11 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"{100 * e.relative(e.total_m):.3g} %: {e.notes.get('model_form', '')}); the deformation "
                                "is too large for linear modes on a floating frame, even stiffened: a geometrically "
                                "nonlinear FE model")
-        order = ["time_step"] if pending else [dominant] if untried else _by_gain_per_cost(current, e, allowed)
-        chosen = next(((src, sc) for src in order if (sc := refine[src](current)) is not None), None)
+        if untried is not None:
+            chosen = (dominant, untried)
+        else:
+            order = ["time_step"] if pending else _by_gain_per_cost(current, e, allowed)
+            chosen = next(((src, sc) for src in order if (sc := refine[src](current)) is not None), None)
         if chosen is None:
             raise TargetNotMet("accuracy.target", target, f"not reached: the {dominant.replace('_', ' ')} error "
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
