@@ -127,17 +127,21 @@ def load_factors(tag, I, F, b, x, xd, xdd, lam, Jc, nc):
 @jit
 def _stiffening(tag, model, x, xd, xdd, lam, Jc, f):
     """f_q −= (Σ_c λ_c K̂_G,c) q of every body with load cases, and the frame's rotation row its
-    reciprocal (_reciprocal)."""
+    reciprocal (_reciprocal), from one product K̂_c q per case (the inertial ones' also give h)."""
     nr = 3 if tag.ndim == 2 else 7
     for b in range(model.bi.shape[0]):
         if _n_cases(tag, model, b):
             KG = _cases(tag, model, b)
-            S = _stiffening_sum(tag, model, b, KG, x, xd, xdd, lam, Jc)
-            c = model.bi[b, 0] + nr
-            Sq = mv(S, x[c:c + S.shape[0]])
-            for i in range(S.shape[0]):
-                f[c + i] -= Sq[i]
-            _reciprocal(tag, model, b, KG, x, xd, f)
+            lc = _stiffening_factors(tag, model, b, x, xd, xdd, lam, Jc, KG.shape[0])
+            c, m = model.bi[b, 0] + nr, KG.shape[1]
+            q = x[c:c + m]
+            h, Kq = _second_order(KG, q, xd[c:c + m])
+            for cs in range(KG.shape[0]):
+                if lc[cs] != 0.0:
+                    v = Kq[cs] if cs < 12 else mv(KG[cs], q)
+                    for i in range(m):
+                        f[c + i] -= lc[cs] * v[i]
+            _reciprocal(tag, model, b, h, x, xd, f)
 
 
 # The reciprocal of the inertial cases in the frame's rotation row (Wallrapp and Schwertassek 1991:
@@ -167,30 +171,28 @@ def _inertia_change(h):
 
 @jit
 def _second_order(KG, q, qd):
-    """(h, ḣ) (2 x 12): h_c = ½ qᵀK̂_c q and ḣ_c = q̇ᵀK̂_c q of the 12 inertial cases (K̂_c
-    symmetric)."""
-    h = np.zeros((2, 12))
+    """(h, Kq) of the 12 inertial cases: h (2 x 12) their h_c = ½ qᵀK̂_c q and ḣ_c = q̇ᵀK̂_c q
+    (K̂_c symmetric), Kq (12 x m) their K̂_c q."""
+    h, Kq = np.zeros((2, 12)), np.zeros((12, q.size))
     for cs in range(min(12, KG.shape[0])):
-        Kq = mv(KG[cs], q)
-        h[0, cs] = 0.5 * dot(q, Kq)
-        h[1, cs] = dot(qd, Kq)
-    return h
+        Kq[cs] = mv(KG[cs], q)
+        h[0, cs] = 0.5 * dot(q, Kq[cs])
+        h[1, cs] = dot(qd, Kq[cs])
+    return h, Kq
 
 
 @jit
-def _reciprocal(tag, model, b, KG, x, xd, f):
-    """f of body b's rotation row += s₂ × Aᵀg − ΔJ̇ω − ω × ΔJω (the comment above), through
-    δθ̄ = 2Ḡ δp in 3-D."""
-    c, m = model.bi[b, 0], model.bi[b, 1]
+def _reciprocal(tag, model, b, h, x, xd, f):
+    """f of body b's rotation row += s₂ × Aᵀg − ΔJ̇ω − ω × ΔJω (the comment above; h of
+    _second_order), through δθ̄ = 2Ḡ δp in 3-D."""
+    c = model.bi[b, 0]
     g = model.g
     if tag.ndim == 2:
-        h = _second_order(KG, x[c + 3:c + 3 + m], xd[c + 3:c + 3 + m])
         A = rot2(x[c + 2])
         ag0 = A[0, 0] * g[0] + A[1, 0] * g[1]
         ag1 = A[0, 1] * g[0] + A[1, 1] * g[1]
         f[c + 2] += h[0, 0] * ag1 - h[0, 1] * ag0 + 2.0 * h[1, 11] * xd[c + 2]    # ΔJ̇_zz = −2ḣ_zz
         return
-    h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])
     p = x[c + 3:c + 7]
     A, G = rotation_matrix(p), G_bar(p)
     w = _mv4(G, xd[c + 3:c + 7])
@@ -215,13 +217,13 @@ def _stiffening_energy(tag, model, x, xd):
         KG = _cases(tag, model, b)
         c, m = model.bi[b, 0], model.bi[b, 1]
         if tag.ndim == 2:
-            h = _second_order(KG, x[c + 3:c + 3 + m], xd[c + 3:c + 3 + m])
+            h = _second_order(KG, x[c + 3:c + 3 + m], xd[c + 3:c + 3 + m])[0]
             A = rot2(x[c + 2])
             T -= h[0, 11] * xd[c + 2] * xd[c + 2]
             V -= g[0] * (A[0, 0] * h[0, 0] + A[0, 1] * h[0, 1]) + g[1] * (A[1, 0] * h[0, 0] + A[1, 1] * h[0, 1])
         else:
             p = x[c + 3:c + 7]
-            h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])
+            h = _second_order(KG, x[c + 7:c + 7 + m], xd[c + 7:c + 7 + m])[0]
             w = _mv4(G_bar(p), xd[c + 3:c + 7])
             w = (2.0 * w[0], 2.0 * w[1], 2.0 * w[2])
             T += 0.5 * _dot3(w, _mv3(_inertia_change(h[0]), w))
