@@ -6,8 +6,9 @@ written to disk, ICNTL(22) = 1) in a temporary folder, removed after.
 The estimates: MUMPS's (user's guide 5.5, section 6) INFOG(17), the memory of an in-core
 factorisation summed over the ranks, and INFOG(27), of an out-of-core one, in millions of bytes;
 INFOG(20) the factor's entries (negative: millions of them). CHOLMOD's analysis gives its factor's
-entries; its factorisation peaks at 1.29–1.30× their 8 bytes (bench/RESULTS.md, "Reduce at 1e6 P2
-DOFs: block Lanczos"). petsc4py wraps neither phase alone: they are PETSc's C calls here.
+entries; its factorisation peaks at 1.29–1.31× their 8 bytes at 1e6 DOFs, 1.34× at 3e5
+(bench/RESULTS.md, "Reduce at 1e6 P2 DOFs: block Lanczos" and "CHOLMOD's memory against its
+factor's entries"). petsc4py wraps neither phase alone: they are PETSc's C calls here.
 
 `FFRF_REDUCE_MEMORY` (bytes) overrides what counts as free: MemAvailable of /proc/meminfo, which
 every rank of one machine shares.
@@ -24,7 +25,7 @@ from petsc4py import PETSc
 MEMORY_ENV = "FFRF_REDUCE_MEMORY"
 OOC_DIR_ENV = "MUMPS_OOC_TMPDIR"     # where MUMPS writes its factor when ICNTL(22) = 1 and no OOC_TMPDIR is set
 FACTOR_INFO_DOUBLES = 32             # PETSc's MatFactorInfo: 11 PetscReals in 3.18; room to spare
-CHOLMOD_PEAK = 1.30                  # CHOLMOD's factorisation peak over its factor's entries × 8 B
+CHOLMOD_PEAK = 1.31                  # CHOLMOD's factorisation peak over its factor's entries × 8 B
 
 
 def free_memory() -> int:
