@@ -66,11 +66,19 @@ def mesh_scaled(body: dict, factor: float) -> bool:
             return False
         body["elements"] = n
         return True
-    body["mesh"]["size"] *= factor
+    body["mesh"]["size"] = scaled_size(body["mesh"]["size"], factor)
     for itf in body.get("interfaces", {}).values():
         if "mesh_size" in itf:
-            itf["mesh_size"] *= factor
+            itf["mesh_size"] = scaled_size(itf["mesh_size"], factor)
     return True
+
+
+def scaled_size(size: float, factor: float) -> float:
+    """size x factor to 12 significant digits: a size reached two ways (0.005 x √2 x √2 and 0.01,
+    a refined model's coarser companion and the model before it) is one number, so one content
+    hash (one FE model and ROM in the cache, one run in the memo), not a second gmsh mesh of it:
+    gmsh meshes 0.02 and 0.020000000000000004 differently."""
+    return float(f"{size * factor:.12g}")
 
 
 MESH_RATIO = 2 ** 0.5       # the mesh estimate's coarser meshes: element size x this, and x its square

@@ -74,6 +74,20 @@ def test_the_estimates_companions_are_reduced_with_the_body(tmp_path):
     assert not shares_factorisation(body["reduction"], {**body["reduction"], "modes": "auto"})
 
 
+def test_a_mesh_size_reached_two_ways_is_one_model():
+    """The mesh estimate's ladder (x √2, then x √2 again) of a model refined to half its element
+    size ends at the model before it, and must be that model: the same content hash, so that its
+    FE model, ROM and run are reused, not a second gmsh mesh of 0.010000000000000002 m."""
+    from ffrf.pipeline import built_inputs
+    from ffrf.variants import coarser, finer, variant
+    scene = load_scene(ROOT / "scenes" / "flexible_pendulum.toml")       # h 0.01 m, the pin's 0.005 m
+    fine = variant(scene, finer)
+    back = variant(variant(fine, coarser), coarser)
+    sizes = [(s.body("rod")["mesh"]["size"], s.body("rod")["interfaces"]["pin"]["mesh_size"]) for s in (fine, back)]
+    assert sizes == [(0.005, 0.0025), (0.01, 0.005)]
+    assert built_inputs(back, back.body("rod")) == built_inputs(scene, scene.body("rod"))
+
+
 def test_a_companion_with_more_modes_than_the_mesh_has_leaves_the_body_built(tmp_path):
     """Siblings that cannot be reduced (more modes than free DOFs) do not take the body's own ROM
     down with them: it is built alone."""
