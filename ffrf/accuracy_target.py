@@ -17,13 +17,12 @@ does not resolve the motion):
   model form  geometric stiffening on every flexible body
   mesh        half the element size (beams: twice the elements)
 
-Each model after the first estimates only the source whose knob was refined, and the time step
-too where that knob is the modes (the added modes are higher: the step's error is theirs as
-much as the kept ones'); the others are carried over from the model that last estimated them
-(their knobs are unchanged; in the
+Each model after the first estimates only the source whose knob was refined, the time step
+too where that knob is the modes, and the mesh too where the knob is the modes or the step and
+the mesh's estimate takes more than RESTATE_SHARE of what is allowed (_asked_next); the others
+are carried over from the model that last estimated them (their knobs are unchanged; in the
 effectivity grids of bench/RESULTS.md a source's estimate mostly moves by a few per cent with
-the other knobs, by up to 2.3x in the worst case seen: the pendulum's mesh estimate between
-dt 1.25e-4 and 6.25e-5 s). The modes, model-form and mesh companions run at 2·dt or 4·dt where
+the other knobs, the mesh's by up to 10x with the step). The modes, model-form and mesh companions run at 2·dt or 4·dt where
 the time-step error there stays a small share of the target (_companion_step), at half or a
 quarter of their cost, and not at all on a run whose step does not resolve the motion: the
 step is refined first, and they are estimated with the first model whose step does (until
@@ -59,6 +58,7 @@ STALL_RATIO = 1.2             # the total must fall by this factor over two refi
 PROXY_SHARE = 1 / 8           # companions at k·dt while k^p e_dt is at most this share of what the target allows
 START_COARSER = 8             # the first model's step: the scene's x up to this (a power of 2) ...
 START_STEPS = 200             # ... keeping at least this many steps over the run
+RESTATE_SHARE = 0.5           # a mesh estimate above this share of what is allowed is made again (_asked_next)
 
 
 class TargetNotMet(InputError):
@@ -139,6 +139,20 @@ def _stalled(totals: list, path: list) -> set | None:
     if len(totals) < 3 or totals[-1][0] <= totals[-3][0] / STALL_RATIO:
         return None
     return {p["refined"] for p in path[totals[-3][1]:] if "refined" in p}
+
+
+def _asked_next(refined: str, pending: set, e, allowed: float) -> tuple:
+    """The sources the next model estimates: the refined knob's, those put off, the time step where
+    the modes were refined (the added modes are higher: the step's error is theirs as much as the
+    kept ones'), and the mesh where the modes or the step were refined and its estimate `e` is
+    above RESTATE_SHARE of what is allowed: the mesh error is that of the modes kept as the step
+    resolves them (in the pendulum's effectivity grid its estimate moves 2x with the modes and 10x
+    with the step, bench/RESULTS.md), so carried over it would refine the dearest knob on another
+    model's account."""
+    again = {refined, *pending} | ({"time_step"} if refined == "modes" else set())
+    if refined in ("modes", "time_step") and (e.sources["mesh"] or 0.0) > RESTATE_SHARE * allowed:
+        again.add("mesh")
+    return tuple(s for s in SOURCES if s in again)
 
 
 def _refine_dt(scene: Scene, e, allowed: float) -> Scene:
@@ -328,5 +342,4 @@ def meet_target(scene: Scene, build_dir="build", progress: Progress | None = Non
                                f"dominates ({100 * e.relative(e.total_m):.3g} % of the deflection of {name}) and "
                                "no body of the scene can be refined in it (ROM files given)")
         path[-1]["refined"] = chosen[0]
-        again = {chosen[0], *pending} | ({"time_step"} if chosen[0] == "modes" else set())
-        current, asked = chosen[1], tuple(s for s in SOURCES if s in again)
+        current, asked = chosen[1], _asked_next(chosen[0], pending, e, allowed)

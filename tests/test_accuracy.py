@@ -31,7 +31,7 @@ import pytest
 
 from conftest import ROOT, run_ffrf, run_json
 from contracts.scene import read_scene_file, scene_from_dict
-from ffrf.accuracy_target import _by_gain_per_cost, _companion_step, _stalled
+from ffrf.accuracy_target import RESTATE_SHARE, _asked_next, _by_gain_per_cost, _companion_step, _stalled
 from ffrf.pipeline import body_roms, companions, run_scene
 from multibody.accuracy import (SKIPPED, SOURCES, SensorEstimate, combined, difference, estimate_errors,
                                  richardson_factor)
@@ -200,6 +200,26 @@ def test_the_knob_refined_is_the_most_error_removed_per_cost():
     assert _by_gain_per_cost(scene, e, 0.02) == ["time_step"]
 
 
+def test_a_mesh_estimate_that_matters_is_made_again_with_new_modes_or_step():
+    """The pendulum at --accuracy 0.02: its mesh estimate made with 8 modes at dt 6.25e-5 s, 3.04 %,
+    carried to 16 modes at 3.125e-5 s, put the total at 4.69 % and sent the loop to a step and a
+    mesh it did not need; that model's own mesh estimate is 1.26 %, its total 1.65 %
+    (bench/RESULTS.md). A mesh estimate that takes more than RESTATE_SHARE of what is allowed is
+    made again when the modes or the step change, one that is small is carried over; a refined
+    mesh, stiffening or a step that the modes' refinement asks are as before."""
+    def est(**sources):
+        return SensorEstimate(1.0, {s: sources.get(s) for s in SOURCES})
+
+    e = est(time_step=0.035, modes=0.035, mesh=0.0304)
+    assert _asked_next("time_step", set(), e, 0.02) == ("time_step", "mesh")
+    assert _asked_next("modes", set(), e, 0.02) == ("time_step", "modes", "mesh")
+    assert _asked_next("modes", set(), e, 0.1) == ("time_step", "modes")        # 3.04 % of 10 % allowed
+    assert _asked_next("time_step", set(), est(mesh=0.9 * RESTATE_SHARE * 0.02), 0.02) == ("time_step",)
+    assert _asked_next("model_form", set(), e, 0.02) == ("model_form",)
+    assert _asked_next("mesh", {"modes"}, e, 0.02) == ("modes", "mesh")
+    assert _asked_next("time_step", set(), est(time_step=0.5), 0.02) == ("time_step",)  # no mesh estimate yet
+
+
 def test_a_stall_names_the_knobs_refined_since():
     """The pendulum's path at --accuracy 0.05 (its totals over the 5 % allowed): 8.34, 6.51, 6.10,
     5.45 % after the step, the step and the modes were refined, the mesh (4.5 %, the dominant
@@ -298,7 +318,8 @@ def test_accuracy_target_is_met_against_a_finer_model(tmp_path, build):
     assert models[0]["runs_reused"] == 0
     done = set(models[0]["estimated"])
     for before, m in zip(models, models[1:]):
-        assert before["refined"] in m["estimated"] and set(m["estimated"]) - {before["refined"]} <= every - done
+        again = _asked_next(before["refined"], set(), SensorEstimate(1.0, before["sources_rel"]), 0.1)
+        assert before["refined"] in m["estimated"] and set(m["estimated"]) - set(again) <= every - done
         done |= set(m["estimated"])
     assert done == every
     final = t["models"][-1]
