@@ -22,21 +22,20 @@ too where that knob is the modes, and the mesh too where the knob is the modes o
 the mesh's estimate takes more than RESTATE_SHARE of what is allowed (_asked_next); the others
 are carried over from the model that last estimated them (their knobs are unchanged; in the
 effectivity grids of bench/RESULTS.md a source's estimate mostly moves by a few per cent with
-the other knobs, the mesh's by up to 10x with the step). The modes, model-form and mesh companions run at 2·dt or 4·dt where
-the time-step error there stays a small share of the target (_companion_step), at half or a
-quarter of their cost, and not at all on a run whose step does not resolve the motion: the
-step is refined first, and they are estimated with the first model whose step does (until
-then the target is not met). Companions are built as the estimate asks for them. Models are
-reused through the build cache, and runs through a memo (multibody/runs.py): a refined model's
-companion that an earlier model ran is not run again. It stops with a diagnosis naming the
-limiting source when the estimate stalls (the total not STALL_RATIO smaller than two models
-before, the dominant source's knob among those refined since: where cheaper knobs took those
-refinements, the dominant one is refined next instead) or after `max_models`, or when a
-stiffened model's model form (the geometric nonlinearity FFRF leaves out) dominates, which no
-knob of this model class refines, or when a refined model cannot run (its run's own message
-inside). "Met" is
-met for the sources estimated, and the report says which those were. Raises
-TargetNotMet (an InputError: exit 2) with the diagnosis.
+the other knobs, the mesh's by up to 10x with the step). The modes, model-form and mesh
+companions run at 2·dt or 4·dt where the time-step error there stays a small share of the
+target (_companion_step), at half or a quarter of their cost, and not at all on a run whose
+step does not resolve the motion: the step is refined first, and they are estimated with the
+first model whose step does (until then the target is not met). Companions are built as the
+estimate asks for them. Models are reused through the build cache, and runs through a memo
+(multibody/runs.py): a refined model's companion that an earlier model ran is not run again.
+It stops with a diagnosis naming the limiting source when the estimate stalls (the total not
+STALL_RATIO smaller than two models before, the dominant source's knob among those refined
+since: where cheaper knobs took those refinements, the dominant one is refined next instead) or
+after `max_models`, or when a stiffened model's model form (the geometric nonlinearity FFRF
+leaves out) dominates, which no knob of this model class refines, or when a refined model
+cannot run (its run's own message inside). "Met" is met for the sources estimated, and the
+report says which those were. Raises TargetNotMet (an InputError: exit 2) with the diagnosis.
 """
 from __future__ import annotations
 
@@ -146,8 +145,8 @@ def _asked_next(refined: str, pending: set, e, allowed: float) -> tuple:
     the modes were refined (the added modes are higher: the step's error is theirs as much as the
     kept ones'), and the mesh where the modes or the step were refined and its estimate `e` is
     above RESTATE_SHARE of what is allowed: the mesh error is that of the modes kept as the step
-    resolves them (in the pendulum's effectivity grid its estimate moves 2x with the modes and 10x
-    with the step, bench/RESULTS.md), so carried over it would refine the dearest knob on another
+    resolves them (in the pendulum's effectivity grid its estimate moves 2x with the modes and up
+    to 10x with the step, bench/RESULTS.md), so carried over it would refine the dearest knob on another
     model's account."""
     again = {refined, *pending} | ({"time_step"} if refined == "modes" else set())
     if refined in ("modes", "time_step") and (e.sources["mesh"] or 0.0) > RESTATE_SHARE * allowed:
