@@ -6,8 +6,8 @@ as nz_used). CHOLMOD holds more than that (its supernodes' explicit zeros from r
 and the supernodes' integer structure) and peaks higher still during the factorisation (the update
 matrices). How much of that do its relaxation parameters (CHOLMOD user guide: Common->nrelax,
 zrelax; PETSc's -mat_cholmod_nrelax, -mat_cholmod_zrelax) decide? Each setting factorises the
-interior stiffness K_ii of the Craig–Bampton box (bench/reduce_scaling.py: the face x = -L/2
-clamped) in a fresh process, and reports CHOLMOD's own account (memory_inuse after, memory_usage
+interior stiffness K_ii of the Craig–Bampton box (bench/reduce_scaling.py: its interface `root`,
+the face x = -L/2, clamped) in a fresh process, and reports CHOLMOD's own account (memory_inuse after, memory_usage
 the peak), the factorisation's time and the process's peak RSS.
 
     .venv/bin/python bench/cholmod_relaxation.py --fe FE.h5     # e.g. bench/reduce_scaling.py's 1e6 box
@@ -40,12 +40,13 @@ def worker(args):
     for k, v in json.loads(args.options).items():
         PETSc.Options().setValue(k, v)
     from preprocess.fe_file import read_fe_body
+    from reduce.coupling import interface_dofs
     from reduce.eigensolver import petsc_matrix
     from reduce.factor_memory import Factorisation
     from reduce_scaling import cholmod_memory
 
     fe = read_fe_body(args.fe)
-    free = np.flatnonzero(np.repeat(fe.nodes[:, 0] > fe.nodes[:, 0].min() + 1e-9, 3))   # the clamped face out
+    free = np.setdiff1d(np.arange(fe.K.shape[0]), interface_dofs(fe.interfaces["root"].nodes))
     K = sp.triu(fe.K.tocsr()[free][:, free]).tocsr()
     del fe
     A = petsc_matrix(PETSc.COMM_SELF, K, K.shape[0])
