@@ -67,8 +67,9 @@ def main(argv=None):
         ratio = f"{errors[k] / errors[k + 1]:.2f}" if k + 1 < len(errors) else ""
         print(md_row([f"{h:.5g}", f"{100 * errors[k] / signal:.3g} %", ratio]))
     print()
-    print("\n".join(md_head(["ε (h = 0.01 m x (1 + ε))", "D1 = max|d_h − d_rh| / signal", "D2 = max|d_rh − d_r²h| / signal",
-                             "observed order", "mesh estimate", "true error", "estimate / true"])))
+    print("\n".join(md_head(["ε (h = 0.01 m x (1 + ε))", "D1 = max|d_h − d_rh| / signal",
+                             "D2 = max|d_rh − d_r²h| / signal", "observed order", "mesh estimate", "true error",
+                             "estimate / true"])))
     rows = []
     for eps in EPSILONS:
         h = 0.01 * (1 + eps)

@@ -146,8 +146,8 @@ def _asked_next(refined: str, pending: set, e, allowed: float) -> tuple:
     kept ones'), and the mesh where the modes or the step were refined and its estimate `e` is
     above RESTATE_SHARE of what is allowed: the mesh error is that of the modes kept as the step
     resolves them (in the pendulum's effectivity grid its estimate moves 2x with the modes and up
-    to 10x with the step, bench/RESULTS.md), so carried over it would refine the dearest knob on another
-    model's account."""
+    to 10x with the step, bench/RESULTS.md), so carried over it would refine the dearest knob on
+    another model's account."""
     again = {refined, *pending} | ({"time_step"} if refined == "modes" else set())
     if refined in ("modes", "time_step") and (e.sources["mesh"] or 0.0) > RESTATE_SHARE * allowed:
         again.add("mesh")
